@@ -1,0 +1,78 @@
+"""One projection job, bpy-free: radiance image in, stored SH model and its error estimate out."""
+from dataclasses import dataclass, field
+import math
+import time
+
+import numpy as np
+
+from . import irradiance, metrics, pixels as px, projection, rotation, sh, sphere, window
+
+ESTIMATE_PIXELS = 1 << 17  # the image is coarsened to about this many pixels for the estimate
+ESTIMATE_NORMALS = 1024
+
+
+@dataclass
+class SHResult:
+    coeffs: np.ndarray  # (n*n, 3) radiance coefficients in world axes, strength applied
+    bands: int
+    window: str
+    window_weights: np.ndarray
+    errors: dict
+    timings: dict
+    notes: list = field(default_factory=list)
+
+
+def coarsen(directions, values, weights, factor):
+    """Merges factor x factor pixel blocks: solid angles add, radiance and direction average."""
+    if factor <= 1:
+        return directions, values, weights
+    h, w = weights.shape
+    ph, pw = -h % factor, -w % factor  # pad with zero-weight pixels to whole blocks
+    pad = lambda a: np.pad(a, [(0, ph), (0, pw)] + [(0, 0)] * (a.ndim - 2))
+    d, v, wt = pad(directions), pad(values), pad(weights)
+    shape = ((h + ph) // factor, factor, (w + pw) // factor, factor)
+    wt = wt.reshape(shape)
+    total = wt.sum(axis=(1, 3))
+    safe = np.where(total > 0, total, 1.0)[..., None]
+    mean = lambda a: (a.reshape(shape + (3,)) * wt[..., None]).sum(axis=(1, 3)) / safe
+    d = mean(d)
+    d /= np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-30)
+    return d, mean(v), total
+
+
+def estimate_errors(rgb, layout, coeffs):
+    """Irradiance error of the model against the brute-force integral of the (coarsened) image."""
+    dirs, weights = sphere.grid(layout, *rgb.shape[:2])
+    factor = math.ceil(math.sqrt(rgb.shape[0] * rgb.shape[1] / ESTIMATE_PIXELS))
+    dirs, values, weights = coarsen(dirs, rgb, weights, factor)
+    normals = sphere.fibonacci(ESTIMATE_NORMALS)
+    reference = irradiance.brute_force(dirs, values, weights, normals)
+    return metrics.errors(irradiance.evaluate(coeffs, normals), reference)
+
+
+def project_sh(pixels, layout="EQUIRECTANGULAR", bands=3, window_kind="NONE", strength=1.0,
+               image_from_world=None, name="image"):
+    """Projects a radiance image to an SH model of `bands` bands.
+
+    image_from_world: the 3x3 matrix M with image direction = M @ world direction (the Mapping
+    node's rotation); the coefficients are rotated exactly instead of resampling the image.
+    """
+    if not 1 <= bands <= 128:
+        raise ValueError(f"bands must be between 1 and 128, got {bands}")
+    t0 = time.perf_counter()
+    rgb, notes = px.sanitize(pixels, name)
+    t1 = time.perf_counter()
+    coeffs = projection.project(rgb, layout, bands)
+    t2 = time.perf_counter()
+    if window_kind == "AUTO":
+        band_weights, _ = window.auto(coeffs)
+    else:
+        band_weights = window.weights(window_kind, bands)
+    coeffs = window.apply(coeffs, band_weights)
+    errors = estimate_errors(rgb, layout, coeffs)  # in image axes: rotation and scale keep it
+    t3 = time.perf_counter()
+    if image_from_world is not None and not np.allclose(image_from_world, np.eye(3)):
+        coeffs = rotation.rotate(coeffs, image_from_world)
+    timings = {"sanitize_s": t1 - t0, "project_s": t2 - t1, "estimate_s": t3 - t2,
+               "total_s": time.perf_counter() - t0}
+    return SHResult(coeffs * strength, bands, window_kind, band_weights, errors, timings, notes)
