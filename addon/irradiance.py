@@ -37,12 +37,17 @@ def evaluate(coeffs, normals, chunk=8192):
     return np.concatenate([sh.evaluate(n[s : s + chunk], bands) @ e for s in range(0, len(n), chunk)])
 
 
-def brute_force(directions, values, weights, normals, chunk=1 << 15):
-    """E(n) = sum over samples of L * max(0, n.w) * dOmega: the reference, in float64."""
-    d = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
-    lw = np.asarray(values, dtype=np.float64).reshape(len(d), -1)[:, :3] * np.reshape(weights, (-1, 1))
-    n = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
+def brute_force(directions, values, weights, normals, chunk=4096):
+    """E(n) = sum over samples of L * max(0, n.w) * dOmega: the reference integral.
+
+    Cosines and per-chunk sums in float32 (cache-sized chunks), chunk totals in float64.
+    """
+    d = np.asarray(directions, dtype=np.float32).reshape(-1, 3)
+    lw = (np.asarray(values, dtype=np.float64).reshape(len(d), -1)[:, :3]
+          * np.reshape(weights, (-1, 1))).astype(np.float32)
+    n = np.asarray(normals, dtype=np.float32).reshape(-1, 3)
     out = np.zeros((len(n), 3))
     for s in range(0, len(d), chunk):
-        out += np.maximum(n @ d[s : s + chunk].T, 0.0) @ lw[s : s + chunk]
+        cos = n @ d[s : s + chunk].T
+        out += np.maximum(cos, 0.0, out=cos) @ lw[s : s + chunk]
     return out

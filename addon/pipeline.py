@@ -7,8 +7,8 @@ import numpy as np
 
 from . import irradiance, metrics, pixels as px, projection, rotation, sh, sphere, window
 
-ESTIMATE_PIXELS = 1 << 17  # the image is coarsened to about this many pixels for the estimate
-ESTIMATE_NORMALS = 1024
+ESTIMATE_PIXELS = 1 << 16  # the image is coarsened to about this many pixels for the estimate
+ESTIMATE_NORMALS = 512
 
 
 @dataclass

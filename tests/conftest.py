@@ -1,5 +1,6 @@
 import os
 import sys
+import tempfile
 
 import numpy as np
 import pytest
@@ -7,6 +8,9 @@ import pytest
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
+# bpy reads its user folders (extensions, config) from HOME when first imported: use a fresh one
+# so tests install the extension as a user would, without touching the real user's Blender.
+os.environ["HOME"] = tempfile.mkdtemp(prefix="basis-lighting-home-")
 
 
 def bundled_hdris():
@@ -29,3 +33,10 @@ def hdris():
 @pytest.fixture(scope="session")
 def forest(hdris):
     return read_exr(hdris["forest"])
+
+
+@pytest.fixture(scope="session")
+def extension(tmp_path_factory):
+    """Builds the zip with Blender's extension tool, then installs and enables it."""
+    import blender_scene
+    return blender_scene.install_extension(str(tmp_path_factory.mktemp("build")))

@@ -1,0 +1,18 @@
+"""Basis Lighting: spherical-harmonics previews of the world's HDR lighting."""
+import bpy
+
+from . import operators, ui
+
+_classes = ui.classes + operators.classes
+
+
+def register():
+    for cls in _classes:
+        bpy.utils.register_class(cls)
+    ui.register_properties()
+
+
+def unregister():
+    ui.unregister_properties()
+    for cls in reversed(_classes):
+        bpy.utils.unregister_class(cls)

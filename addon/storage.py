@@ -1,0 +1,42 @@
+"""The World's `basis_lighting` property group: field names and the flat coefficient layout.
+
+bpy-free: the same plain dict is stored as an ID-property group on the World and written as
+JSON by batch conversion. `sh` is coefficient-major RGB: [c0.r, c0.g, c0.b, c1.r, ...].
+"""
+import numpy as np
+
+from . import sh
+
+KEY = "basis_lighting"
+FORMAT_VERSION = 1
+
+
+class StorageError(ValueError):
+    """A stored group that does not follow the contract."""
+
+
+def sh_group(result, source=""):
+    """Plain dict for an SH result (pipeline.SHResult)."""
+    return {
+        "format_version": FORMAT_VERSION,
+        "method": "SH",
+        "bands": int(result.bands),
+        "sh": [float(v) for v in np.asarray(result.coeffs).reshape(-1)],
+        "window": result.window,
+        "window_weights": [float(v) for v in result.window_weights],
+        "error_rel_rms": result.errors["rel_rms"],
+        "error_max_rel": result.errors["max_rel"],
+        "error_min_rel": result.errors["min_rel"],
+        "project_time_s": result.timings["total_s"],
+        "source": source,
+    }
+
+
+def sh_coefficients(group):
+    """(n*n, 3) float64 coefficients from a stored group, checked against its band count."""
+    if group is None or group.get("method") != "SH":
+        raise StorageError("no SH coefficients stored")
+    bands, flat = int(group.get("bands", 0)), np.asarray(list(group.get("sh", [])), dtype=np.float64)
+    if bands < 1 or flat.size != 3 * sh.count(bands):
+        raise StorageError(f"stored 'sh' has {flat.size} values; {bands} bands need {3 * sh.count(bands)}")
+    return flat.reshape(-1, 3)

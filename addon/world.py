@@ -1,0 +1,127 @@
+"""Reads the world's lighting from Blender: Environment Texture -> Background -> World Output.
+
+Follows links through reroutes, honours the Mapping node's rotation (as a matrix, so the
+coefficients can be rotated instead of the image resampled) and the Background strength, and
+reads pixels as linear float from Blender's own image buffer (packed, generated and file images
+alike, with Blender's colour management).
+"""
+from dataclasses import dataclass, field
+import os
+
+import bpy
+import numpy as np
+
+from . import pixels as px
+from . import rotation
+
+
+class WorldError(ValueError):
+    """The world's node setup cannot be read as an environment map; the message says why."""
+
+
+@dataclass
+class WorldLight:
+    pixels: np.ndarray  # float32 (H, W, C), top row first, linear
+    layout: str
+    strength: float
+    image_from_world: np.ndarray
+    image_name: str
+    notes: list = field(default_factory=list)
+
+
+def _upstream(socket):
+    """The node feeding `socket`, skipping reroutes; None when unlinked."""
+    while socket.is_linked:
+        link = socket.links[0]
+        if link.is_muted:
+            return None
+        node = link.from_node
+        if node.type != "REROUTE":
+            return node
+        socket = node.inputs[0]
+    return None
+
+
+def _output_node(tree):
+    outputs = [n for n in tree.nodes if n.type == "OUTPUT_WORLD" and n.target in {"ALL", "EEVEE"}]
+    active = [n for n in outputs if n.is_active_output]
+    return (active or outputs or [None])[0]
+
+
+def find_environment(world):
+    """(environment texture node, background node) or a WorldError naming what is missing."""
+    if world is None:
+        raise WorldError("The scene has no World")
+    tree = world.node_tree
+    out = _output_node(tree) if tree else None
+    if out is None:
+        raise WorldError(f"World '{world.name}' has no World Output node")
+    background = _upstream(out.inputs["Surface"])
+    if background is None or background.type != "BACKGROUND":
+        what = "nothing" if background is None else f"a '{background.name}' node"
+        raise WorldError(f"World '{world.name}': the World Output's Surface is fed by {what}; "
+                         "Basis Lighting needs Environment Texture -> Background -> World Output")
+    env = _upstream(background.inputs["Color"])
+    if env is None or env.type != "TEX_ENVIRONMENT":
+        what = "a plain colour" if env is None else f"a '{env.name}' node"
+        raise WorldError(f"World '{world.name}': the Background's Color is {what}, not an Environment Texture")
+    if env.image is None:
+        raise WorldError(f"World '{world.name}': the Environment Texture '{env.name}' has no image")
+    return env, background
+
+
+def _mapping_matrix(env, notes):
+    """image direction = M @ world direction, from a Mapping node on the texture's Vector input."""
+    node = _upstream(env.inputs["Vector"])
+    if node is None or node.type == "TEX_COORD":
+        return np.eye(3)
+    if node.type != "MAPPING":
+        raise WorldError(f"the Environment Texture's Vector comes from '{node.name}'; "
+                         "only a Mapping node (rotation) is supported there")
+    inputs = node.inputs
+    if inputs["Rotation"].is_linked:
+        raise WorldError(f"Mapping node '{node.name}': a linked Rotation cannot be read")
+    m = rotation.euler_xyz(np.array(inputs["Rotation"].default_value, dtype=np.float64))
+    if node.vector_type == "TEXTURE":
+        m = m.T
+    if "Location" in inputs and node.vector_type in {"POINT", "TEXTURE"} and any(inputs["Location"].default_value):
+        notes.append(f"Mapping node '{node.name}': Location is ignored (directions only rotate)")
+    scale = np.array(inputs["Scale"].default_value) if "Scale" in inputs else np.ones(3)
+    if not np.allclose(scale, scale[0]) or scale[0] <= 0:
+        notes.append(f"Mapping node '{node.name}': non-uniform or negative Scale is ignored")
+    return m
+
+
+def _image_pixels(image, notes):
+    """Linear float32 (H, W, C) pixels, top row first."""
+    if image.source == "FILE" and not image.packed_file:
+        path = bpy.path.abspath(image.filepath, library=image.library)
+        if not os.path.isfile(path):
+            raise WorldError(f"Image '{image.name}': file not found: {path}")
+    width, height = image.size
+    if width == 0 or height == 0 or not image.has_data and not image.pixels:
+        raise WorldError(f"Image '{image.name}' could not be loaded (unreadable or truncated file?)")
+    buf = np.empty(width * height * image.channels, np.float32)
+    image.pixels.foreach_get(buf)
+    rgb = buf.reshape(height, width, image.channels)[::-1]
+    if not image.is_float:
+        space = image.colorspace_settings.name
+        notes.append(f"Image '{image.name}' is 8-bit: its highlights are clipped at 1.0, so suns are far too dim")
+        if space == "sRGB":
+            rgb = px.srgb_to_linear(rgb[..., :3])
+        elif space not in {"Non-Color", "Linear Rec.709", "Linear CIE-XYZ E", "Raw"}:
+            raise WorldError(f"Image '{image.name}': 8-bit images in colour space '{space}' are not supported")
+    return rgb
+
+
+def read_world(world):
+    """The world's environment lighting as a WorldLight, or a WorldError."""
+    env, background = find_environment(world)
+    strength_socket = background.inputs["Strength"]
+    if strength_socket.is_linked:
+        raise WorldError(f"World '{world.name}': the Background Strength is linked; only a value can be read")
+    notes = []
+    matrix = _mapping_matrix(env, notes)
+    pixels = _image_pixels(env.image, notes)
+    return WorldLight(pixels, env.projection, float(strength_socket.default_value), matrix,
+                      env.image.name, notes)

@@ -1,0 +1,125 @@
+"""Helpers for tests under bpy: the built extension, worlds, a preview sphere, renders."""
+import os
+import subprocess
+import sys
+
+import bpy
+import numpy as np
+import OpenImageIO as oiio
+
+from conftest import ROOT
+
+MODULE = "bl_ext.user_default.basis_lighting"
+BLENDER_EXT = os.path.join(bpy.utils.system_resource("SCRIPTS", path="addons_core/bl_pkg/cli"),
+                           "blender_ext.py")
+
+
+def install_extension(out_dir):
+    subprocess.run([sys.executable, BLENDER_EXT, "validate", ROOT], check=True)
+    subprocess.run([sys.executable, BLENDER_EXT, "build", "--source-dir", ROOT, "--output-dir", out_dir],
+                   check=True, stdout=subprocess.DEVNULL)
+    zip_path = os.path.join(out_dir, [f for f in os.listdir(out_dir) if f.endswith(".zip")][0])
+    result = bpy.ops.extensions.package_install_files(filepath=zip_path, repo="user_default",
+                                                      enable_on_install=True)
+    assert result == {"FINISHED"}
+    return zip_path
+
+
+def environment_world(image, name="Test World", strength=1.0, projection="EQUIRECTANGULAR",
+                      rotation=None):
+    """A World with image -> Environment Texture [-> Mapping] -> Background, as a user builds it."""
+    world = bpy.data.worlds.new(name)
+    tree = world.node_tree
+    background = tree.nodes["Background"]
+    background.inputs["Strength"].default_value = strength
+    env = tree.nodes.new("ShaderNodeTexEnvironment")
+    env.image, env.projection = image, projection
+    reroute = tree.nodes.new("NodeReroute")
+    tree.links.new(env.outputs["Color"], reroute.inputs[0])
+    tree.links.new(reroute.outputs[0], background.inputs["Color"])
+    if rotation is not None:
+        coords, mapping = tree.nodes.new("ShaderNodeTexCoord"), tree.nodes.new("ShaderNodeMapping")
+        mapping.inputs["Rotation"].default_value = rotation
+        tree.links.new(coords.outputs["Generated"], mapping.inputs["Vector"])
+        tree.links.new(mapping.outputs["Vector"], env.inputs["Vector"])
+    bpy.context.scene.world = world
+    return world
+
+
+def load_bundled(name):
+    folder = bpy.utils.system_resource("DATAFILES", path="studiolights/world")
+    return bpy.data.images.load(os.path.join(folder, name + ".exr"), check_existing=True)
+
+
+def preview_scene(size=96):
+    """Only a smooth unit sphere, selected, and an orthographic camera looking along +Y."""
+    scene = bpy.context.scene
+    for obj in list(scene.objects):
+        bpy.data.objects.remove(obj)
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=96, ring_count=48, radius=1.0)
+    sphere = bpy.context.active_object
+    bpy.ops.object.shade_smooth()
+    sphere.select_set(True)
+    cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    cam.data.type, cam.data.ortho_scale = "ORTHO", 2.2
+    cam.location, cam.rotation_euler = (0, -5, 0), (np.pi / 2, 0, 0)
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    r = scene.render
+    r.resolution_x = r.resolution_y = size
+    r.resolution_percentage = 100
+    r.filter_size = 0.0
+    scene.view_settings.view_transform = "Standard"
+    scene.view_settings.look = "None"
+    scene.view_settings.exposure, scene.view_settings.gamma = 0.0, 1.0
+    r.image_settings.media_type = "MULTI_LAYER_IMAGE"
+    r.image_settings.file_format = "OPEN_EXR_MULTILAYER"
+    r.image_settings.color_depth = "32"
+    scene.view_layers[0].use_pass_normal = True
+    return sphere
+
+
+def read_parts(path):
+    """{channel name: (H, W) array} over every part of a multilayer EXR."""
+    inp = oiio.ImageInput.open(path)
+    assert inp, oiio.geterror()
+    out, i = {}, 0
+    while inp.seek_subimage(i, 0):
+        spec = inp.spec()
+        pixels = np.asarray(inp.read_image(i, 0, 0, spec.nchannels, oiio.FLOAT))
+        for c, name in enumerate(spec.channelnames):
+            out[name] = pixels[..., c]
+        i += 1
+    inp.close()
+    return out
+
+
+def render(path, engine="BLENDER_EEVEE", passes=("Combined",)):
+    """Renders the scene; returns {pass: (H, W, C)} and the covered-pixel mask."""
+    scene = bpy.context.scene
+    scene.render.engine = engine
+    scene.render.filepath = path
+    bpy.ops.render.render(write_still=True)
+    parts = read_parts(path)
+    out = {}
+    for name in passes + ("Normal",):
+        keys = sorted((k for k in parts if k.split(".")[-2] == name), key=lambda k: "RGBXYZ".find(k[-1]))
+        out[name] = np.stack([parts[k] for k in keys if k[-1] != "A"], -1)
+    alpha = parts["ViewLayer.Combined.A"]
+    length = np.linalg.norm(out["Normal"], axis=-1)
+    return out, (alpha > 0.999) & (length > 0.5)
+
+
+def coefficients(world):
+    from addon import storage
+    return storage.sh_coefficients(world["basis_lighting"].to_dict())
+
+
+def write_image(path, pixels, fmt=oiio.FLOAT):
+    """Writes (H, W, C) pixels, top row first, with OpenImageIO."""
+    pixels = np.ascontiguousarray(pixels)
+    out = oiio.ImageOutput.create(path)
+    assert out, oiio.geterror()
+    out.open(path, oiio.ImageSpec(pixels.shape[1], pixels.shape[0], pixels.shape[2], fmt))
+    out.write_image(pixels)
+    out.close()

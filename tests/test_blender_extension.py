@@ -1,0 +1,35 @@
+"""The built zip installs, enables, unregisters cleanly and registers again (under bpy)."""
+import bpy
+
+from blender_scene import MODULE
+
+
+EXPECTED = {bpy.types.Operator: ["BASIS_LIGHTING_OT_project_world", "BASIS_LIGHTING_OT_add_preview"],
+            bpy.types.Panel: ["BASISLIGHT_PT_world"], bpy.types.PropertyGroup: ["BASISLIGHT_PG_settings"]}
+
+
+def registered_names():
+    return {name for base, names in EXPECTED.items() for name in names if base.bl_rna_get_subclass_py(name)}
+
+
+def handler_counts():
+    return {name: len(getattr(bpy.app.handlers, name)) for name in dir(bpy.app.handlers)
+            if isinstance(getattr(bpy.app.handlers, name), list)}
+
+
+def test_installed_and_enabled(extension):
+    assert MODULE in bpy.context.preferences.addons
+    assert len(registered_names()) == 4
+    assert hasattr(bpy.types.Scene, "basis_lighting_settings")
+
+
+def test_unregister_leaves_nothing_and_register_again(extension):
+    handlers = handler_counts()
+    bpy.ops.preferences.addon_disable(module=MODULE)
+    assert registered_names() == set()
+    assert not hasattr(bpy.types.Scene, "basis_lighting_settings")
+    assert "project_world" not in dir(bpy.ops.basis_lighting)
+    assert handler_counts() == handlers
+    bpy.ops.preferences.addon_enable(module=MODULE)
+    assert len(registered_names()) == 4 and hasattr(bpy.types.Scene, "basis_lighting_settings")
+    assert handler_counts() == handlers

@@ -1,0 +1,181 @@
+"""project_world under bpy: the contract, Mapping and strength, image kinds, and bad input."""
+import math
+import os
+
+import bpy
+import numpy as np
+import pytest
+
+from addon import pixels, projection, rotation, sh
+from blender_scene import coefficients, environment_world, load_bundled, write_image
+from conftest import read_exr
+
+
+def project(**kw):
+    return bpy.ops.basis_lighting.project_world(**kw)
+
+
+def test_contract_properties(extension, hdris):
+    world = environment_world(load_bundled("forest"))
+    assert project(method="SH", bands=3) == {"FINISHED"}
+    group = world["basis_lighting"].to_dict()
+    assert group["method"] == "SH" and group["bands"] == 3 and len(group["sh"]) == 27
+    assert all(isinstance(v, float) for v in group["sh"])
+    # Radiance coefficients (not irradiance), coefficient-major RGB, checked against the core
+    # projecting the same file read independently by OpenImageIO (clamped as the operator does).
+    img, _ = pixels.sanitize(read_exr(hdris["forest"]))
+    expected = projection.project_equirect(img, 3)
+    np.testing.assert_allclose(np.reshape(group["sh"], (9, 3)), expected, rtol=1e-5, atol=1e-6)
+    assert 0.015 < group["error_rel_rms"] < 0.035  # DESIGN.md: 2.5 % for forest at 3 bands
+    tree = bpy.data.node_groups["Basis Lighting SH"]
+    assert tree["basis_lighting_model"]["bands"] == 3
+
+
+def test_mapping_rotation_and_strength(extension, hdris):
+    angles = (0.3, -0.2, math.radians(90))
+    world = environment_world(load_bundled("forest"), strength=2.5, rotation=angles)
+    assert project(bands=5) == {"FINISHED"}
+    # Independent route: a pixel at image direction w lights world direction M^T w.
+    img, _ = pixels.sanitize(read_exr(hdris["forest"]))
+    from addon import sphere
+    dirs, weights = sphere.equirect_grid(*img.shape[:2])
+    m = rotation.euler_xyz(angles)
+    direct = 2.5 * projection.project_samples(dirs.reshape(-1, 3) @ m, img, weights, 5)
+    # Point samples vs exact pixel integrals differ by ~(pi/H)^2: 1e-4 of the largest coefficient.
+    np.testing.assert_allclose(coefficients(world), direct, atol=1e-4 * np.abs(direct).max())
+
+
+def test_window_option_stores_weights(extension):
+    world = environment_world(load_bundled("sunrise"))
+    assert project(bands=3, window="AUTO") == {"FINISHED"}
+    group = world["basis_lighting"].to_dict()
+    assert group["window"] == "AUTO" and group["error_min_rel"] >= -1e-4
+    assert group["window_weights"][0] == 1.0 and group["window_weights"][2] < 1.0
+
+
+def test_generated_and_packed_images(extension, tmp_path):
+    gen = bpy.data.images.new("Generated sky", 8, 4, float_buffer=True)
+    gen.pixels.foreach_set(np.tile([0.5, 1.0, 2.0, 1.0], 32).astype(np.float32))
+    world = environment_world(gen)
+    assert project(bands=3) == {"FINISHED"}
+    np.testing.assert_allclose(coefficients(world)[0], np.sqrt(4 * math.pi) * np.array([0.5, 1, 2]), rtol=1e-6)
+    np.testing.assert_allclose(coefficients(world)[1:], 0, atol=1e-6)
+
+    path = str(tmp_path / "packed.exr")
+    write_image(path, np.full((4, 8, 3), 3.0, np.float32))
+    img = bpy.data.images.load(path)
+    img.pack()
+    os.remove(path)
+    world = environment_world(img)
+    assert project(bands=2) == {"FINISHED"}
+    np.testing.assert_allclose(coefficients(world)[0], np.sqrt(4 * math.pi) * 3.0, rtol=1e-6)
+
+
+def test_mirror_ball(extension, hdris):
+    # Resample forest into Blender's mirror-ball layout with the inverse map written here
+    # (Cycles' direction_to_mirrorball, inverted), then compare with the equirect projection.
+    size = 512
+    x = (np.arange(size) + 0.5) / size * 2 - 1
+    X, Z = np.meshgrid(x, -x)
+    inside = X**2 + Z**2 < 1
+    ny = -np.sqrt(np.clip(1 - X**2 - Z**2, 0, None))
+    d = 2 * (-ny)[..., None] * np.stack([X, ny, Z], -1) + [0, 1, 0]
+    eq = read_exr(hdris["forest"])
+    u = 0.5 - np.arctan2(d[..., 1], d[..., 0]) / (2 * math.pi)
+    v = 0.5 + np.arcsin(np.clip(d[..., 2], -1, 1)) / math.pi
+    col = np.clip((u * eq.shape[1]).astype(int), 0, eq.shape[1] - 1)
+    row = np.clip(((1 - v) * eq.shape[0]).astype(int), 0, eq.shape[0] - 1)
+    ball = np.where(inside[..., None], eq[row, col], 0).astype(np.float32)
+    img = bpy.data.images.new("ball", size, size, float_buffer=True)
+    img.pixels.foreach_set(np.concatenate([ball[::-1], np.ones((size, size, 1), np.float32)], -1).ravel())
+    world = environment_world(img, projection="MIRROR_BALL")
+    assert project(bands=3) == {"FINISHED"}
+    expected = projection.project_equirect(pixels.sanitize(eq)[0], 3)
+    # Nearest-neighbour resampling and the singular rim cost about 1 % of L00.
+    np.testing.assert_allclose(coefficients(world), expected, atol=0.01 * expected[0].max())
+
+
+def stored_or_none(world):
+    return world["basis_lighting"].to_dict() if "basis_lighting" in world else None
+
+
+@pytest.fixture
+def projected_world(extension):
+    world = environment_world(load_bundled("city"), name="Keeps its coefficients")
+    assert project(bands=3) == {"FINISHED"}
+    return world
+
+
+def fails_and_keeps(world, match):
+    before = stored_or_none(world)
+    with pytest.raises(RuntimeError, match=match):
+        project(bands=3)
+    assert stored_or_none(world) == before
+
+
+def test_no_world(extension):
+    bpy.context.scene.world = None
+    with pytest.raises(RuntimeError, match="The scene has no World"):
+        project()
+
+
+def test_no_environment_texture(projected_world):
+    tree = projected_world.node_tree
+    for link in list(tree.links):
+        if link.to_node.type == "BACKGROUND" or link.to_node.type == "REROUTE":
+            tree.links.remove(link)
+    fails_and_keeps(projected_world, "Background's Color is a plain colour, not an Environment Texture")
+    tree.nodes.remove(tree.nodes["Background"])
+    sky = tree.nodes.new("ShaderNodeTexSky")
+    tree.links.new(sky.outputs[0], tree.nodes["World Output"].inputs["Surface"])
+    fails_and_keeps(projected_world, "Surface is fed by a 'Sky Texture' node")
+
+
+def test_missing_image_file(projected_world, tmp_path):
+    env = next(n for n in projected_world.node_tree.nodes if n.type == "TEX_ENVIRONMENT")
+    missing = bpy.data.images.new("missing", 4, 2, float_buffer=True)
+    missing.source, missing.filepath = "FILE", str(tmp_path / "gone.exr")
+    env.image = missing
+    fails_and_keeps(projected_world, "file not found: .*gone.exr")
+
+
+def test_truncated_file(projected_world, tmp_path):
+    path = str(tmp_path / "truncated.exr")
+    write_image(path, np.ones((64, 128, 3), np.float32))
+    with open(path, "r+b") as f:
+        f.truncate(os.path.getsize(path) // 3)
+    env = next(n for n in projected_world.node_tree.nodes if n.type == "TEX_ENVIRONMENT")
+    env.image = bpy.data.images.load(path)
+    fails_and_keeps(projected_world, "could not be loaded")
+
+
+def test_nan_and_inf_pixels_are_reported_and_masked(extension, tmp_path):
+    data = np.ones((16, 32, 3), np.float32)
+    data[3, 4] = np.nan
+    data[5, 6, 1] = np.inf
+    path = str(tmp_path / "nan.exr")
+    write_image(path, data)
+    world = environment_world(bpy.data.images.load(path))
+    assert project(bands=3) == {"FINISHED"}  # with a warning: 2 pixels treated as black
+    expected = projection.project_equirect(np.nan_to_num(data, nan=0, posinf=0), 3)
+    np.testing.assert_allclose(coefficients(world), expected, rtol=1e-6, atol=1e-7)
+
+
+def test_8bit_srgb_png_is_linearised(extension, tmp_path):
+    import OpenImageIO as oiio
+    path = str(tmp_path / "sky.png")
+    write_image(path, np.full((8, 16, 3), 128, np.uint8), fmt=oiio.UINT8)
+    world = environment_world(bpy.data.images.load(path))
+    assert project(bands=3) == {"FINISHED"}
+    linear = ((128 / 255 + 0.055) / 1.055) ** 2.4  # the sRGB transfer function, 0.2158605
+    np.testing.assert_allclose(coefficients(world)[0], np.sqrt(4 * math.pi) * linear, rtol=1e-5)
+
+
+def test_one_pixel_image_is_a_constant_world(extension):
+    img = bpy.data.images.new("one", 1, 1, float_buffer=True)
+    img.pixels.foreach_set(np.array([1.0, 2.0, 3.0, 1.0], np.float32))
+    world = environment_world(img)
+    assert project(bands=3) == {"FINISHED"}
+    c = coefficients(world)
+    np.testing.assert_allclose(c[0], np.sqrt(4 * math.pi) * np.array([1, 2, 3]), rtol=1e-6)
+    np.testing.assert_allclose(c[1:], 0, atol=1e-6)
