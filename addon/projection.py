@@ -9,6 +9,7 @@ row the sums run in float32 (BLAS), across rows in float64: 4k images stay withi
 float64 reference.
 """
 from concurrent.futures import ThreadPoolExecutor
+import functools
 import math
 
 import numpy as np
@@ -34,6 +35,13 @@ def _trig_table(width, bands, dtype):
     return table.astype(dtype)
 
 
+@functools.lru_cache(maxsize=16)  # batches and model searches reuse one image size; <= 8 MB each
+def _row_batch(start, stop, height, bands):
+    table = _row_integrals(np.arange(start, stop), height, bands)
+    table.flags.writeable = False
+    return table
+
+
 def _row_integrals(rows, height, bands):
     """(len(rows), n*n): integral of legendre(cos theta) sin theta over each pixel row."""
     points = 3 + -(-2 * bands // height)  # enough for a row spanning many oscillations
@@ -44,26 +52,35 @@ def _row_integrals(rows, height, bands):
     return np.einsum("rqi,rq->ri", values, half * w * np.sin(theta))
 
 
+@functools.lru_cache(maxsize=8)
+def _kernel_tables(width, channels, bands, dtype, interleaved):
+    """The trig tables of one kernel: interleaved (block-diagonal) or planar (folded)."""
+    table = _trig_table(width, bands, dtype)
+    if interleaved:
+        k = table.shape[1]
+        block = np.zeros((width, channels, 3, k), dtype)
+        for c in range(3):
+            block[:, c, c, :] = table
+        return (block.reshape(width * channels, 3 * k),)
+    # Columns c and c + W/2 differ by pi in phi: cos/sin(m phi) flip sign for odd m only,
+    # so even m see the sum of the two halves and odd m their difference.
+    half = table[: width // 2]
+    m = np.concatenate([np.arange(bands), np.arange(1, bands)])
+    even, odd = np.flatnonzero(m % 2 == 0), np.flatnonzero(m % 2 == 1)
+    return even, odd, np.ascontiguousarray(half[:, even]), np.ascontiguousarray(half[:, odd])
+
+
 class _RowSums:
     """Sums pixel rows against the trig table: (h, W, C) blocks -> (h, 3, 2n-1) float64."""
 
     def __init__(self, width, channels, bands, dtype, pool):
         self.bands, self.width, self.pool = bands, width, pool
-        table = _trig_table(width, bands, dtype)
         self.interleaved = bool(bands <= INTERLEAVED_MAX_BANDS or width % 2)
+        tables = _kernel_tables(width, channels, bands, np.dtype(dtype), self.interleaved)
         if self.interleaved:
-            k = table.shape[1]
-            block = np.zeros((width, channels, 3, k), dtype)
-            for c in range(3):
-                block[:, c, c, :] = table
-            self.table = block.reshape(width * channels, 3 * k)
+            (self.table,) = tables
         else:
-            # Columns c and c + W/2 differ by pi in phi: cos/sin(m phi) flip sign for odd m only,
-            # so even m see the sum of the two halves and odd m their difference.
-            half = table[: width // 2]
-            m = np.concatenate([np.arange(bands), np.arange(1, bands)])
-            self.even, self.odd = np.flatnonzero(m % 2 == 0), np.flatnonzero(m % 2 == 1)
-            self.table_even, self.table_odd = half[:, self.even], half[:, self.odd]
+            self.even, self.odd, self.table_even, self.table_odd = tables
 
     def __call__(self, block):
         h = block.shape[0]
@@ -102,11 +119,11 @@ def project_equirect(pixels, bands):
     out = np.zeros((sh.count(bands), 3))
     step = max(1, (1 << 20) // sh.count(bands))  # Legendre rows per batch: bounded memory
     for start in range(0, height, step):
-        rows = np.arange(start, min(start + step, height))
-        weights = _row_integrals(rows, height, bands)
+        stop = min(start + step, height)
+        weights = _row_batch(start, stop, height, bands)
         for k in range(2 * bands - 1):
             same = column == k
-            out[same] += weights[:, same].T @ sums[rows, :, k]
+            out[same] += weights[:, same].T @ sums[start:stop, :, k]
     return out
 
 

@@ -1,0 +1,161 @@
+"""Headless conversion: image files -> World coefficients -> DIR/<stem>.json (and a preview PNG).
+
+Each input goes through the same operator an artist clicks, on a temporary World, so every
+entry point (convert.py with the bpy wheel, blender --background --python convert.py, and
+blender --command basis_lighting convert) gives the same numbers.
+"""
+import argparse
+import hashlib
+import json
+import math
+import os
+import sys
+import tempfile
+import time
+
+import bpy
+
+from . import nodes, storage
+
+LAYOUTS = {"latlong": "EQUIRECTANGULAR", "mirrorball": "MIRROR_BALL"}
+
+
+def parser():
+    p = argparse.ArgumentParser(prog="convert", description="Project HDRIs onto spherical harmonics.")
+    p.add_argument("inputs", nargs="+", metavar="INPUT", help="image files (.exr .hdr .tif .png .jpg)")
+    p.add_argument("--method", default="SH", choices=["SH"], help="basis (default SH)")
+    p.add_argument("--bands", type=int, default=3, help="SH bands n: n*n coefficients (default 3)")
+    p.add_argument("--window", default="NONE", choices=["NONE", "HANN", "LANCZOS", "AUTO"])
+    p.add_argument("--layout", choices=sorted(LAYOUTS), help="image layout (default: from the aspect ratio)")
+    p.add_argument("--out", default=".", help="output folder (default: current folder)")
+    p.add_argument("--render", metavar="PNG", help="also render an EEVEE preview sphere (one input only)")
+    p.add_argument("--quiet", action="store_true", help="only errors and the summary")
+    return p
+
+
+def _write_atomic(path, text):
+    folder = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=os.path.basename(path))
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file the usual mode
+        os.replace(tmp, path)
+    except BaseException:
+        os.unlink(tmp)
+        raise
+
+
+def _sha256(path):
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _layout(image, requested):
+    if requested:
+        return LAYOUTS[requested]
+    width, height = image.size
+    if width == 2 * height:
+        return "EQUIRECTANGULAR"
+    if width == height:
+        return "MIRROR_BALL"
+    raise ValueError(f"cannot tell the layout of a {width}x{height} image; pass --layout")
+
+
+def _temporary_world(image, layout):
+    world = bpy.data.worlds.new("Basis Lighting batch")
+    tree = world.node_tree
+    env = tree.nodes.new("ShaderNodeTexEnvironment")
+    env.image, env.projection = image, layout
+    tree.links.new(env.outputs["Color"], tree.nodes["Background"].inputs["Color"])
+    return world
+
+
+def convert(path, args):
+    """Projects one file and writes its JSON; returns the record."""
+    t0 = time.perf_counter()
+    if not os.path.isfile(path):
+        raise ValueError("file not found")
+    image = bpy.data.images.load(os.path.abspath(path))
+    world = None
+    try:
+        layout = _layout(image, args.layout)
+        world = _temporary_world(image, layout)
+        scene = bpy.context.scene
+        scene.world = world
+        bpy.ops.basis_lighting.project_world(method=args.method, bands=args.bands, window=args.window)
+        record = world[storage.KEY].to_dict()
+        record.update({
+            "input": os.path.abspath(path), "input_sha256": _sha256(path),
+            "image_size": list(image.size), "layout": layout,
+            "parameters": {"method": args.method, "bands": args.bands, "window": args.window},
+            "timings": {"project_s": record["project_time_s"], "total_s": time.perf_counter() - t0},
+        })
+        stem = os.path.splitext(os.path.basename(path))[0]
+        _write_atomic(os.path.join(args.out, stem + ".json"), json.dumps(record, indent=1) + "\n")
+        if args.render:
+            render_preview(args.render)
+        return record
+    finally:
+        if world is not None:
+            bpy.data.worlds.remove(world)
+        bpy.data.images.remove(image)
+
+
+def render_preview(png_path, size=256):
+    """An EEVEE render of a white diffuse unit sphere under the stored basis lighting."""
+    scene = bpy.context.scene
+    for obj in list(scene.objects):
+        bpy.data.objects.remove(obj)
+    mesh = bpy.data.meshes.new("Preview sphere")
+    sphere = bpy.data.objects.new("Preview sphere", mesh)
+    scene.collection.objects.link(sphere)
+    import bmesh
+    bm = bmesh.new()
+    bmesh.ops.create_uvsphere(bm, u_segments=96, v_segments=48, radius=1.0)
+    bm.to_mesh(mesh)
+    bm.free()
+    mesh.shade_smooth()
+    group = scene.world[storage.KEY]
+    tree, _ = nodes.ensure_sh_group(scene.world, int(group["bands"]))
+    mesh.materials.append(nodes.ensure_preview_material(tree))
+    cam = bpy.data.objects.new("Preview camera", bpy.data.cameras.new("Preview camera"))
+    cam.data.type, cam.data.ortho_scale = "ORTHO", 2.2
+    cam.location, cam.rotation_euler = (0.0, -5.0, 0.0), (math.pi / 2, 0.0, 0.0)
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    r = scene.render
+    r.engine = "BLENDER_EEVEE"
+    r.resolution_x = r.resolution_y = size
+    r.resolution_percentage = 100
+    r.film_transparent = True
+    r.image_settings.file_format, r.image_settings.color_mode = "PNG", "RGBA"
+    scene.view_settings.view_transform = "AgX"  # a picture for people: HDR tone-mapped, not clipped
+    r.filepath = os.path.abspath(png_path)
+    bpy.ops.render.render(write_still=True)
+
+
+def main(argv):
+    """Runs a batch; returns the process exit code (0 only if every input converted)."""
+    args = parser().parse_args(argv)
+    if args.render and len(args.inputs) != 1:
+        parser().error("--render takes exactly one INPUT")
+    os.makedirs(args.out, exist_ok=True)
+    failures = []
+    for k, path in enumerate(args.inputs, 1):
+        try:
+            record = convert(path, args)
+            if not args.quiet:
+                print(f"[{k}/{len(args.inputs)}] {path}: SH {record['bands']} bands, "
+                      f"error {100 * record['error_rel_rms']:.2f} % RMS, {record['timings']['total_s']:.2f} s")
+        except (RuntimeError, ValueError, OSError) as err:
+            failures.append(path)
+            print(f"[{k}/{len(args.inputs)}] {path}: FAILED: {str(err).strip()}", file=sys.stderr)
+    print(f"converted {len(args.inputs) - len(failures)} of {len(args.inputs)}"
+          + (f"; failed: {', '.join(failures)}" if failures else ""))
+    return 1 if failures else 0
