@@ -179,3 +179,59 @@ def test_one_pixel_image_is_a_constant_world(extension):
     c = coefficients(world)
     np.testing.assert_allclose(c[0], np.sqrt(4 * math.pi) * np.array([1, 2, 3]), rtol=1e-6)
     np.testing.assert_allclose(c[1:], 0, atol=1e-6)
+
+
+def test_undo_restores_previous_coefficients(extension):
+    from blender_scene import MODULE
+    cls = __import__(MODULE + ".operators", fromlist=["x"]).BASISLIGHT_OT_project_world
+    assert {"REGISTER", "UNDO"} <= cls.bl_options
+    world = environment_world(load_bundled("courtyard"), name="Undo world")
+    assert project(bands=3) == {"FINISHED"}
+    first = world["basis_lighting"].to_dict()
+    # Background mode pushes no undo steps for scripted calls; push them as the UI does
+    # after an operator with UNDO in bl_options.
+    bpy.ops.ed.undo_push(message="Project World Lighting")
+    assert project(bands=5, window="HANN") == {"FINISHED"}
+    bpy.ops.ed.undo_push(message="Project World Lighting")
+    assert bpy.data.worlds["Undo world"]["basis_lighting"]["bands"] == 5
+    bpy.ops.ed.undo()
+    assert bpy.data.worlds["Undo world"]["basis_lighting"].to_dict() == first
+    assert bpy.data.node_groups["Basis Lighting SH"]["basis_lighting_model"]["bands"] == 3
+    bpy.ops.ed.redo()
+    assert bpy.data.worlds["Undo world"]["basis_lighting"]["bands"] == 5
+
+
+def test_add_preview_needs_coefficients(extension):
+    from blender_scene import preview_scene
+    environment_world(load_bundled("forest"), name="Never projected")
+    preview_scene()
+    with pytest.raises(RuntimeError, match="no SH coefficients stored; run Project World Lighting first"):
+        bpy.ops.basis_lighting.add_preview()
+
+
+def test_panel_status_lines(extension):
+    status = __import__("bl_ext.user_default.basis_lighting.ui.status", fromlist=["status_lines"])
+    assert status.status_lines(None) == ["The scene has no World"]
+    world = environment_world(load_bundled("sunset"), name="Status world", strength=2.0)
+    assert status.status_lines(world) == ["Source: sunset.exr (Equirectangular, strength 2)", "Not projected yet"]
+    assert project(bands=3) == {"FINISHED"}
+    lines = status.status_lines(world)
+    assert lines[1] == "Model: SH, 3 bands (9 coefficients), window None"
+    group = world["basis_lighting"]
+    assert lines[2] == (f"Irradiance error: {100 * group['error_rel_rms']:.2f} % RMS, "
+                        f"max {100 * group['error_max_rel']:.1f} %")
+    plain = bpy.data.worlds.new("Plain colour")
+    assert "not an Environment Texture" in status.status_lines(plain)[0]
+
+
+def test_node_group_has_only_what_the_model_needs(extension):
+    from addon import shader_program
+    environment_world(load_bundled("forest"), name="Sizes")
+    fixed = 11  # group in/out, normal selection and normalisation (7), albedo and 1/pi (2)
+    for bands in (3, 4, 5, 9):
+        assert project(bands=bands) == {"FINISHED"}
+        tree = bpy.data.node_groups["Basis Lighting SH"]
+        prog = shader_program.build(bands)
+        assert len(tree.nodes) == fixed + len(prog.ops) + len(prog.terms)
+        assert len(tree.animation_data.drivers) == 3 * len(prog.terms)
+    assert len(shader_program.build(4).terms) == len(shader_program.build(3).terms)

@@ -120,3 +120,36 @@ def test_cycles_white_diffuse_sphere_agrees_with_9_bands(extension, hdris, tmp_p
     # And the test can fail: the same lighting turned 180 degrees is far off.
     flipped = irradiance.evaluate(coefficients(world), n * [-1, -1, 1]) / math.pi
     assert metrics.errors(flipped, cycles)["rel_rms"] > 0.2
+
+
+def test_saved_file_renders_live_with_auto_run_disabled(extension, tmp_path):
+    """Reopen a saved file with Auto Run Python Scripts off: the drivers still read the World."""
+    environment_world(load_bundled("city"), name="Saved world")
+    assert bpy.ops.basis_lighting.project_world(bands=5) == {"FINISHED"}
+    preview_scene()
+    assert bpy.ops.basis_lighting.add_preview() == {"FINISHED"}
+    canary = bpy.data.objects.new("Python canary", None)
+    canary["value"] = 0.0
+    canary.driver_add('["value"]').driver.expression = "__import__('math').pi"  # needs Python
+    bpy.context.scene.collection.objects.link(canary)
+    path = str(tmp_path / "saved.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    prefs = bpy.context.preferences.filepaths
+    try:
+        prefs.use_scripts_auto_execute = False
+        bpy.ops.wm.open_mainfile(filepath=path)
+        assert bpy.app.autoexec_fail  # Python really was blocked for this file
+        world = bpy.context.scene.world
+        assert world.name == "Saved world"
+        bpy.context.scene.eevee.taa_render_samples = 1
+        passes, mask = render(str(tmp_path / "reopened.exr"))
+        check_render(passes, mask, coefficients(world))
+        values = list(world["basis_lighting"]["sh"])
+        values[0:3] = [v * 1.5 for v in values[0:3]]  # brighter mean: the next render follows
+        world["basis_lighting"]["sh"] = values
+        world.update_tag()
+        after, mask2 = render(str(tmp_path / "reopened-edited.exr"))
+        check_render(after, mask & mask2, coefficients(world))
+        assert np.median(after["Combined"][mask & mask2] / passes["Combined"][mask & mask2]) > 1.1
+    finally:
+        prefs.use_scripts_auto_execute = True

@@ -100,3 +100,16 @@ def test_sanitize_reports_and_repairs():
 def test_one_pixel_world_is_constant():
     c = pipeline.project_sh(np.full((1, 1, 3), 2.0, np.float32), bands=3).coeffs
     np.testing.assert_allclose(irradiance.evaluate(c, random_directions(50)), 2 * math.pi, rtol=1e-6)
+
+
+@pytest.mark.parametrize("name, bands, rel_rms", [
+    ("sunset", 3, 0.014), ("forest", 3, 0.025), ("studio", 3, 0.088), ("sunrise", 3, 0.066),
+    ("sunset", 9, 0.001), ("forest", 9, 0.003), ("studio", 9, 0.013), ("sunrise", 9, 0.013)])
+def test_error_estimates_match_design_measurements(hdris, name, bands, rel_rms):
+    # DESIGN.md's table was measured independently on these machines (SH vs brute force).
+    # Its figures carry two digits, so a 5 % band (or 0.0005 absolute at 0.1 %) is their rounding.
+    from conftest import read_exr
+    errors = pipeline.project_sh(read_exr(hdris[name]), bands=bands).errors
+    assert errors["rel_rms"] == pytest.approx(rel_rms, rel=0.05, abs=5e-4)
+    if (name, bands) == ("sunrise", 3):
+        assert errors["min_rel"] < 0  # "goes negative"

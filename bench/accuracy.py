@@ -1,0 +1,42 @@
+"""Irradiance error of SH models on the bundled HDRIs against the brute-force integral.
+
+    make bench            (writes bench/out/accuracy.md)
+"""
+import argparse
+import os
+import sys
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+sys.path.insert(0, os.path.join(ROOT, "tests"))
+
+from addon import pipeline  # noqa: E402
+from conftest import bundled_hdris, read_exr  # noqa: E402
+
+MODELS = [(3, "NONE"), (3, "AUTO"), (5, "NONE"), (9, "NONE")]
+
+
+def main():
+    p = argparse.ArgumentParser()
+    p.add_argument("--out", default=os.path.join(ROOT, "bench", "out"))
+    args = p.parse_args()
+    os.makedirs(args.out, exist_ok=True)
+    head = "| HDRI | " + " | ".join(f"{b} bands{' auto window' if w == 'AUTO' else ''}" for b, w in MODELS)
+    lines = [head + " |", "|---" * (len(MODELS) + 1) + "|"]
+    for name, path in bundled_hdris().items():
+        img = read_exr(path)
+        cells = []
+        for bands, window in MODELS:
+            e = pipeline.project_sh(img, bands=bands, window_kind=window).errors
+            low = f", min {100 * e['min_rel']:.1f} %" if e["min_rel"] < 0 else ""
+            cells.append(f"{100 * e['rel_rms']:.2f} % (max {100 * e['max_rel']:.0f} %{low})")
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+        print(lines[-1], flush=True)
+    note = ("\nRelative RMS irradiance error over 512 equal-area normals (max: worst normal, luminance; "
+            "min: most negative irradiance over the true peak, shown when below zero).\n")
+    with open(os.path.join(args.out, "accuracy.md"), "w") as f:
+        f.write("\n".join(lines) + "\n" + note)
+
+
+if __name__ == "__main__":
+    main()
