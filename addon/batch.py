@@ -15,7 +15,7 @@ import time
 
 import bpy
 
-from . import nodes, storage
+from . import irradiance, nodes, sphere, storage
 
 LAYOUTS = {"latlong": "EQUIRECTANGULAR", "mirrorball": "MIRROR_BALL"}
 
@@ -113,8 +113,8 @@ def render_preview(png_path, size=256):
     for obj in list(scene.objects):
         bpy.data.objects.remove(obj)
     mesh = bpy.data.meshes.new("Preview sphere")
-    sphere = bpy.data.objects.new("Preview sphere", mesh)
-    scene.collection.objects.link(sphere)
+    ball = bpy.data.objects.new("Preview sphere", mesh)
+    scene.collection.objects.link(ball)
     import bmesh
     bm = bmesh.new()
     bmesh.ops.create_uvsphere(bm, u_segments=96, v_segments=48, radius=1.0)
@@ -135,7 +135,10 @@ def render_preview(png_path, size=256):
     r.resolution_percentage = 100
     r.film_transparent = True
     r.image_settings.file_format, r.image_settings.color_mode = "PNG", "RGBA"
-    scene.view_settings.view_transform = "AgX"  # a picture for people: HDR tone-mapped, not clipped
+    # Standard view, exposed so the brightest normal sits just below white: the shading reads.
+    peak = irradiance.evaluate(storage.sh_coefficients(group.to_dict()), sphere.fibonacci(2048)).max() / math.pi
+    scene.view_settings.view_transform, scene.view_settings.look = "Standard", "None"
+    scene.view_settings.exposure = math.log2(0.9 / peak) if peak > 0 else 0.0
     r.filepath = os.path.abspath(png_path)
     bpy.ops.render.render(write_still=True)
 
@@ -155,7 +158,8 @@ def main(argv):
                       f"error {100 * record['error_rel_rms']:.2f} % RMS, {record['timings']['total_s']:.2f} s")
         except (RuntimeError, ValueError, OSError) as err:
             failures.append(path)
-            print(f"[{k}/{len(args.inputs)}] {path}: FAILED: {str(err).strip()}", file=sys.stderr)
+            reason = str(err).strip().removeprefix("Error: ")  # bpy.ops prefixes operator errors
+            print(f"[{k}/{len(args.inputs)}] {path}: FAILED: {reason}", file=sys.stderr)
     print(f"converted {len(args.inputs) - len(failures)} of {len(args.inputs)}"
           + (f"; failed: {', '.join(failures)}" if failures else ""))
     return 1 if failures else 0

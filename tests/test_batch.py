@@ -1,0 +1,47 @@
+"""convert.py as `make demo` runs it: a separate process with the bpy wheel."""
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+
+from addon import pixels, projection
+from conftest import ROOT, read_exr
+
+
+def run_convert(*args, cwd):
+    return subprocess.run([sys.executable, os.path.join(ROOT, "convert.py"), *args], cwd=cwd,
+                          capture_output=True, text=True, timeout=300)
+
+
+def test_demo_conversion_writes_json_and_preview(hdris, tmp_path):
+    out = tmp_path / "demo"
+    result = run_convert("--bands", "3", "--out", str(out), "--render", str(out / "forest.png"),
+                         hdris["forest"], cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert "converted 1 of 1" in result.stdout
+    record = json.loads((out / "forest.json").read_text())
+    assert record["method"] == "SH" and record["bands"] == 3 and record["layout"] == "EQUIRECTANGULAR"
+    assert record["image_size"] == [1024, 512] and len(record["input_sha256"]) == 64
+    img, _ = pixels.sanitize(read_exr(hdris["forest"]))
+    np.testing.assert_allclose(np.reshape(record["sh"], (9, 3)), projection.project_equirect(img, 3),
+                               rtol=1e-5, atol=1e-6)
+    import OpenImageIO as oiio
+    png = np.asarray(oiio.ImageBuf(str(out / "forest.png")).get_pixels(oiio.FLOAT))
+    alpha = png[..., 3]
+    # The sphere covers pi/4 * (2 / 2.2)^2 = 65 % of the frame, lit brighter from the sky (top).
+    assert abs((alpha > 0.5).mean() - 0.649) < 0.02
+    top, bottom = png[40:60, 118:138, :3].mean(), png[196:216, 118:138, :3].mean()
+    assert top > 1.2 * bottom
+
+
+def test_batch_reports_bad_files_and_fails(hdris, tmp_path):
+    empty = tmp_path / "empty.exr"
+    empty.write_bytes(b"")
+    result = run_convert("--out", str(tmp_path), hdris["sunset"], str(empty), str(tmp_path / "nope.hdr"),
+                         cwd=tmp_path)
+    assert result.returncode == 1
+    assert "converted 1 of 3" in result.stdout
+    assert "empty.exr: FAILED" in result.stderr and "nope.hdr: FAILED: file not found" in result.stderr
+    assert (tmp_path / "sunset.json").exists() and not (tmp_path / "empty.json").exists()
