@@ -15,7 +15,7 @@ import time
 
 import bpy
 
-from . import irradiance, nodes, sphere, storage
+from . import irradiance, nodes, sphere, stage, storage
 
 LAYOUTS = {"latlong": "EQUIRECTANGULAR", "mirrorball": "MIRROR_BALL"}
 
@@ -110,29 +110,12 @@ def convert(path, args):
 def render_preview(png_path, size=256):
     """An EEVEE render of a white diffuse unit sphere under the stored basis lighting."""
     scene = bpy.context.scene
-    for obj in list(scene.objects):
-        bpy.data.objects.remove(obj)
-    mesh = bpy.data.meshes.new("Preview sphere")
-    ball = bpy.data.objects.new("Preview sphere", mesh)
-    scene.collection.objects.link(ball)
-    import bmesh
-    bm = bmesh.new()
-    bmesh.ops.create_uvsphere(bm, u_segments=96, v_segments=48, radius=1.0)
-    bm.to_mesh(mesh)
-    bm.free()
-    mesh.shade_smooth()
+    ball = stage.build(scene, size)
     group = scene.world[storage.KEY]
     tree, _ = nodes.ensure_sh_group(scene.world, int(group["bands"]))
-    mesh.materials.append(nodes.ensure_preview_material(tree))
-    cam = bpy.data.objects.new("Preview camera", bpy.data.cameras.new("Preview camera"))
-    cam.data.type, cam.data.ortho_scale = "ORTHO", 2.2
-    cam.location, cam.rotation_euler = (0.0, -5.0, 0.0), (math.pi / 2, 0.0, 0.0)
-    scene.collection.objects.link(cam)
-    scene.camera = cam
+    ball.data.materials.append(nodes.ensure_preview_material(tree))
     r = scene.render
     r.engine = "BLENDER_EEVEE"
-    r.resolution_x = r.resolution_y = size
-    r.resolution_percentage = 100
     r.film_transparent = True
     r.image_settings.file_format, r.image_settings.color_mode = "PNG", "RGBA"
     # Standard view, exposed so the brightest normal sits just below white: the shading reads.

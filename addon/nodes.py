@@ -127,10 +127,6 @@ def ensure_sh_group(world, bands):
     return tree, True
 
 
-def node_count(tree):
-    return len(tree.nodes)
-
-
 def revalidate(tree):
     """Clears the invalid flag drivers get when evaluated before their property existed."""
     if tree.animation_data:

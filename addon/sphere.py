@@ -33,13 +33,6 @@ def equirect_grid(height, width):
     return dirs, np.repeat(band[:, None] * (2.0 * math.pi / width), width, axis=1)
 
 
-def direction_to_equirect(d):
-    """(u, v) in [0, 1] with v = 0 at the bottom, for unit directions (..., 3)."""
-    u = 0.5 - np.arctan2(d[..., 1], d[..., 0]) / (2.0 * math.pi)
-    v = 0.5 + np.arcsin(np.clip(d[..., 2], -1.0, 1.0)) / math.pi
-    return u, v
-
-
 def _disk_to_direction(x, z):
     c = np.sqrt(np.clip(1.0 - x * x - z * z, 0.0, None))
     return np.stack([2.0 * c * x, 1.0 - 2.0 * c * c, 2.0 * c * z], axis=-1)

@@ -99,7 +99,7 @@ def _image_pixels(image, notes):
         if not os.path.isfile(path):
             raise WorldError(f"Image '{image.name}': file not found: {path}")
     width, height = image.size
-    if width == 0 or height == 0 or not image.has_data and not image.pixels:
+    if width == 0 or height == 0:  # Blender could not decode it
         raise WorldError(f"Image '{image.name}' could not be loaded (unreadable or truncated file?)")
     buf = np.empty(width * height * image.channels, np.float32)
     image.pixels.foreach_get(buf)

@@ -54,5 +54,5 @@ class BASISLIGHT_OT_project_world(bpy.types.Operator):
             self.report({"WARNING"}, note)
         action = "built" if rebuilt else "kept"
         self.report({"INFO"}, summary(group, result.timings["total_s"])
-                    + f"; node group '{tree.name}' {action} ({nodes.node_count(tree)} nodes)")
+                    + f"; node group '{tree.name}' {action} ({len(tree.nodes)} nodes)")
         return {"FINISHED"}

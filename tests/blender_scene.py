@@ -52,22 +52,11 @@ def load_bundled(name):
 
 
 def preview_scene(size=96):
-    """Only a smooth unit sphere, selected, and an orthographic camera looking along +Y."""
+    """The extension's preview stage, set up to render exact linear values and normals."""
+    from addon import stage
     scene = bpy.context.scene
-    for obj in list(scene.objects):
-        bpy.data.objects.remove(obj)
-    bpy.ops.mesh.primitive_uv_sphere_add(segments=96, ring_count=48, radius=1.0)
-    sphere = bpy.context.active_object
-    bpy.ops.object.shade_smooth()
-    sphere.select_set(True)
-    cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
-    cam.data.type, cam.data.ortho_scale = "ORTHO", 2.2
-    cam.location, cam.rotation_euler = (0, -5, 0), (np.pi / 2, 0, 0)
-    scene.collection.objects.link(cam)
-    scene.camera = cam
+    sphere = stage.build(scene, size)
     r = scene.render
-    r.resolution_x = r.resolution_y = size
-    r.resolution_percentage = 100
     r.filter_size = 0.0
     scene.view_settings.view_transform = "Standard"
     scene.view_settings.look = "None"
