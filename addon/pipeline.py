@@ -5,7 +5,7 @@ import time
 
 import numpy as np
 
-from . import irradiance, metrics, pixels as px, projection, rotation, sh, sphere, window
+from . import cubemap, haar, irradiance, metrics, pixels as px, projection, rotation, sh, sphere, window
 
 ESTIMATE_PIXELS = 1 << 16  # the image is coarsened to about this many pixels for the estimate
 ESTIMATE_NORMALS = 512
@@ -40,14 +40,16 @@ def coarsen(directions, values, weights, factor):
     return d, mean(v), total
 
 
-def estimate_errors(rgb, layout, coeffs):
-    """Irradiance error of the model against the brute-force integral of the (coarsened) image."""
+def estimate_errors(rgb, layout, model, image_from_world=None):
+    """Irradiance error of model(normals) -> E against the brute-force integral of the
+    (coarsened) image, in world axes when image_from_world is given."""
     dirs, weights = sphere.grid(layout, *rgb.shape[:2])
     factor = math.ceil(math.sqrt(rgb.shape[0] * rgb.shape[1] / ESTIMATE_PIXELS))
     dirs, values, weights = coarsen(dirs, rgb, weights, factor)
+    if image_from_world is not None:
+        dirs = dirs @ np.asarray(image_from_world)
     normals = sphere.fibonacci(ESTIMATE_NORMALS)
-    reference = irradiance.brute_force(dirs, values, weights, normals)
-    return metrics.errors(irradiance.evaluate(coeffs, normals), reference)
+    return metrics.errors(model(normals), irradiance.brute_force(dirs, values, weights, normals))
 
 
 def project_sh(pixels, layout="EQUIRECTANGULAR", bands=3, window_kind="NONE", strength=1.0,
@@ -69,10 +71,52 @@ def project_sh(pixels, layout="EQUIRECTANGULAR", bands=3, window_kind="NONE", st
     else:
         band_weights = window.weights(window_kind, bands)
     coeffs = window.apply(coeffs, band_weights)
-    errors = estimate_errors(rgb, layout, coeffs)  # in image axes: rotation and scale keep it
+    # In image axes: the exact rotation and the scale leave the relative error as it is.
+    errors = estimate_errors(rgb, layout, lambda n: irradiance.evaluate(coeffs, n))
     t3 = time.perf_counter()
     if image_from_world is not None and not np.allclose(image_from_world, np.eye(3)):
         coeffs = rotation.rotate(coeffs, image_from_world)
     timings = {"sanitize_s": t1 - t0, "project_s": t2 - t1, "estimate_s": t3 - t2,
                "total_s": time.perf_counter() - t0}
     return SHResult(coeffs * strength, bands, window_kind, band_weights, errors, timings, notes)
+
+
+HAAR_DEFAULT_TERMS = 128  # irradiance rule: 0.2-0.8 % RMS on all eight bundled HDRIs (tests/test_haar.py)
+
+
+@dataclass
+class HaarResult:
+    index: np.ndarray  # (k,) kept coefficient indices, face * N^2 + row * N + column
+    rgb: np.ndarray  # (k, 3) their values, world axes, strength applied
+    face_size: int
+    rule: str
+    errors: dict
+    timings: dict
+    notes: list = field(default_factory=list)
+
+
+def project_haar(pixels, layout="EQUIRECTANGULAR", terms=HAAR_DEFAULT_TERMS, face_size=64,
+                 rule="IRRADIANCE", strength=1.0, image_from_world=None, name="image"):
+    """Resamples the image into a world-axis cube map and keeps its `terms` most important Haar
+    terms. Haar does not rotate exactly, so the Mapping rotation is applied while resampling."""
+    cubemap.check_face_size(face_size)
+    if not 16 <= face_size <= 256:
+        raise ValueError(f"face_size must be between 16 and 256, got {face_size}")
+    if terms < 1:
+        raise ValueError(f"terms must be at least 1, got {terms}")
+    t0 = time.perf_counter()
+    rgb, notes = px.sanitize(pixels, name)
+    if layout == "EQUIRECTANGULAR":
+        cube = cubemap.from_equirect(rgb, face_size, image_from_world)
+    else:
+        dirs, weights = sphere.grid(layout, *rgb.shape[:2])
+        if image_from_world is not None:
+            dirs = dirs @ np.asarray(image_from_world)
+        cube = cubemap.from_grid(rgb, dirs, weights, face_size)
+    index, kept = haar.select(haar.analyse(cube), terms, rule)
+    t1 = time.perf_counter()
+    errors = estimate_errors(rgb, layout, lambda n: haar.irradiance_of(index, kept, face_size, n),
+                             image_from_world)
+    timings = {"project_s": t1 - t0, "estimate_s": time.perf_counter() - t1,
+               "total_s": time.perf_counter() - t0}
+    return HaarResult(index, kept * strength, face_size, rule, errors, timings, notes)

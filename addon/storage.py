@@ -32,6 +32,36 @@ def sh_group(result, source=""):
     }
 
 
+def haar_group(result, source=""):
+    """Plain dict for a Haar result (pipeline.HaarResult)."""
+    return {
+        "format_version": FORMAT_VERSION,
+        "method": "HAAR",
+        "face_size": int(result.face_size),
+        "haar_index": [int(i) for i in result.index],
+        "haar_rgb": [float(v) for v in np.asarray(result.rgb).reshape(-1)],
+        "rule": result.rule,
+        "error_rel_rms": result.errors["rel_rms"],
+        "error_max_rel": result.errors["max_rel"],
+        "error_min_rel": result.errors["min_rel"],
+        "project_time_s": result.timings["total_s"],
+        "source": source,
+    }
+
+
+def haar_terms(group):
+    """(face_size, index (k,), rgb (k, 3)) from a stored group, checked for consistency."""
+    if group is None or group.get("method") != "HAAR":
+        raise StorageError("no Haar coefficients stored")
+    n = int(group.get("face_size", 0))
+    index = np.asarray(list(group.get("haar_index", [])), dtype=np.int64)
+    rgb = np.asarray(list(group.get("haar_rgb", [])), dtype=np.float64)
+    if n < 1 or n & (n - 1) or rgb.size != 3 * index.size or ((index < 0) | (index >= 6 * n * n)).any():
+        raise StorageError(f"stored Haar terms are inconsistent: face_size {n}, {index.size} indices, "
+                           f"{rgb.size} values")
+    return n, index, rgb.reshape(-1, 3)
+
+
 def sh_coefficients(group):
     """(n*n, 3) float64 coefficients from a stored group, checked against its band count."""
     if group is None or group.get("method") != "SH":

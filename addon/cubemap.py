@@ -1,0 +1,116 @@
+"""Cube maps in Blender's axes: face order, texel directions, exact solid angles, resampling.
+
+Faces in storage order, each seen from the centre with its texel (row i, column j) at face
+coordinates a = -1 + (2j+1)/N (left to right), b = 1 - (2i+1)/N (top to bottom), direction
+forward + a * right + b * up, normalised:
+
+    face   forward   right   up
+    0 +X   +X        -Y      +Z
+    1 -X   -X        +Y      +Z
+    2 +Y   +Y        +X      +Z
+    3 -Y   -Y        -X      +Z
+    4 +Z   +Z        +Y      +X
+    5 -Z   -Z        -Y      +X
+"""
+import math
+
+import numpy as np
+
+from . import sphere
+
+FACES = np.array([  # forward, right, up
+    [[1, 0, 0], [0, -1, 0], [0, 0, 1]],
+    [[-1, 0, 0], [0, 1, 0], [0, 0, 1]],
+    [[0, 1, 0], [1, 0, 0], [0, 0, 1]],
+    [[0, -1, 0], [-1, 0, 0], [0, 0, 1]],
+    [[0, 0, 1], [0, 1, 0], [1, 0, 0]],
+    [[0, 0, -1], [0, -1, 0], [1, 0, 0]],
+], dtype=np.float64)
+
+
+def check_face_size(n):
+    if n < 1 or n & (n - 1):
+        raise ValueError(f"face_size must be a power of two, got {n}")
+
+
+def _centres(n):
+    return -1.0 + (2.0 * np.arange(n) + 1.0) / n
+
+
+def directions(n):
+    """Unit directions of every texel, (6, N, N, 3)."""
+    a = _centres(n)[None, :]
+    b = -_centres(n)[:, None]
+    d = (FACES[:, None, None, 0] + a[None, ..., None] * FACES[:, None, None, 1]
+         + b[None, ..., None] * FACES[:, None, None, 2])
+    return d / np.linalg.norm(d, axis=-1, keepdims=True)
+
+
+def solid_angles(n):
+    """Exact texel solid angles (N, N), the same on every face; they sum to 4pi over six faces."""
+    edges = np.linspace(-1.0, 1.0, n + 1)
+    x, y = np.meshgrid(edges, edges)
+    corner = np.arctan2(x * y, np.sqrt(x * x + y * y + 1.0))
+    return corner[1:, 1:] - corner[1:, :-1] - corner[:-1, 1:] + corner[:-1, :-1]
+
+
+def texel_of(d, n):
+    """(face, row, column) of the texel holding each unit direction (..., 3)."""
+    axis = np.argmax(np.abs(d), axis=-1)
+    sign = np.take_along_axis(d, axis[..., None], -1)[..., 0] < 0
+    face = 2 * axis + sign
+    basis = FACES[face]  # (..., 3, 3): forward, right, up
+    depth = np.einsum("...k,...k->...", d, basis[..., 0, :])
+    a = np.einsum("...k,...k->...", d, basis[..., 1, :]) / depth
+    b = np.einsum("...k,...k->...", d, basis[..., 2, :]) / depth
+    col = np.clip(((a + 1.0) * 0.5 * n).astype(np.int64), 0, n - 1)
+    row = np.clip(((1.0 - b) * 0.5 * n).astype(np.int64), 0, n - 1)
+    return face, row, col
+
+
+def _splat(out, rgb, dirs, weights, n):
+    """Adds each sample's energy (L * dOmega) to the texel holding its direction."""
+    face, row, col = texel_of(dirs.reshape(-1, 3), n)
+    flat = (face * n + row) * n + col
+    energy = rgb.reshape(-1, 3).astype(np.float64) * weights.reshape(-1, 1)
+    for c in range(3):
+        out[:, c] += np.bincount(flat, weights=energy[:, c], minlength=len(out))
+
+
+def from_grid(rgb, grid_dirs, grid_weights, n):
+    """Cube map (6, N, N, 3) of radiance samples (directions in the cube's axes): each texel's
+    energy over its solid angle.
+
+    Energy is conserved exactly, so a one-pixel sun keeps all of it, and every source sample
+    under a texel is averaged into it rather than point-sampled.
+    """
+    check_face_size(n)
+    out = np.zeros((6 * n * n, 3))
+    _splat(out, rgb, grid_dirs, grid_weights, n)
+    return out.reshape(6, n, n, 3) / solid_angles(n)[None, ..., None]
+
+
+def from_equirect(rgb, n, image_from_world=None, per_texel=8, chunk=1 << 20):
+    """Cube map (6, N, N, 3), in world axes, of an equirect image.
+
+    image_from_world: M with image direction = M @ world direction (the Mapping rotation).
+    Source pixels are split until about `per_texel` pieces span a texel, so texel coverage
+    follows the texel's true outline; rows go in chunks to bound memory.
+    """
+    check_face_size(n)
+    height, width = rgb.shape[:2]
+    split = max(1, math.ceil(per_texel * (math.pi / height) / ((math.pi / 2) / n)))
+    z, band = sphere.equirect_rows(height * split)
+    phi = sphere.equirect_phi(width * split)
+    weight = band * (2.0 * math.pi / (width * split))
+    out = np.zeros((6 * n * n, 3))
+    step = max(1, chunk // (width * split))
+    for start in range(0, height * split, step):
+        rows = slice(start, start + step)
+        s = np.sqrt(1.0 - z[rows] ** 2)[:, None]
+        dirs = np.stack(np.broadcast_arrays(s * np.cos(phi), s * np.sin(phi), z[rows, None]), -1)
+        if image_from_world is not None:
+            dirs = dirs @ np.asarray(image_from_world)  # world direction M^T w, as rows
+        src = np.repeat(rgb[np.arange(height * split)[rows] // split, :, :3], split, axis=1)
+        _splat(out, src, dirs, np.broadcast_to(weight[rows, None], dirs.shape[:2]), n)
+    return out.reshape(6, n, n, 3) / solid_angles(n)[None, ..., None]
