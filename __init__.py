@@ -1,7 +1,8 @@
-"""Basis Lighting: spherical-harmonics previews of the world's HDR lighting."""
+"""Basis Lighting: spherical-harmonics and Haar-wavelet previews of the world's HDR lighting."""
 import bpy
 
 from . import operators, ui
+from .addon import live
 
 _classes = ui.classes + operators.classes
 
@@ -10,9 +11,11 @@ def register():
     for cls in _classes:
         bpy.utils.register_class(cls)
     ui.register_properties()
+    live.register()
 
 
 def unregister():
+    live.unregister()
     ui.unregister_properties()
     for cls in reversed(_classes):
         bpy.utils.unregister_class(cls)

@@ -127,3 +127,10 @@ def irradiance_of(index, rgb, n, normals):
     radiance = synthesise(index, rgb, n)
     weights = np.broadcast_to(cubemap.solid_angles(n), (6, n, n))
     return irradiance.brute_force(cubemap.directions(n), radiance, weights, normals)
+
+
+def irradiance_map(index, rgb, n, height, width):
+    """Lat-long irradiance (H, W, 3) of the kept terms at pixel-centre normals, top row first:
+    the texture the EEVEE node group samples by normal (bilinear, exact at pixel centres)."""
+    dirs, _ = sphere.equirect_grid(height, width)
+    return irradiance_of(index, rgb, n, dirs.reshape(-1, 3)).reshape(height, width, 3)

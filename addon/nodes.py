@@ -1,18 +1,31 @@
-"""The "Basis Lighting SH" node group and the preview material.
+"""The "Basis Lighting SH" and "Basis Lighting Haar" node groups and the preview material.
 
-The group evaluates shader_program.build(bands) with Math nodes. Its coefficients are read live
-from world["basis_lighting"]["sh"] by drivers with simple expressions (v*k), which Blender
+SH: the group evaluates shader_program.build(bands) with Math nodes. Its coefficients are read
+live from world["basis_lighting"]["sh"] by drivers with simple expressions (v*k), which Blender
 evaluates without Python, so they work with Auto Run Python Scripts disabled and need no
 handler: editing a stored coefficient changes the next render.
+
+Haar: a term's irradiance has no closed form, so nodes cannot evaluate it cheaply. Instead a
+128 x 128 float lat-long irradiance map is computed from the stored terms (inverse Haar, then a
+brute-force cosine sum: 1.4 s at face size 64) and sampled by normal through an Environment
+Texture node. sync_haar_maps() recomputes a map whenever its world's terms change; the extension calls
+it before every render and after depsgraph updates.
 """
+import hashlib
 import math
 
 import bpy
+import numpy as np
 
-from . import shader_program
+from . import haar, properties, shader_program, storage
 from .storage import KEY
 
 SH_GROUP = "Basis Lighting SH"
+HAAR_GROUP = "Basis Lighting Haar"
+# (width, height): twice 2:1's rows, because irradiance bends most with elevation. Bilinear error
+# at k = 128: forest 0.45 %, city 0.95 %, studio 1.7 % at the worst normal (p99 0.14-0.7 %);
+# 128 x 64 gave up to 1.4-2.5 % for 0.6 s, 256 x 128 up to 0.4-1.7 % for 2.9 s.
+HAAR_MAP_SIZE = (128, 128)
 PREVIEW_MATERIAL = "Basis Lighting Preview"
 _TAG = "basis_lighting_model"  # on the node tree: (world, bands) it was built for
 
@@ -43,7 +56,8 @@ def _interface(tree):
     tree.interface.new_socket("Diffuse", in_out="OUTPUT", socket_type="NodeSocketColor")
 
 
-def _build(tree, world, bands):
+def _start(tree):
+    """Clears the group and builds its inputs: (group input, group output, unit normal socket)."""
     tree.nodes.clear()
     tree.animation_data_clear()
     _interface(tree)
@@ -60,7 +74,6 @@ def _build(tree, world, bands):
     unset.operation = "LESS_THAN"
     unset.inputs[1].default_value = 1e-6
     geometry = nodes.new("ShaderNodeNewGeometry")
-    separate = nodes.new("ShaderNodeSeparateXYZ")
     links.new(inp.outputs["Normal"], length.inputs[0])
     links.new(length.outputs["Value"], unset.inputs[0])
     links.new(geometry.outputs["Normal"], use_geometry.inputs[0])
@@ -68,9 +81,33 @@ def _build(tree, world, bands):
     links.new(inp.outputs["Normal"], pick.inputs[0])
     links.new(use_geometry.outputs["Vector"], pick.inputs[1])
     links.new(pick.outputs["Vector"], normalize.inputs[0])
-    links.new(normalize.outputs["Vector"], separate.inputs[0])
-    for x, node in enumerate((length, unset, geometry, use_geometry, pick, normalize, separate)):
+    for x, node in enumerate((length, unset, geometry, use_geometry, pick, normalize)):
         node.location = (-600 + 130 * x, 200 if node is geometry else 0)
+    return inp, out, normalize.outputs["Vector"]
+
+
+def _finish(tree, inp, out, irradiance):
+    """Irradiance and Diffuse = albedo * E / pi outputs."""
+    nodes, links = tree.nodes, tree.links
+    diffuse = nodes.new("ShaderNodeVectorMath")
+    diffuse.operation = "MULTIPLY"
+    per_pi = nodes.new("ShaderNodeVectorMath")
+    per_pi.operation = "SCALE"
+    per_pi.inputs["Scale"].default_value = 1.0 / math.pi
+    links.new(irradiance, diffuse.inputs[0])
+    links.new(inp.outputs["Albedo"], diffuse.inputs[1])
+    links.new(diffuse.outputs["Vector"], per_pi.inputs[0])
+    links.new(irradiance, out.inputs["Irradiance"])
+    links.new(per_pi.outputs["Vector"], out.inputs["Diffuse"])
+    out.location = (3200, 0)
+
+
+def _build(tree, world, bands):
+    inp, out, normal = _start(tree)
+    nodes, links = tree.nodes, tree.links
+    separate = nodes.new("ShaderNodeSeparateXYZ")
+    separate.location = (180, 0)
+    links.new(normal, separate.inputs[0])
     value = {"x": separate.outputs["X"], "y": separate.outputs["Y"], "z": separate.outputs["Z"]}
 
     prog = shader_program.build(bands)
@@ -101,29 +138,91 @@ def _build(tree, world, bands):
             _drive(coeff, channel, world, index, k)
         acc = node.outputs["Vector"]
 
-    diffuse = nodes.new("ShaderNodeVectorMath")
-    diffuse.operation = "MULTIPLY"
-    per_pi = nodes.new("ShaderNodeVectorMath")
-    per_pi.operation = "SCALE"
-    per_pi.inputs["Scale"].default_value = 1.0 / math.pi
-    links.new(acc, diffuse.inputs[0])
-    links.new(inp.outputs["Albedo"], diffuse.inputs[1])
-    links.new(diffuse.outputs["Vector"], per_pi.inputs[0])
-    links.new(acc, out.inputs["Irradiance"])
-    links.new(per_pi.outputs["Vector"], out.inputs["Diffuse"])
-    out.location = (3200, 0)
+    _finish(tree, inp, out, acc)
     tree[_TAG] = {"world": world, "bands": bands}
+
+
+def _group(name):
+    tree = bpy.data.node_groups.get(name)
+    if tree is None or tree.bl_idname != "ShaderNodeTree":
+        tree = bpy.data.node_groups.new(name, "ShaderNodeTree")
+    return tree
 
 
 def ensure_sh_group(world, bands):
     """The group for this world and band count: (tree, rebuilt). Kept as is when it matches."""
-    tree = bpy.data.node_groups.get(SH_GROUP)
-    if tree is None or tree.bl_idname != "ShaderNodeTree":
-        tree = bpy.data.node_groups.new(SH_GROUP, "ShaderNodeTree")
+    tree = _group(SH_GROUP)
     tag = tree.get(_TAG)
     if tag is not None and tag.get("world") == world and tag.get("bands") == bands and len(tree.nodes):
         return tree, False
     _build(tree, world, bands)
+    return tree, True
+
+
+def _map_name(world):
+    return f"Basis Lighting Haar irradiance ({world.name})"
+
+
+def haar_map(world):
+    """The world's irradiance map image, created (empty) if missing."""
+    image = next((im for im in bpy.data.images if im.get(_TAG) == world), None)
+    if image is None:
+        image = bpy.data.images.new(_map_name(world), *HAAR_MAP_SIZE, alpha=False, float_buffer=True)
+        image.colorspace_settings.name = "Non-Color"  # irradiance values, no colour transform
+        image.use_half_precision = False
+        image[_TAG] = world
+    return image
+
+
+def _terms_hash(face_size, index, rgb):
+    h = hashlib.sha1(np.int64(face_size).tobytes())
+    h.update(np.ascontiguousarray(index, dtype=np.int64).tobytes())
+    h.update(np.ascontiguousarray(rgb, dtype=np.float64).tobytes())
+    return h.hexdigest()
+
+
+def sync_haar_map(world):
+    """Recomputes the world's irradiance map if its stored terms changed; True if it did."""
+    n, index, rgb = storage.haar_terms(properties.read(world))
+    image = haar_map(world)
+    digest = _terms_hash(n, index, rgb)
+    if image.get("basis_lighting_hash") == digest and image.has_data:
+        return False
+    width, height = image.size
+    e = haar.irradiance_map(index, rgb, n, height, width)[::-1]  # Blender's rows run bottom first
+    rgba = np.concatenate([e, np.ones(e.shape[:2] + (1,))], axis=-1).astype(np.float32)
+    image.pixels.foreach_set(rgba.ravel())
+    image.pack()  # generated pixels are otherwise lost on save
+    image["basis_lighting_hash"] = digest
+    image.update()
+    return True
+
+
+def sync_haar_maps():
+    """Brings every world's Haar irradiance map up to date with its stored terms."""
+    for world in bpy.data.worlds:
+        group = world.get(KEY)
+        if group is not None and group.get("method") == "HAAR":
+            try:
+                sync_haar_map(world)
+            except storage.StorageError:
+                pass  # inconsistent terms: keep the last good map; the panel reports it
+
+
+def ensure_haar_group(world):
+    """The Haar group sampling this world's irradiance map: (tree, rebuilt)."""
+    tree = _group(HAAR_GROUP)
+    image = haar_map(world)
+    tag = tree.get(_TAG)
+    if tag is not None and tag.get("world") == world and len(tree.nodes):
+        return tree, False
+    inp, out, normal = _start(tree)
+    env = tree.nodes.new("ShaderNodeTexEnvironment")
+    env.image, env.interpolation, env.projection = image, "Linear", "EQUIRECTANGULAR"
+    env.location = (250, 0)
+    tree.links.new(normal, env.inputs["Vector"])
+    _finish(tree, inp, out, env.outputs["Color"])
+    tree[_TAG] = {"world": world, "method": "HAAR"}
     return tree, True
 
 

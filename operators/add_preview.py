@@ -3,6 +3,15 @@ import bpy
 from ..addon import nodes, properties, sh, storage
 
 
+def model_group(world):
+    """The node group of the world's stored model, or a StorageError saying nothing is stored."""
+    group = properties.read(world)
+    if group is not None and group.get("method") == "HAAR":
+        storage.haar_terms(group)
+        return nodes.ensure_haar_group(world)[0]
+    return nodes.ensure_sh_group(world, sh.bands_of(len(storage.sh_coefficients(group))))[0]
+
+
 class BASISLIGHT_OT_add_preview(bpy.types.Operator):
     """Give the selected meshes a material that shows the stored basis lighting (albedo * E / pi)"""
 
@@ -20,11 +29,10 @@ class BASISLIGHT_OT_add_preview(bpy.types.Operator):
     def execute(self, context):
         world = context.scene.world
         try:
-            bands = sh.bands_of(len(storage.sh_coefficients(properties.read(world))))
+            tree = model_group(world)
         except storage.StorageError as err:
             self.report({"ERROR"}, f"World '{getattr(world, 'name', '')}': {err}; run Project World Lighting first")
             return {"CANCELLED"}
-        tree, _ = nodes.ensure_sh_group(world, bands)
         mat = nodes.ensure_preview_material(tree)
         meshes = [o for o in context.selected_objects if o.type == "MESH"]
         for obj in meshes:

@@ -3,18 +3,32 @@ from bpy.props import EnumProperty, IntProperty
 
 from ..addon import nodes, pipeline, pixels, properties, storage, world as world_io
 
+METHOD_ITEMS = [
+    ("SH", "Spherical Harmonics", "Real SH of any band count: smooth, rotates exactly"),
+    ("HAAR", "Haar Wavelets", "The k most important Haar terms of a cube map: local detail"),
+]
 WINDOW_ITEMS = [
     ("NONE", "None", "Plain truncation: the most accurate, but rings (goes negative) near suns"),
     ("HANN", "Hann", "Hann window over the band count: smooth, loses detail"),
     ("LANCZOS", "Lanczos", "Lanczos (sinc) window over the band count"),
     ("AUTO", "Auto", "The weakest window that keeps irradiance non-negative everywhere"),
 ]
+RULE_ITEMS = [
+    ("IRRADIANCE", "Irradiance", "Rank terms by their share of diffuse irradiance (survives suns)"),
+    ("AREA", "Area", "Rank by magnitude times support area (Ng et al. 2003)"),
+    ("MAGNITUDE", "Magnitude", "Rank by magnitude: keeps a sun's fine details, drops the mean"),
+]
+FACE_ITEMS = [(str(n), str(n), f"6 x {n} x {n} cube map") for n in (16, 32, 64, 128, 256)]
 
 
-def summary(group, seconds):
-    return (f"SH {group['bands']} bands ({group['bands'] ** 2} coefficients) in {seconds:.2f} s; "
-            f"irradiance error {100 * group['error_rel_rms']:.2f} % RMS, "
-            f"max {100 * group['error_max_rel']:.1f} %, lowest {100 * group['error_min_rel']:.1f} %")
+def summary(group):
+    errors = (f"irradiance error {100 * group['error_rel_rms']:.2f} % RMS, max {100 * group['error_max_rel']:.1f} %, "
+              f"lowest {100 * group['error_min_rel']:.1f} %")
+    if group["method"] == "HAAR":
+        model = f"Haar {len(group['haar_index'])} terms on a 6x{group['face_size']}x{group['face_size']} cube"
+    else:
+        model = f"SH {group['bands']} bands ({group['bands'] ** 2} coefficients)"
+    return f"{model} in {group['project_time_s']:.2f} s; {errors}"
 
 
 class BASISLIGHT_OT_project_world(bpy.types.Operator):
@@ -24,11 +38,14 @@ class BASISLIGHT_OT_project_world(bpy.types.Operator):
     bl_label = "Project World Lighting"
     bl_options = {"REGISTER", "UNDO"}
 
-    method: EnumProperty(name="Method", items=[("SH", "Spherical Harmonics", "Real SH of any band count")],
-                         default="SH")
+    method: EnumProperty(name="Method", items=METHOD_ITEMS, default="SH")
     bands: IntProperty(name="Bands", description="SH bands n (n*n coefficients; 3 = the classic 9)",
                        default=3, min=1, max=64)
     window: EnumProperty(name="Window", items=WINDOW_ITEMS, default="NONE")
+    terms: IntProperty(name="Terms", description="Haar terms k to keep", default=pipeline.HAAR_DEFAULT_TERMS,
+                       min=1, max=6 * 256 * 256)
+    face_size: EnumProperty(name="Face Size", items=FACE_ITEMS, default="64")
+    rule: EnumProperty(name="Rule", items=RULE_ITEMS, default="IRRADIANCE")
 
     @classmethod
     def poll(cls, context):
@@ -37,22 +54,33 @@ class BASISLIGHT_OT_project_world(bpy.types.Operator):
             return False
         return True
 
+    def _project(self, light):
+        if self.method == "HAAR":
+            result = pipeline.project_haar(light.pixels, light.layout, self.terms, int(self.face_size), self.rule,
+                                           light.strength, light.image_from_world, light.image_name)
+            return result, storage.haar_group(result, source=light.image_name)
+        result = pipeline.project_sh(light.pixels, light.layout, self.bands, self.window,
+                                     light.strength, light.image_from_world, light.image_name)
+        return result, storage.sh_group(result, source=light.image_name)
+
     def execute(self, context):
         world = context.scene.world
         try:
             light = world_io.read_world(world)
-            result = pipeline.project_sh(light.pixels, light.layout, self.bands, self.window,
-                                         light.strength, light.image_from_world, light.image_name)
+            result, group = self._project(light)
         except (world_io.WorldError, pixels.ImageError, ValueError) as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
-        group = storage.sh_group(result, source=light.image_name)
-        tree, rebuilt = nodes.ensure_sh_group(world, self.bands)
-        properties.write(world, group)
-        nodes.revalidate(tree)
+        if self.method == "HAAR":
+            tree, rebuilt = nodes.ensure_haar_group(world)
+            properties.write(world, group)
+            nodes.sync_haar_map(world)
+        else:
+            tree, rebuilt = nodes.ensure_sh_group(world, self.bands)
+            properties.write(world, group)
+            nodes.revalidate(tree)
         for note in light.notes + result.notes:
             self.report({"WARNING"}, note)
         action = "built" if rebuilt else "kept"
-        self.report({"INFO"}, summary(group, result.timings["total_s"])
-                    + f"; node group '{tree.name}' {action} ({len(tree.nodes)} nodes)")
+        self.report({"INFO"}, summary(group) + f"; node group '{tree.name}' {action} ({len(tree.nodes)} nodes)")
         return {"FINISHED"}

@@ -12,9 +12,11 @@ def registered_names():
     return {name for base, names in EXPECTED.items() for name in names if base.bl_rna_get_subclass_py(name)}
 
 
-def handler_counts():
-    return {name: len(getattr(bpy.app.handlers, name)) for name in dir(bpy.app.handlers)
-            if isinstance(getattr(bpy.app.handlers, name), list)}
+def our_handlers():
+    """(handler list, function) pairs whose function comes from the extension."""
+    return [(name, fn.__module__) for name in dir(bpy.app.handlers)
+            if isinstance(getattr(bpy.app.handlers, name), list)
+            for fn in getattr(bpy.app.handlers, name) if getattr(fn, "__module__", "").startswith(MODULE)]
 
 
 def test_installed_and_enabled(extension):
@@ -24,12 +26,13 @@ def test_installed_and_enabled(extension):
 
 
 def test_unregister_leaves_nothing_and_register_again(extension):
-    handlers = handler_counts()
+    handlers = our_handlers()
+    assert sorted(h for h, _ in handlers) == ["depsgraph_update_post", "render_pre"]  # Haar map sync
     bpy.ops.preferences.addon_disable(module=MODULE)
     assert registered_names() == set()
     assert not hasattr(bpy.types.Scene, "basis_lighting_settings")
     assert "project_world" not in dir(bpy.ops.basis_lighting)
-    assert handler_counts() == handlers
+    assert our_handlers() == []
     bpy.ops.preferences.addon_enable(module=MODULE)
     assert len(registered_names()) == 4 and hasattr(bpy.types.Scene, "basis_lighting_settings")
-    assert handler_counts() == handlers
+    assert our_handlers() == handlers

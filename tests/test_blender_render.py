@@ -14,17 +14,17 @@ def unit(v):
     return v / np.linalg.norm(v, axis=-1, keepdims=True)
 
 
-def fp16_normal_budget(c, normals):
-    """How far E/pi can move when each normal component is off by half a float16 step.
+def fp16_normal_budget(model, normals):
+    """How far model(normals) can move when each normal component is off by half a float16 step.
 
     EEVEE stores its Normal pass as half floats (spacing 2^-12 near 0.5, seen in the pass), so
     the normals we reconstruct at are only that exact; the shader itself saw exact normals.
     """
-    e0 = irradiance.evaluate(c, unit(normals)) / math.pi
+    e0 = model(unit(normals))
     half_ulp = np.spacing(np.abs(normals).astype(np.float16)).astype(np.float64) / 2
     h = 1e-4
-    return sum(np.abs(irradiance.evaluate(c, unit(normals + h * np.eye(3)[k])) / math.pi - e0) / h
-               * half_ulp[:, k : k + 1] for k in range(3))
+    return sum(np.abs(model(unit(normals + h * np.eye(3)[k])) - e0) / h * half_ulp[:, k : k + 1]
+               for k in range(3))
 
 
 @pytest.fixture(scope="module")
@@ -44,7 +44,8 @@ def check_render(passes, mask, c):
     diff = np.abs(passes["Combined"][mask] - predicted)
     assert mask.sum() > 5000  # the sphere fills most of the 96 x 96 frame
     # 0.1 % of the value, plus what the half-float Normal pass hides (at most ~0.1 % here).
-    excess = diff - 1e-3 * np.abs(predicted) - fp16_normal_budget(c, n)
+    budget = fp16_normal_budget(lambda v: irradiance.evaluate(c, v) / math.pi, n)
+    excess = diff - 1e-3 * np.abs(predicted) - budget
     assert (excess <= 0).all()
     assert np.median(diff / predicted) < 5e-4
 

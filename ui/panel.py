@@ -1,11 +1,17 @@
 import bpy
 from bpy.props import EnumProperty, IntProperty
 
-from ..operators.project_world import WINDOW_ITEMS
+from ..addon.pipeline import HAAR_DEFAULT_TERMS
+from ..operators.project_world import FACE_ITEMS, METHOD_ITEMS, RULE_ITEMS, WINDOW_ITEMS
 from .status import status_lines
 
 
 class BASISLIGHT_PG_settings(bpy.types.PropertyGroup):
+    method: EnumProperty(name="Method", items=METHOD_ITEMS, default="SH")
+    terms: IntProperty(name="Terms", default=HAAR_DEFAULT_TERMS, min=1, max=6 * 256 * 256,
+                       description="Haar terms k to keep")
+    face_size: EnumProperty(name="Face Size", items=FACE_ITEMS, default="64")
+    rule: EnumProperty(name="Rule", items=RULE_ITEMS, default="IRRADIANCE")
     bands: IntProperty(name="Bands", default=3, min=1, max=64,
                        description="SH bands n (n*n coefficients; 3 = the classic 9)")
     window: EnumProperty(name="Window", items=WINDOW_ITEMS, default="NONE")
@@ -22,10 +28,13 @@ class BASISLIGHT_PT_world(bpy.types.Panel):
     def draw(self, context):
         layout = self.layout
         settings = context.scene.basis_lighting_settings
-        layout.prop(settings, "bands")
-        layout.prop(settings, "window")
+        layout.prop(settings, "method")
+        names = ("bands", "window") if settings.method == "SH" else ("terms", "face_size", "rule")
+        for name in names:
+            layout.prop(settings, name)
         op = layout.operator("basis_lighting.project_world", icon="WORLD")
-        op.method, op.bands, op.window = "SH", settings.bands, settings.window
+        for name in ("method",) + names:
+            setattr(op, name, getattr(settings, name))
         layout.operator("basis_lighting.add_preview", icon="MATERIAL")
         box = layout.box()
         for line in status_lines(context.scene.world):

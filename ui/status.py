@@ -12,11 +12,17 @@ def status_lines(world):
              f"strength {background.inputs['Strength'].default_value:g})"]
     group = properties.read(world)
     try:
-        storage.sh_coefficients(group)
-    except storage.StorageError:
-        return lines + ["Not projected yet"]
+        if group is not None and group.get("method") == "HAAR":
+            n, index, _ = storage.haar_terms(group)
+            model = f"Model: Haar, {len(index)} terms on 6x{n}x{n}, rule {group.get('rule', '').title()}"
+        else:
+            storage.sh_coefficients(group)
+            model = (f"Model: SH, {group['bands']} bands ({group['bands'] ** 2} coefficients), "
+                     f"window {group.get('window', 'NONE').title()}")
+    except storage.StorageError as err:
+        return lines + ["Not projected yet" if group is None else f"Stored coefficients unusable: {err}"]
     return lines + [
-        f"Model: SH, {group['bands']} bands ({group['bands'] ** 2} coefficients), window {group.get('window', 'NONE').title()}",
+        model,
         f"Irradiance error: {100 * group['error_rel_rms']:.2f} % RMS, max {100 * group['error_max_rel']:.1f} %",
         f"Projected in {group['project_time_s']:.2f} s",
     ]
