@@ -15,7 +15,7 @@ import time
 
 import bpy
 
-from . import irradiance, nodes, sphere, stage, storage
+from . import haar, nodes, pipeline, sphere, stage, storage
 
 LAYOUTS = {"latlong": "EQUIRECTANGULAR", "mirrorball": "MIRROR_BALL"}
 
@@ -23,9 +23,12 @@ LAYOUTS = {"latlong": "EQUIRECTANGULAR", "mirrorball": "MIRROR_BALL"}
 def parser():
     p = argparse.ArgumentParser(prog="convert", description="Project HDRIs onto spherical harmonics.")
     p.add_argument("inputs", nargs="+", metavar="INPUT", help="image files (.exr .hdr .tif .png .jpg)")
-    p.add_argument("--method", default="SH", choices=["SH"], help="basis (default SH)")
+    p.add_argument("--method", default="SH", choices=["SH", "HAAR"], help="basis (default SH)")
     p.add_argument("--bands", type=int, default=3, help="SH bands n: n*n coefficients (default 3)")
     p.add_argument("--window", default="NONE", choices=["NONE", "HANN", "LANCZOS", "AUTO"])
+    p.add_argument("--terms", type=int, default=pipeline.HAAR_DEFAULT_TERMS, help="Haar terms k (default 128)")
+    p.add_argument("--face-size", type=int, default=64, choices=[16, 32, 64, 128, 256], help="Haar cube face size")
+    p.add_argument("--rule", default="IRRADIANCE", choices=list(haar.RULES), help="Haar term selection")
     p.add_argument("--layout", choices=sorted(LAYOUTS), help="image layout (default: from the aspect ratio)")
     p.add_argument("--out", default=".", help="output folder (default: current folder)")
     p.add_argument("--render", metavar="PNG", help="also render an EEVEE preview sphere (one input only)")
@@ -88,12 +91,14 @@ def convert(path, args):
         world = _temporary_world(image, layout)
         scene = bpy.context.scene
         scene.world = world
-        bpy.ops.basis_lighting.project_world(method=args.method, bands=args.bands, window=args.window)
+        params = ({"method": "SH", "bands": args.bands, "window": args.window} if args.method == "SH" else
+                  {"method": "HAAR", "terms": args.terms, "face_size": str(args.face_size), "rule": args.rule})
+        bpy.ops.basis_lighting.project_world(**params)
         record = world[storage.KEY].to_dict()
         record.update({
             "input": os.path.abspath(path), "input_sha256": _sha256(path),
             "image_size": list(image.size), "layout": layout,
-            "parameters": {"method": args.method, "bands": args.bands, "window": args.window},
+            "parameters": dict(params, **({"face_size": args.face_size} if args.method == "HAAR" else {})),
             "timings": {"project_s": record["project_time_s"], "total_s": time.perf_counter() - t0},
         })
         stem = os.path.splitext(os.path.basename(path))[0]
@@ -111,15 +116,13 @@ def render_preview(png_path, size=256):
     """An EEVEE render of a white diffuse unit sphere under the stored basis lighting."""
     scene = bpy.context.scene
     ball = stage.build(scene, size)
-    group = scene.world[storage.KEY]
-    tree, _ = nodes.ensure_sh_group(scene.world, int(group["bands"]))
-    ball.data.materials.append(nodes.ensure_preview_material(tree))
+    ball.data.materials.append(nodes.ensure_preview_material(nodes.ensure_model_group(scene.world)))
     r = scene.render
     r.engine = "BLENDER_EEVEE"
     r.film_transparent = True
     r.image_settings.file_format, r.image_settings.color_mode = "PNG", "RGBA"
     # Standard view, exposed so the brightest normal sits just below white: the shading reads.
-    peak = irradiance.evaluate(storage.sh_coefficients(group.to_dict()), sphere.fibonacci(2048)).max() / math.pi
+    peak = pipeline.stored_irradiance(scene.world[storage.KEY].to_dict(), sphere.fibonacci(2048)).max() / math.pi
     scene.view_settings.view_transform, scene.view_settings.look = "Standard", "None"
     scene.view_settings.exposure = math.log2(0.9 / peak) if peak > 0 else 0.0
     r.filepath = os.path.abspath(png_path)
@@ -137,7 +140,9 @@ def main(argv):
         try:
             record = convert(path, args)
             if not args.quiet:
-                print(f"[{k}/{len(args.inputs)}] {path}: SH {record['bands']} bands, "
+                model = (f"SH {record['bands']} bands" if record["method"] == "SH" else
+                         f"Haar {len(record['haar_index'])} terms")
+                print(f"[{k}/{len(args.inputs)}] {path}: {model}, "
                       f"error {100 * record['error_rel_rms']:.2f} % RMS, {record['timings']['total_s']:.2f} s")
         except (RuntimeError, ValueError, OSError) as err:
             failures.append(path)

@@ -17,7 +17,7 @@ import math
 import bpy
 import numpy as np
 
-from . import haar, properties, shader_program, storage
+from . import haar, properties, sh, shader_program, storage
 from .storage import KEY
 
 SH_GROUP = "Basis Lighting SH"
@@ -224,6 +224,15 @@ def ensure_haar_group(world):
     _finish(tree, inp, out, env.outputs["Color"])
     tree[_TAG] = {"world": world, "method": "HAAR"}
     return tree, True
+
+
+def ensure_model_group(world):
+    """The node group of the world's stored model; a StorageError when nothing usable is stored."""
+    group = properties.read(world)
+    if group is not None and group.get("method") == "HAAR":
+        storage.haar_terms(group)
+        return ensure_haar_group(world)[0]
+    return ensure_sh_group(world, sh.bands_of(len(storage.sh_coefficients(group))))[0]
 
 
 def revalidate(tree):

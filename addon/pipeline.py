@@ -5,7 +5,7 @@ import time
 
 import numpy as np
 
-from . import cubemap, haar, irradiance, metrics, pixels as px, projection, rotation, sh, sphere, window
+from . import cubemap, haar, irradiance, metrics, pixels as px, projection, rotation, sh, sphere, storage, window
 
 ESTIMATE_PIXELS = 1 << 16  # the image is coarsened to about this many pixels for the estimate
 ESTIMATE_NORMALS = 512
@@ -120,3 +120,11 @@ def project_haar(pixels, layout="EQUIRECTANGULAR", terms=HAAR_DEFAULT_TERMS, fac
     timings = {"project_s": t1 - t0, "estimate_s": time.perf_counter() - t1,
                "total_s": time.perf_counter() - t0}
     return HaarResult(index, kept * strength, face_size, rule, errors, timings, notes)
+
+
+def stored_irradiance(group, normals):
+    """Irradiance (N, 3) of a stored property group (either method) at unit normals."""
+    if group is not None and group.get("method") == "HAAR":
+        n, index, rgb = storage.haar_terms(group)
+        return haar.irradiance_of(index, rgb, n, normals)
+    return irradiance.evaluate(storage.sh_coefficients(group), normals)

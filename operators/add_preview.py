@@ -1,15 +1,6 @@
 import bpy
 
-from ..addon import nodes, properties, sh, storage
-
-
-def model_group(world):
-    """The node group of the world's stored model, or a StorageError saying nothing is stored."""
-    group = properties.read(world)
-    if group is not None and group.get("method") == "HAAR":
-        storage.haar_terms(group)
-        return nodes.ensure_haar_group(world)[0]
-    return nodes.ensure_sh_group(world, sh.bands_of(len(storage.sh_coefficients(group))))[0]
+from ..addon import nodes, storage
 
 
 class BASISLIGHT_OT_add_preview(bpy.types.Operator):
@@ -29,7 +20,7 @@ class BASISLIGHT_OT_add_preview(bpy.types.Operator):
     def execute(self, context):
         world = context.scene.world
         try:
-            tree = model_group(world)
+            tree = nodes.ensure_model_group(world)
         except storage.StorageError as err:
             self.report({"ERROR"}, f"World '{getattr(world, 'name', '')}': {err}; run Project World Lighting first")
             return {"CANCELLED"}

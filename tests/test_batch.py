@@ -45,3 +45,17 @@ def test_batch_reports_bad_files_and_fails(hdris, tmp_path):
     assert "converted 1 of 3" in result.stdout
     assert "empty.exr: FAILED" in result.stderr and "nope.hdr: FAILED: file not found" in result.stderr
     assert (tmp_path / "sunset.json").exists() and not (tmp_path / "empty.json").exists()
+
+
+def test_haar_conversion(hdris, tmp_path):
+    result = run_convert("--method", "HAAR", "--terms", "64", "--face-size", "32", "--out", str(tmp_path),
+                         hdris["city"], cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    record = json.loads((tmp_path / "city.json").read_text())
+    assert record["method"] == "HAAR" and record["face_size"] == 32 and len(record["haar_index"]) == 64
+    assert record["parameters"] == {"method": "HAAR", "terms": 64, "face_size": 32, "rule": "IRRADIANCE"}
+    from addon import pipeline
+    img, _ = pixels.sanitize(read_exr(hdris["city"]))
+    expected = pipeline.project_haar(img, terms=64, face_size=32)
+    assert record["haar_index"] == expected.index.tolist()
+    np.testing.assert_allclose(np.reshape(record["haar_rgb"], (-1, 3)), expected.rgb, rtol=1e-5, atol=1e-7)

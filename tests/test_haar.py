@@ -133,3 +133,25 @@ def test_pipeline_and_storage_round_trip(forest):
     assert result.errors["rel_rms"] < 0.02
     with pytest.raises(storage.StorageError, match="inconsistent"):
         storage.haar_terms(dict(group, haar_rgb=group["haar_rgb"][:-1]))
+
+
+def test_mirror_ball_resamples_like_equirect(forest):
+    # Forest in Blender's mirror-ball layout (inverse map written here from Cycles' formula).
+    from addon import pipeline
+    size = 768
+    x = (np.arange(size) + 0.5) / size * 2 - 1
+    X, Z = np.meshgrid(x, -x)
+    ny = -np.sqrt(np.clip(1 - X**2 - Z**2, 0, None))
+    d = 2 * (-ny)[..., None] * np.stack([X, ny, Z], -1) + [0, 1, 0]
+    u = 0.5 - np.arctan2(d[..., 1], d[..., 0]) / (2 * math.pi)
+    v = 0.5 + np.arcsin(np.clip(d[..., 2], -1, 1)) / math.pi
+    col = np.clip((u * forest.shape[1]).astype(int), 0, forest.shape[1] - 1)
+    row = np.clip(((1 - v) * forest.shape[0]).astype(int), 0, forest.shape[0] - 1)
+    ball = np.where((X**2 + Z**2 < 1)[..., None], forest[row, col], 0).astype(np.float32)
+    normals = sphere.fibonacci(256)
+    from_ball = pipeline.project_haar(ball, "MIRROR_BALL", terms=6 * 32 * 32, face_size=32)
+    from_equirect = pipeline.project_haar(forest, terms=6 * 32 * 32, face_size=32)
+    e_ball = haar.irradiance_of(from_ball.index, from_ball.rgb, 32, normals)
+    e_eq = haar.irradiance_of(from_equirect.index, from_equirect.rgb, 32, normals)
+    # Nearest-neighbour resampling into the ball and its singular rim: ~1 %.
+    assert metrics.errors(e_ball, e_eq)["rel_rms"] < 0.02
