@@ -5,7 +5,7 @@ import time
 
 import numpy as np
 
-from . import cubemap, haar, irradiance, metrics, pixels as px, projection, rotation, sh, sphere, storage, window
+from . import cubemap, haar, irradiance, metrics, pixels as px, projection, rotation, sphere, storage, window
 
 ESTIMATE_PIXELS = 1 << 16  # the image is coarsened to about this many pixels for the estimate
 ESTIMATE_NORMALS = 512

@@ -6,7 +6,6 @@ one process: node count, EEVEE first render (shader compile), a second render, a
 one coefficient followed by a render.   make bench  (writes bench/out/live_update.md)
 """
 import argparse
-import math
 import os
 import platform
 import sys

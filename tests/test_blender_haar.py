@@ -48,7 +48,6 @@ def check_haar_render(passes, mask, world):
     normals = passes["Normal"][mask].astype(np.float64)
     predicted = model(unit(normals))
     diff = np.abs(passes["Combined"][mask] - predicted)
-    rel = diff / predicted
     # 1 %: the 128 x 128 map's bilinear interpolation (0.45 % at worst for forest), plus the
     # half-float Normal pass.
     assert (diff <= 0.01 * predicted + fp16_normal_budget(model, normals)).all()

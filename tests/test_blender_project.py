@@ -6,7 +6,7 @@ import bpy
 import numpy as np
 import pytest
 
-from addon import pixels, projection, rotation, sh
+from addon import pixels, projection, rotation
 from blender_scene import coefficients, environment_world, load_bundled, write_image
 from conftest import read_exr
 

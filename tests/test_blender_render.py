@@ -5,7 +5,7 @@ import bpy
 import numpy as np
 import pytest
 
-from addon import irradiance, metrics, sh, sphere
+from addon import irradiance, metrics, sphere
 from blender_scene import coefficients, environment_world, load_bundled, preview_scene, render
 from conftest import read_exr
 

@@ -4,8 +4,6 @@ Irradiance is compared at normals that turn with the world, so the true value ne
 any step-to-step change is the model's. SH rotates its coefficients exactly; Haar re-selects
 its terms on a resampled cube at every step.
 """
-import math
-
 import numpy as np
 import pytest
 

@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from addon import irradiance, metrics, pipeline, pixels, sh, sphere, window
+from addon import irradiance, metrics, pipeline, pixels, sphere, window
 
 from test_sh_basis import random_directions
 
