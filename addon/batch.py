@@ -23,7 +23,9 @@ LAYOUTS = {"latlong": "EQUIRECTANGULAR", "mirrorball": "MIRROR_BALL"}
 def parser():
     p = argparse.ArgumentParser(prog="convert", description="Project HDRIs onto spherical harmonics.")
     p.add_argument("inputs", nargs="+", metavar="INPUT", help="image files (.exr .hdr .tif .png .jpg)")
-    p.add_argument("--method", default="SH", choices=["SH", "HAAR"], help="basis (default SH)")
+    p.add_argument("--method", default="SH", choices=["SH", "HAAR", "AUTO"], help="basis (default SH)")
+    p.add_argument("--auto", action="store_true", help="the smallest model of the method that meets --tolerance")
+    p.add_argument("--tolerance", type=float, default=0.01, help="relative RMS irradiance error (default 0.01)")
     p.add_argument("--bands", type=int, default=3, help="SH bands n: n*n coefficients (default 3)")
     p.add_argument("--window", default="NONE", choices=["NONE", "HANN", "LANCZOS", "AUTO"])
     p.add_argument("--terms", type=int, default=pipeline.HAAR_DEFAULT_TERMS, help="Haar terms k (default 128)")
@@ -91,14 +93,19 @@ def convert(path, args):
         world = _temporary_world(image, layout)
         scene = bpy.context.scene
         scene.world = world
-        params = ({"method": "SH", "bands": args.bands, "window": args.window} if args.method == "SH" else
-                  {"method": "HAAR", "terms": args.terms, "face_size": str(args.face_size), "rule": args.rule})
+        if args.auto or args.method == "AUTO":
+            params = {"method": args.method, "auto": True, "tolerance": args.tolerance,
+                      "face_size": str(args.face_size), "rule": args.rule}
+        elif args.method == "SH":
+            params = {"method": "SH", "bands": args.bands, "window": args.window}
+        else:
+            params = {"method": "HAAR", "terms": args.terms, "face_size": str(args.face_size), "rule": args.rule}
         bpy.ops.basis_lighting.project_world(**params)
         record = world[storage.KEY].to_dict()
         record.update({
             "input": os.path.abspath(path), "input_sha256": _sha256(path),
             "image_size": list(image.size), "layout": layout,
-            "parameters": dict(params, **({"face_size": args.face_size} if args.method == "HAAR" else {})),
+            "parameters": dict(params, **({"face_size": args.face_size} if "face_size" in params else {})),
             "timings": {"project_s": record["project_time_s"], "total_s": time.perf_counter() - t0},
         })
         stem = os.path.splitext(os.path.basename(path))[0]

@@ -226,6 +226,19 @@ def ensure_haar_group(world):
     return tree, True
 
 
+def store(world, group):
+    """Writes a new property group and brings its node group live: (tree, rebuilt)."""
+    if group["method"] == "HAAR":
+        tree, rebuilt = ensure_haar_group(world)
+        properties.write(world, group)
+        sync_haar_map(world)
+    else:
+        tree, rebuilt = ensure_sh_group(world, group["bands"])
+        properties.write(world, group)
+        revalidate(tree)
+    return tree, rebuilt
+
+
 def ensure_model_group(world):
     """The node group of the world's stored model; a StorageError when nothing usable is stored."""
     group = properties.read(world)

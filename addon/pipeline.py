@@ -40,16 +40,22 @@ def coarsen(directions, values, weights, factor):
     return d, mean(v), total
 
 
-def estimate_errors(rgb, layout, model, image_from_world=None):
-    """Irradiance error of model(normals) -> E against the brute-force integral of the
-    (coarsened) image, in world axes when image_from_world is given."""
+def reference(rgb, layout, image_from_world=None):
+    """(normals, brute-force irradiance there) of the (coarsened) image, in world axes when
+    image_from_world is given: the truth every error estimate is measured against."""
     dirs, weights = sphere.grid(layout, *rgb.shape[:2])
     factor = math.ceil(math.sqrt(rgb.shape[0] * rgb.shape[1] / ESTIMATE_PIXELS))
     dirs, values, weights = coarsen(dirs, rgb, weights, factor)
     if image_from_world is not None:
         dirs = dirs @ np.asarray(image_from_world)
     normals = sphere.fibonacci(ESTIMATE_NORMALS)
-    return metrics.errors(model(normals), irradiance.brute_force(dirs, values, weights, normals))
+    return normals, irradiance.brute_force(dirs, values, weights, normals)
+
+
+def estimate_errors(rgb, layout, model, image_from_world=None):
+    """Irradiance error of model(normals) -> E against reference()."""
+    normals, truth = reference(rgb, layout, image_from_world)
+    return metrics.errors(model(normals), truth)
 
 
 def project_sh(pixels, layout="EQUIRECTANGULAR", bands=3, window_kind="NONE", strength=1.0,

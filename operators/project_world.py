@@ -1,11 +1,12 @@
 import bpy
-from bpy.props import EnumProperty, IntProperty
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty
 
-from ..addon import nodes, pipeline, pixels, properties, storage, world as world_io
+from ..addon import model_choice, nodes, pipeline, pixels, storage, world as world_io
 
 METHOD_ITEMS = [
     ("SH", "Spherical Harmonics", "Real SH of any band count: smooth, rotates exactly"),
     ("HAAR", "Haar Wavelets", "The k most important Haar terms of a cube map: local detail"),
+    ("AUTO", "Auto", "The cheapest SH or Haar model that meets the tolerance"),
 ]
 WINDOW_ITEMS = [
     ("NONE", "None", "Plain truncation: the most accurate, but rings (goes negative) near suns"),
@@ -46,6 +47,11 @@ class BASISLIGHT_OT_project_world(bpy.types.Operator):
                        min=1, max=6 * 256 * 256)
     face_size: EnumProperty(name="Face Size", items=FACE_ITEMS, default="64")
     rule: EnumProperty(name="Rule", items=RULE_ITEMS, default="IRRADIANCE")
+    auto: BoolProperty(name="Auto Size", default=False,
+                       description="Pick the smallest model of the method that meets the tolerance")
+    tolerance: FloatProperty(name="Tolerance", default=0.01, min=1e-4, max=1.0,
+                             description="Largest relative RMS irradiance error allowed (0.01 = 1 %); "
+                                         "negative irradiance is never allowed")
 
     @classmethod
     def poll(cls, context):
@@ -55,6 +61,18 @@ class BASISLIGHT_OT_project_world(bpy.types.Operator):
         return True
 
     def _project(self, light):
+        if self.auto or self.method == "AUTO":
+            choice = model_choice.choose(light.pixels, light.layout, self.method, self.tolerance, light.strength,
+                                         light.image_from_world, light.image_name, face_size=int(self.face_size),
+                                         rule=self.rule)
+            c = choice.chosen
+            verdict = "meets" if choice.met else "nothing met; most accurate found:"
+            self.report({"INFO"} if choice.met else {"WARNING"},
+                        f"Auto ({100 * self.tolerance:g} % tolerance, {len(choice.candidates)} candidates): {verdict} "
+                        f"{c.method} {c.size} {'bands' if c.method == 'SH' else 'terms'}, "
+                        f"{100 * c.errors['rel_rms']:.2f} % RMS")
+            make = storage.haar_group if c.method == "HAAR" else storage.sh_group
+            return choice.result, make(choice.result, source=light.image_name)
         if self.method == "HAAR":
             result = pipeline.project_haar(light.pixels, light.layout, self.terms, int(self.face_size), self.rule,
                                            light.strength, light.image_from_world, light.image_name)
@@ -71,14 +89,7 @@ class BASISLIGHT_OT_project_world(bpy.types.Operator):
         except (world_io.WorldError, pixels.ImageError, ValueError) as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
-        if self.method == "HAAR":
-            tree, rebuilt = nodes.ensure_haar_group(world)
-            properties.write(world, group)
-            nodes.sync_haar_map(world)
-        else:
-            tree, rebuilt = nodes.ensure_sh_group(world, self.bands)
-            properties.write(world, group)
-            nodes.revalidate(tree)
+        tree, rebuilt = nodes.store(world, group)
         for note in light.notes + result.notes:
             self.report({"WARNING"}, note)
         action = "built" if rebuilt else "kept"

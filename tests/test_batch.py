@@ -59,3 +59,11 @@ def test_haar_conversion(hdris, tmp_path):
     expected = pipeline.project_haar(img, terms=64, face_size=32)
     assert record["haar_index"] == expected.index.tolist()
     np.testing.assert_allclose(np.reshape(record["haar_rgb"], (-1, 3)), expected.rgb, rtol=1e-5, atol=1e-7)
+
+
+def test_auto_conversion(hdris, tmp_path):
+    result = run_convert("--auto", "--tolerance", "0.02", "--out", str(tmp_path), hdris["sunset"], cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    record = json.loads((tmp_path / "sunset.json").read_text())
+    assert record["parameters"]["auto"] is True and record["error_rel_rms"] <= 0.02
+    assert record["bands"] == 3  # sunset: 1.41 % at 3 bands, 2 bands cannot reach 2 %

@@ -235,3 +235,16 @@ def test_node_group_has_only_what_the_model_needs(extension):
         assert len(tree.nodes) == fixed + len(prog.ops) + len(prog.terms)
         assert len(tree.animation_data.drivers) == 3 * len(prog.terms)
     assert len(shader_program.build(4).terms) == len(shader_program.build(3).terms)
+
+
+def test_auto_size_stores_the_chosen_model(extension, hdris):
+    from addon import model_choice
+    world = environment_world(load_bundled("forest"), name="Auto world")
+    assert project(method="SH", auto=True, tolerance=0.01) == {"FINISHED"}
+    group = world["basis_lighting"].to_dict()
+    img, _ = pixels.sanitize(read_exr(hdris["forest"]))
+    expected = model_choice.choose(img, method="SH", tolerance=0.01)
+    assert group["method"] == "SH" and group["bands"] == expected.chosen.size
+    assert group["error_rel_rms"] <= 0.01
+    assert project(method="AUTO", tolerance=0.01) == {"FINISHED"}
+    assert world["basis_lighting"]["error_rel_rms"] <= 0.01

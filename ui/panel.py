@@ -1,5 +1,5 @@
 import bpy
-from bpy.props import EnumProperty, IntProperty
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty
 
 from ..addon.pipeline import HAAR_DEFAULT_TERMS
 from ..operators.project_world import FACE_ITEMS, METHOD_ITEMS, RULE_ITEMS, WINDOW_ITEMS
@@ -12,6 +12,10 @@ class BASISLIGHT_PG_settings(bpy.types.PropertyGroup):
                        description="Haar terms k to keep")
     face_size: EnumProperty(name="Face Size", items=FACE_ITEMS, default="64")
     rule: EnumProperty(name="Rule", items=RULE_ITEMS, default="IRRADIANCE")
+    auto: BoolProperty(name="Auto Size", default=False,
+                       description="Pick the smallest model of the method that meets the tolerance")
+    tolerance: FloatProperty(name="Tolerance", default=0.01, min=1e-4, max=1.0,
+                             description="Largest relative RMS irradiance error allowed (0.01 = 1 %)")
     bands: IntProperty(name="Bands", default=3, min=1, max=64,
                        description="SH bands n (n*n coefficients; 3 = the classic 9)")
     window: EnumProperty(name="Window", items=WINDOW_ITEMS, default="NONE")
@@ -29,7 +33,13 @@ class BASISLIGHT_PT_world(bpy.types.Panel):
         layout = self.layout
         settings = context.scene.basis_lighting_settings
         layout.prop(settings, "method")
-        names = ("bands", "window") if settings.method == "SH" else ("terms", "face_size", "rule")
+        automatic = settings.method == "AUTO" or settings.auto
+        if settings.method == "AUTO":
+            names = ("tolerance", "face_size", "rule")
+        elif settings.method == "SH":
+            names = ("auto", "tolerance") if automatic else ("auto", "bands", "window")
+        else:
+            names = ("auto", "tolerance", "face_size", "rule") if automatic else ("auto", "terms", "face_size", "rule")
         for name in names:
             layout.prop(settings, name)
         op = layout.operator("basis_lighting.project_world", icon="WORLD")

@@ -1,0 +1,95 @@
+"""The smallest model that meets a tolerance on this world's own HDRI.
+
+One projection at the largest candidate serves every SH candidate (a model of n bands is the
+first n*n coefficients of a bigger one, and rotation keeps bands apart), one Haar analysis serves
+every k, and one brute-force reference judges them all. Cost is what the model stores: 3 n^2
+floats for SH, 4 k numbers for Haar (an index and RGB per term).
+"""
+from dataclasses import dataclass
+import time
+
+import numpy as np
+
+from . import cubemap, haar, irradiance, metrics, pipeline, pixels as px, projection, rotation, window
+
+# Band counts 4, 6, 8, ... add a band with A_l = 0 (odd l > 1): never worth their cost.
+SH_BANDS = (1, 2, 3, 5, 7, 9, 11, 13, 15, 17)
+HAAR_TERMS = (8, 16, 32, 64, 128, 256, 512, 1024)
+
+
+@dataclass
+class Candidate:
+    method: str
+    size: int  # bands, or Haar terms
+    window: str
+    cost: int
+    errors: dict
+    meets: bool
+
+
+@dataclass
+class Choice:
+    result: object  # pipeline.SHResult or pipeline.HaarResult of the chosen model
+    chosen: Candidate
+    candidates: list
+    met: bool  # False: nothing met the tolerance and `chosen` is the most accurate found
+
+
+def _meets(errors, tolerance):
+    return errors["rel_rms"] <= tolerance and errors["min_rel"] >= -1e-4
+
+
+def _sh_candidates(rgb, layout, m, normals, truth, tolerance, max_bands):
+    full = projection.project(rgb, layout, max_bands)
+    if m is not None:
+        full = rotation.rotate(full, m)
+    for bands in (b for b in SH_BANDS if b <= max_bands):
+        c = full[: bands * bands]
+        weights, kind = np.ones(bands), "NONE"
+        errors = metrics.errors(irradiance.evaluate(c, normals), truth)
+        if errors["min_rel"] < -1e-4:  # rings below zero: only a window can make it acceptable
+            weights, kind = window.auto(c)[0], "AUTO"
+            errors = metrics.errors(irradiance.evaluate(window.apply(c, weights), normals), truth)
+        yield (Candidate("SH", bands, kind, 3 * bands * bands, errors, _meets(errors, tolerance)),
+               (window.apply(c, weights), weights))
+
+
+def _haar_candidates(rgb, layout, m, normals, truth, tolerance, face_size, rule):
+    if layout == "EQUIRECTANGULAR":
+        cube = cubemap.from_equirect(rgb, face_size, m)
+    else:
+        from . import sphere
+        dirs, weights = sphere.grid(layout, *rgb.shape[:2])
+        cube = cubemap.from_grid(rgb, dirs if m is None else dirs @ np.asarray(m), weights, face_size)
+    coeffs = haar.analyse(cube)
+    for k in HAAR_TERMS:
+        index, kept = haar.select(coeffs, k, rule)
+        errors = metrics.errors(haar.irradiance_of(index, kept, face_size, normals), truth)
+        yield Candidate("HAAR", k, rule, 4 * k, errors, _meets(errors, tolerance)), (index, kept)
+
+
+def choose(pixels, layout="EQUIRECTANGULAR", method="AUTO", tolerance=0.01, strength=1.0,
+           image_from_world=None, name="image", max_bands=17, face_size=64, rule="IRRADIANCE"):
+    """Picks the cheapest model of `method` (SH, HAAR or AUTO for both) whose irradiance error is
+    at most `tolerance` relative RMS with no negative irradiance; else the most accurate one."""
+    t0 = time.perf_counter()
+    rgb, notes = px.sanitize(pixels, name)
+    normals, truth = pipeline.reference(rgb, layout, image_from_world)
+    found = []
+    if method in ("SH", "AUTO"):
+        found += _sh_candidates(rgb, layout, image_from_world, normals, truth, tolerance, max_bands)
+    if method in ("HAAR", "AUTO"):
+        found += _haar_candidates(rgb, layout, image_from_world, normals, truth, tolerance, face_size, rule)
+    if not found:
+        raise ValueError(f"unknown method {method!r}; expected SH, HAAR or AUTO")
+    passing = [f for f in found if f[0].meets]
+    chosen, model = (min(passing, key=lambda f: f[0].cost) if passing
+                     else min(found, key=lambda f: (f[0].errors["rel_rms"], f[0].cost)))
+    timings = {"total_s": time.perf_counter() - t0}
+    if chosen.method == "SH":
+        coeffs, weights = model
+        result = pipeline.SHResult(coeffs * strength, chosen.size, chosen.window, weights, chosen.errors, timings, notes)
+    else:
+        index, kept = model
+        result = pipeline.HaarResult(index, kept * strength, face_size, rule, chosen.errors, timings, notes)
+    return Choice(result, chosen, [f[0] for f in found], bool(passing))
