@@ -1,5 +1,6 @@
 """Operators: one user action per module."""
 from .add_preview import BASISLIGHT_OT_add_preview
+from .error_table import BASISLIGHT_OT_error_table
 from .project_world import BASISLIGHT_OT_project_world
 
-classes = (BASISLIGHT_OT_project_world, BASISLIGHT_OT_add_preview)
+classes = (BASISLIGHT_OT_project_world, BASISLIGHT_OT_add_preview, BASISLIGHT_OT_error_table)

@@ -4,7 +4,8 @@ import bpy
 from blender_scene import MODULE
 
 
-EXPECTED = {bpy.types.Operator: ["BASIS_LIGHTING_OT_project_world", "BASIS_LIGHTING_OT_add_preview"],
+EXPECTED = {bpy.types.Operator: ["BASIS_LIGHTING_OT_project_world", "BASIS_LIGHTING_OT_add_preview",
+                                  "BASIS_LIGHTING_OT_error_table"],
             bpy.types.Panel: ["BASISLIGHT_PT_world"], bpy.types.PropertyGroup: ["BASISLIGHT_PG_settings"]}
 
 
@@ -21,7 +22,7 @@ def our_handlers():
 
 def test_installed_and_enabled(extension):
     assert MODULE in bpy.context.preferences.addons
-    assert len(registered_names()) == 4
+    assert len(registered_names()) == 5
     assert hasattr(bpy.types.Scene, "basis_lighting_settings")
 
 
@@ -34,5 +35,5 @@ def test_unregister_leaves_nothing_and_register_again(extension):
     assert "project_world" not in dir(bpy.ops.basis_lighting)
     assert our_handlers() == []
     bpy.ops.preferences.addon_enable(module=MODULE)
-    assert len(registered_names()) == 4 and hasattr(bpy.types.Scene, "basis_lighting_settings")
+    assert len(registered_names()) == 5 and hasattr(bpy.types.Scene, "basis_lighting_settings")
     assert our_handlers() == handlers

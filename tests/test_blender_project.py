@@ -248,3 +248,16 @@ def test_auto_size_stores_the_chosen_model(extension, hdris):
     assert group["error_rel_rms"] <= 0.01
     assert project(method="AUTO", tolerance=0.01) == {"FINISHED"}
     assert world["basis_lighting"]["error_rel_rms"] <= 0.01
+
+
+def test_error_table_on_demand(extension, hdris):
+    status = __import__("bl_ext.user_default.basis_lighting.ui.status", fromlist=["table_lines"])
+    world = environment_world(load_bundled("forest"), name="Table world")
+    assert status.table_lines(world) == []
+    assert bpy.ops.basis_lighting.error_table() == {"FINISHED"}
+    lines = status.table_lines(world)
+    assert len(lines) == 10 + 8  # SH 1, 2, 3, 5 ... 17 bands and Haar k = 8 ... 1024
+    three = next(line for line in lines if line.startswith("SH 3 bands"))
+    # The same number the projection reports for 3 bands (both against the brute force).
+    assert project(bands=3) == {"FINISHED"}
+    assert three == f"SH 3 bands: {100 * world['basis_lighting']['error_rel_rms']:.2f} %"

@@ -3,7 +3,7 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty
 
 from ..addon.pipeline import HAAR_DEFAULT_TERMS
 from ..operators.project_world import FACE_ITEMS, METHOD_ITEMS, RULE_ITEMS, WINDOW_ITEMS
-from .status import status_lines
+from .status import status_lines, table_lines
 
 
 class BASISLIGHT_PG_settings(bpy.types.PropertyGroup):
@@ -49,6 +49,12 @@ class BASISLIGHT_PT_world(bpy.types.Panel):
         box = layout.box()
         for line in status_lines(context.scene.world):
             box.label(text=line)
+        layout.operator("basis_lighting.error_table", icon="SORTSIZE")
+        table = table_lines(context.scene.world)
+        if table:
+            col = layout.box().column(align=True)
+            for line in table:
+                col.label(text=line)
 
 
 classes = (BASISLIGHT_PG_settings, BASISLIGHT_PT_world)

@@ -1,5 +1,8 @@
 """What the World panel shows, as plain functions of the World (tests call them directly)."""
+import json
+
 from ..addon import properties, storage, world as world_io
+from ..operators.error_table import TABLE_KEY
 
 
 def status_lines(world):
@@ -26,3 +29,17 @@ def status_lines(world):
         f"Irradiance error: {100 * group['error_rel_rms']:.2f} % RMS, max {100 * group['error_max_rel']:.1f} %",
         f"Projected in {group['project_time_s']:.2f} s",
     ]
+
+
+def table_lines(world):
+    """The on-demand error table, one line per band or term count; [] until computed."""
+    raw = world.get(TABLE_KEY) if world is not None else None
+    if not raw:
+        return []
+    lines = []
+    for row in json.loads(raw):
+        unit = "bands" if row["method"] == "SH" else "terms"
+        window = " (auto window)" if row["window"] == "AUTO" else ""
+        negative = f", min {100 * row['min_rel']:.1f} %" if row["min_rel"] < -1e-4 else ""
+        lines.append(f"{row['method']} {row['size']} {unit}{window}: {100 * row['rel_rms']:.2f} %{negative}")
+    return lines
