@@ -28,6 +28,7 @@ bench: $(VENV)/.bench  ## projection speed against a float32 sum and pyshtools (
 	$(PY) bench/projection.py --out bench/out
 	$(PY) bench/accuracy.py --out bench/out
 	$(PY) bench/live_update.py --out bench/out
+	$(PY) bench/tradeoff.py --out bench/out
 
 zip: $(VENV)/.installed  ## the extension zip, built and validated by Blender's own tool
 	$(BLENDER_EXT) validate .
