@@ -18,6 +18,7 @@ import bpy
 import numpy as np
 
 from . import haar, properties, sh, shader_program, storage
+from . import world as world_io
 from .storage import KEY
 
 SH_GROUP = "Basis Lighting SH"
@@ -34,7 +35,8 @@ def _driver_expression(k):
     return f"v*{k!r}" if k >= 0 else f"-v*{-k!r}"
 
 
-def _drive(socket, channel, world, index, k):
+def _drive(socket, channel, world, data_path, k=1.0):
+    """socket.default_value[channel] = k * (the World property at data_path), without Python."""
     driver = socket.driver_add("default_value", channel).driver
     driver.type = "SCRIPTED"
     driver.expression = _driver_expression(k)
@@ -42,7 +44,27 @@ def _drive(socket, channel, world, index, k):
     var.name, var.type = "v", "SINGLE_PROP"
     var.targets[0].id_type = "WORLD"
     var.targets[0].id = world
-    var.targets[0].data_path = f'["{KEY}"]["sh"][{3 * index + channel}]'
+    var.targets[0].data_path = data_path
+
+
+def _live_rotation(tree, world, normal):
+    """Turns the lookup normal with the world's Mapping rotation, so turning it needs no new
+    projection: the stored lighting, rotated by M0 (mapping_rotation when projected), seen under
+    the current M1 is the stored one at M0^T M1 n (POINT/VECTOR; M = R^T for TEXTURE)."""
+    mapping = _mapping(world)
+    if mapping is None:
+        return normal, ""
+    texture = mapping.vector_type == "TEXTURE"
+    current, stored = tree.nodes.new("ShaderNodeVectorRotate"), tree.nodes.new("ShaderNodeVectorRotate")
+    for node, invert, x in ((current, texture, 0), (stored, not texture, 1)):
+        node.rotation_type, node.invert = "EULER_XYZ", invert
+        node.location = (50 + 150 * x, -250)
+    tree.links.new(normal, current.inputs["Vector"])
+    tree.links.new(current.outputs["Vector"], stored.inputs["Vector"])
+    for i in range(3):
+        _drive(current.inputs["Rotation"], i, world, f'node_tree.nodes["{mapping.name}"].inputs["Rotation"].default_value[{i}]')
+        _drive(stored.inputs["Rotation"], i, world, f'["{KEY}"]["mapping_rotation"][{i}]')
+    return stored.outputs["Vector"], f"{mapping.name}:{mapping.vector_type}"
 
 
 def _interface(tree):
@@ -56,8 +78,8 @@ def _interface(tree):
     tree.interface.new_socket("Diffuse", in_out="OUTPUT", socket_type="NodeSocketColor")
 
 
-def _start(tree):
-    """Clears the group and builds its inputs: (group input, group output, unit normal socket)."""
+def _start(tree, world):
+    """Clears the group and builds its inputs: (group input, group output, lookup normal, mapping)."""
     tree.nodes.clear()
     tree.animation_data_clear()
     _interface(tree)
@@ -83,7 +105,7 @@ def _start(tree):
     links.new(pick.outputs["Vector"], normalize.inputs[0])
     for x, node in enumerate((length, unset, geometry, use_geometry, pick, normalize)):
         node.location = (-600 + 130 * x, 200 if node is geometry else 0)
-    return inp, out, normalize.outputs["Vector"]
+    return (inp, out) + _live_rotation(tree, world, normalize.outputs["Vector"])
 
 
 def _finish(tree, inp, out, irradiance):
@@ -103,7 +125,7 @@ def _finish(tree, inp, out, irradiance):
 
 
 def _build(tree, world, bands):
-    inp, out, normal = _start(tree)
+    inp, out, normal, mapping = _start(tree, world)
     nodes, links = tree.nodes, tree.links
     separate = nodes.new("ShaderNodeSeparateXYZ")
     separate.location = (180, 0)
@@ -135,11 +157,25 @@ def _build(tree, world, bands):
         if acc is not None:
             links.new(acc, addend)
         for channel in range(3):
-            _drive(coeff, channel, world, index, k)
+            _drive(coeff, channel, world, f'["{KEY}"]["sh"][{3 * index + channel}]', k)
         acc = node.outputs["Vector"]
 
     _finish(tree, inp, out, acc)
-    tree[_TAG] = {"world": world, "bands": bands}
+    tree[_TAG] = {"world": world, "bands": bands, "mapping": mapping}
+
+
+def _mapping(world):
+    """The Mapping node turning the world's texture, or None (also when the setup is broken:
+    the stored model still previews, only without live rotation)."""
+    try:
+        return world_io.mapping_node(world_io.find_environment(world)[0])
+    except world_io.WorldError:
+        return None
+
+
+def _mapping_key(world):
+    mapping = _mapping(world)
+    return f"{mapping.name}:{mapping.vector_type}" if mapping else ""
 
 
 def _group(name):
@@ -153,7 +189,8 @@ def ensure_sh_group(world, bands):
     """The group for this world and band count: (tree, rebuilt). Kept as is when it matches."""
     tree = _group(SH_GROUP)
     tag = tree.get(_TAG)
-    if tag is not None and tag.get("world") == world and tag.get("bands") == bands and len(tree.nodes):
+    if (tag is not None and tag.get("world") == world and tag.get("bands") == bands
+            and tag.get("mapping") == _mapping_key(world) and len(tree.nodes)):
         return tree, False
     _build(tree, world, bands)
     return tree, True
@@ -214,15 +251,15 @@ def ensure_haar_group(world):
     tree = _group(HAAR_GROUP)
     image = haar_map(world)
     tag = tree.get(_TAG)
-    if tag is not None and tag.get("world") == world and len(tree.nodes):
+    if tag is not None and tag.get("world") == world and tag.get("mapping") == _mapping_key(world) and len(tree.nodes):
         return tree, False
-    inp, out, normal = _start(tree)
+    inp, out, normal, mapping = _start(tree, world)
     env = tree.nodes.new("ShaderNodeTexEnvironment")
     env.image, env.interpolation, env.projection = image, "Linear", "EQUIRECTANGULAR"
     env.location = (250, 0)
     tree.links.new(normal, env.inputs["Vector"])
     _finish(tree, inp, out, env.outputs["Color"])
-    tree[_TAG] = {"world": world, "method": "HAAR"}
+    tree[_TAG] = {"world": world, "method": "HAAR", "mapping": mapping}
     return tree, True
 
 

@@ -26,6 +26,7 @@ class WorldLight:
     strength: float
     image_from_world: np.ndarray
     image_name: str
+    mapping_euler: tuple = (0.0, 0.0, 0.0)  # the Mapping node's rotation, radians
     notes: list = field(default_factory=list)
 
 
@@ -70,14 +71,21 @@ def find_environment(world):
     return env, background
 
 
-def _mapping_matrix(env, notes):
-    """image direction = M @ world direction, from a Mapping node on the texture's Vector input."""
+def mapping_node(env):
+    """The Mapping node on the Environment Texture's Vector input, or None."""
     node = _upstream(env.inputs["Vector"])
     if node is None or node.type == "TEX_COORD":
-        return np.eye(3)
+        return None
     if node.type != "MAPPING":
         raise WorldError(f"the Environment Texture's Vector comes from '{node.name}'; "
                          "only a Mapping node (rotation) is supported there")
+    return node
+
+
+def _mapping_matrix(node, notes):
+    """image direction = M @ world direction, from the Mapping node."""
+    if node is None:
+        return np.eye(3)
     inputs = node.inputs
     if inputs["Rotation"].is_linked:
         raise WorldError(f"Mapping node '{node.name}': a linked Rotation cannot be read")
@@ -121,7 +129,9 @@ def read_world(world):
     if strength_socket.is_linked:
         raise WorldError(f"World '{world.name}': the Background Strength is linked; only a value can be read")
     notes = []
-    matrix = _mapping_matrix(env, notes)
+    mapping = mapping_node(env)
+    matrix = _mapping_matrix(mapping, notes)
     pixels = _image_pixels(env.image, notes)
+    euler = tuple(mapping.inputs["Rotation"].default_value) if mapping else (0.0, 0.0, 0.0)
     return WorldLight(pixels, env.projection, float(strength_socket.default_value), matrix,
-                      env.image.name, notes)
+                      env.image.name, euler, notes)

@@ -89,6 +89,7 @@ class BASISLIGHT_OT_project_world(bpy.types.Operator):
         except (world_io.WorldError, pixels.ImageError, ValueError) as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
+        group["mapping_rotation"] = [float(a) for a in light.mapping_euler]  # drives live rotation
         tree, rebuilt = nodes.store(world, group)
         for note in light.notes + result.notes:
             self.report({"WARNING"}, note)
