@@ -5,6 +5,7 @@ from blender_scene import MODULE
 
 
 EXPECTED = {bpy.types.Operator: ["BASIS_LIGHTING_OT_project_world", "BASIS_LIGHTING_OT_add_preview",
+                                  "BASIS_LIGHTING_OT_remove_preview", "BASIS_LIGHTING_OT_toggle_preview",
                                   "BASIS_LIGHTING_OT_error_table"],
             bpy.types.Panel: ["BASISLIGHT_PT_world"], bpy.types.PropertyGroup: ["BASISLIGHT_PG_settings"]}
 
@@ -22,7 +23,7 @@ def our_handlers():
 
 def test_installed_and_enabled(extension):
     assert MODULE in bpy.context.preferences.addons
-    assert len(registered_names()) == 5
+    assert len(registered_names()) == 7
     assert hasattr(bpy.types.Scene, "basis_lighting_settings")
 
 
@@ -35,5 +36,5 @@ def test_unregister_leaves_nothing_and_register_again(extension):
     assert "project_world" not in dir(bpy.ops.basis_lighting)
     assert our_handlers() == []
     bpy.ops.preferences.addon_enable(module=MODULE)
-    assert len(registered_names()) == 5 and hasattr(bpy.types.Scene, "basis_lighting_settings")
+    assert len(registered_names()) == 7 and hasattr(bpy.types.Scene, "basis_lighting_settings")
     assert our_handlers() == handlers

@@ -261,3 +261,24 @@ def test_error_table_on_demand(extension, hdris):
     # The same number the projection reports for 3 bands (both against the brute force).
     assert project(bands=3) == {"FINISHED"}
     assert three == f"SH 3 bands: {100 * world['basis_lighting']['error_rel_rms']:.2f} %"
+
+
+def test_remove_and_toggle_preview_restore_own_materials(extension):
+    from blender_scene import preview_scene
+    environment_world(load_bundled("forest"), name="Toggle world")
+    assert project(bands=3) == {"FINISHED"}
+    ball = preview_scene()
+    own = bpy.data.materials.new("Own paint")
+    ball.data.materials.append(own)
+    assert bpy.ops.basis_lighting.add_preview() == {"FINISHED"}
+    preview = bpy.data.materials["Basis Lighting Preview"]
+    assert ball.material_slots[0].material == preview
+    assert bpy.ops.basis_lighting.toggle_preview() == {"FINISHED"}
+    assert ball.material_slots[0].material == own  # real lighting, own material
+    assert bpy.ops.basis_lighting.toggle_preview() == {"FINISHED"}
+    assert ball.material_slots[0].material == preview
+    assert bpy.ops.basis_lighting.add_preview() == {"FINISHED"}  # twice: still remembers "Own paint"
+    assert bpy.ops.basis_lighting.remove_preview() == {"FINISHED"}
+    assert ball.material_slots[0].material == own and "basis_lighting_materials" not in ball
+    with pytest.raises(RuntimeError, match="No object in this scene has a Basis Lighting preview"):
+        bpy.ops.basis_lighting.remove_preview()

@@ -45,7 +45,10 @@ class BASISLIGHT_PT_world(bpy.types.Panel):
         op = layout.operator("basis_lighting.project_world", icon="WORLD")
         for name in ("method",) + names:
             setattr(op, name, getattr(settings, name))
-        layout.operator("basis_lighting.add_preview", icon="MATERIAL")
+        row = layout.row(align=True)
+        row.operator("basis_lighting.add_preview", icon="MATERIAL")
+        row.operator("basis_lighting.remove_preview", text="", icon="X")
+        layout.operator("basis_lighting.toggle_preview", icon="ARROW_LEFTRIGHT")
         box = layout.box()
         for line in status_lines(context.scene.world):
             box.label(text=line)
