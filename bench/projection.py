@@ -17,18 +17,9 @@ sys.path.insert(0, os.path.join(ROOT, "tests"))
 
 from addon import projection  # noqa: E402
 from conftest import bundled_hdris, read_exr  # noqa: E402
+from timing import best_of  # noqa: E402
 
 BANDS = (3, 5, 9, 17)
-
-
-def best_of(fn, repeats):
-    fn()  # warm caches and thread pools
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
 
 
 def first_call(img, bands):

@@ -25,6 +25,7 @@ import numpy as np  # noqa: E402
 
 from addon import cubemap, haar, irradiance, metrics, pipeline, pixels, projection, shader_program, sphere, window  # noqa: E402
 from conftest import bundled_hdris, read_exr  # noqa: E402
+from timing import best_of  # noqa: E402
 
 SH_BANDS = (1, 2, 3, 5, 7, 9, 13, 17)
 HAAR_TERMS = (8, 16, 32, 64, 128, 256, 512, 1024)
@@ -48,23 +49,14 @@ def synthetic_worlds(height=256):
     return {k: v.astype(np.float32) for k, v in worlds.items()}
 
 
-def best_of(fn, repeats=3):
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
-
-
 def measure_world(img):
     rgb, _ = pixels.sanitize(img)
     normals, truth = pipeline.reference(rgb, "EQUIRECTANGULAR")
-    floor = best_of(lambda: rgb.sum(), 5)
+    floor = best_of(lambda: rgb.sum(), 5, warm=False)
     rows = []
     full = projection.project_equirect(rgb, max(SH_BANDS))
     for bands in SH_BANDS:
-        t = best_of(lambda: projection.project_equirect(rgb, bands))
+        t = best_of(lambda: projection.project_equirect(rgb, bands), warm=False)
         c = full[: bands * bands]
         for kind in ("NONE", "AUTO"):
             model = c if kind == "NONE" else window.apply(c, window.auto(c)[0])

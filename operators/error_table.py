@@ -3,6 +3,7 @@ import json
 import bpy
 
 from ..addon import model_choice, pixels, world as world_io
+from .project_world import world_poll
 
 TABLE_KEY = "basis_lighting_table"  # derived: a JSON list of candidates, rebuilt on demand
 
@@ -14,12 +15,7 @@ class BASISLIGHT_OT_error_table(bpy.types.Operator):
     bl_label = "Compute Error Table"
     bl_options = {"REGISTER", "UNDO"}
 
-    @classmethod
-    def poll(cls, context):
-        if context.scene is None or context.scene.world is None:
-            cls.poll_message_set("The scene has no World")
-            return False
-        return True
+    poll = classmethod(world_poll)
 
     def execute(self, context):
         world = context.scene.world

@@ -22,6 +22,14 @@ RULE_ITEMS = [
 FACE_ITEMS = [(str(n), str(n), f"6 x {n} x {n} cube map") for n in (16, 32, 64, 128, 256)]
 
 
+def world_poll(cls, context):
+    """poll() of the operators that act on the scene's World."""
+    if context.scene is None or context.scene.world is None:
+        cls.poll_message_set("The scene has no World")
+        return False
+    return True
+
+
 def summary(group):
     errors = (f"irradiance error {100 * group['error_rel_rms']:.2f} % RMS, max {100 * group['error_max_rel']:.1f} %, "
               f"lowest {100 * group['error_min_rel']:.1f} %")
@@ -53,12 +61,7 @@ class BASISLIGHT_OT_project_world(bpy.types.Operator):
                              description="Largest relative RMS irradiance error allowed (0.01 = 1 %); "
                                          "negative irradiance is never allowed")
 
-    @classmethod
-    def poll(cls, context):
-        if context.scene is None or context.scene.world is None:
-            cls.poll_message_set("The scene has no World")
-            return False
-        return True
+    poll = classmethod(world_poll)
 
     def _project(self, light):
         if self.auto or self.method == "AUTO":
