@@ -8,8 +8,11 @@ handler: editing a stored coefficient changes the next render.
 Haar: a term's irradiance has no closed form, so nodes cannot evaluate it cheaply. Instead a
 128 x 128 float lat-long irradiance map is computed from the stored terms (inverse Haar, then a
 brute-force cosine sum: 1.4 s at face size 64) and sampled by normal through an Environment
-Texture node. sync_haar_maps() recomputes a map whenever its world's terms change; the extension calls
-it before every render and after depsgraph updates.
+Texture node. sync_haar_maps() recomputes a map whenever its world's terms change; the extension
+calls it before every render and after depsgraph updates.
+
+Both groups turn their lookup normal with the world's Mapping rotation (see _live_rotation), so
+turning the world needs no new projection.
 """
 import hashlib
 import math
