@@ -136,6 +136,14 @@ def render_preview(png_path, size=256):
     bpy.ops.render.render(write_still=True)
 
 
+def command(argv):
+    """`blender --command basis_lighting convert [options] INPUT...`: argv starts at 'convert'."""
+    if not argv or argv[0] != "convert":
+        print("usage: blender --command basis_lighting convert [options] INPUT...", file=sys.stderr)
+        return 2
+    return main(argv[1:])
+
+
 def main(argv):
     """Runs a batch; returns the process exit code (0 only if every input converted)."""
     args = parser().parse_args(argv)

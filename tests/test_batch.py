@@ -67,3 +67,17 @@ def test_auto_conversion(hdris, tmp_path):
     record = json.loads((tmp_path / "sunset.json").read_text())
     assert record["parameters"]["auto"] is True and record["error_rel_rms"] <= 0.02
     assert record["bands"] == 3  # sunset: 1.41 % at 3 bands, 2 bands cannot reach 2 %
+
+
+def test_blender_command_entry_gives_the_same_json(extension, hdris, tmp_path):
+    # `blender --command basis_lighting convert ...` calls this registered function with the
+    # arguments after the id; here it runs in-process, as Blender would call it.
+    from blender_scene import MODULE
+    batch = __import__(MODULE + ".addon.batch", fromlist=["command"])
+    assert batch.command(["convert", "--out", str(tmp_path / "command"), hdris["sunset"]]) == 0
+    assert batch.command(["nonsense"]) == 2
+    assert run_convert("--out", str(tmp_path / "script"), hdris["sunset"], cwd=tmp_path).returncode == 0
+    a, b = (json.loads((tmp_path / d / "sunset.json").read_text()) for d in ("command", "script"))
+    for record in (a, b):
+        record.pop("timings"), record.pop("project_time_s")
+    assert a == b
