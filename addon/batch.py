@@ -34,6 +34,8 @@ def parser():
     p.add_argument("--layout", choices=sorted(LAYOUTS), help="image layout (default: from the aspect ratio)")
     p.add_argument("--out", default=".", help="output folder (default: current folder)")
     p.add_argument("--render", metavar="PNG", help="also render an EEVEE preview sphere (one input only)")
+    p.add_argument("--skip-existing", action="store_true",
+                   help="skip inputs whose JSON already records the same content hash and parameters")
     p.add_argument("--quiet", action="store_true", help="only errors and the summary")
     return p
 
@@ -81,6 +83,35 @@ def _temporary_world(image, layout):
     return world
 
 
+def _parameters(args):
+    """The operator's keyword arguments for these options."""
+    if args.auto or args.method == "AUTO":
+        return {"method": args.method, "auto": True, "tolerance": args.tolerance,
+                "face_size": str(args.face_size), "rule": args.rule}
+    if args.method == "SH":
+        return {"method": "SH", "bands": args.bands, "window": args.window}
+    return {"method": "HAAR", "terms": args.terms, "face_size": str(args.face_size), "rule": args.rule}
+
+
+def _recorded(params):
+    """The parameters as the JSON records them (face size as a number)."""
+    return dict(params, **({"face_size": int(params["face_size"])} if "face_size" in params else {}))
+
+
+def _json_path(path, args):
+    return os.path.join(args.out, os.path.splitext(os.path.basename(path))[0] + ".json")
+
+
+def up_to_date(path, args):
+    """True when the output JSON was made from this exact content with these parameters."""
+    try:
+        with open(_json_path(path, args)) as f:
+            record = json.load(f)
+    except (OSError, ValueError):
+        return False
+    return record.get("input_sha256") == _sha256(path) and record.get("parameters") == _recorded(_parameters(args))
+
+
 def convert(path, args):
     """Projects one file and writes its JSON; returns the record."""
     t0 = time.perf_counter()
@@ -93,23 +124,15 @@ def convert(path, args):
         world = _temporary_world(image, layout)
         scene = bpy.context.scene
         scene.world = world
-        if args.auto or args.method == "AUTO":
-            params = {"method": args.method, "auto": True, "tolerance": args.tolerance,
-                      "face_size": str(args.face_size), "rule": args.rule}
-        elif args.method == "SH":
-            params = {"method": "SH", "bands": args.bands, "window": args.window}
-        else:
-            params = {"method": "HAAR", "terms": args.terms, "face_size": str(args.face_size), "rule": args.rule}
+        params = _parameters(args)
         bpy.ops.basis_lighting.project_world(**params)
         record = world[storage.KEY].to_dict()
         record.update({
             "input": os.path.abspath(path), "input_sha256": _sha256(path),
-            "image_size": list(image.size), "layout": layout,
-            "parameters": dict(params, **({"face_size": args.face_size} if "face_size" in params else {})),
+            "image_size": list(image.size), "layout": layout, "parameters": _recorded(params),
             "timings": {"project_s": record["project_time_s"], "total_s": time.perf_counter() - t0},
         })
-        stem = os.path.splitext(os.path.basename(path))[0]
-        _write_atomic(os.path.join(args.out, stem + ".json"), json.dumps(record, indent=1) + "\n")
+        _write_atomic(_json_path(path, args), json.dumps(record, indent=1) + "\n")
         if args.render:
             render_preview(args.render)
         return record
@@ -152,6 +175,10 @@ def main(argv):
     os.makedirs(args.out, exist_ok=True)
     failures = []
     for k, path in enumerate(args.inputs, 1):
+        if args.skip_existing and os.path.isfile(path) and up_to_date(path, args):
+            if not args.quiet:
+                print(f"[{k}/{len(args.inputs)}] {path}: up to date, skipped")
+            continue
         try:
             record = convert(path, args)
             if not args.quiet:

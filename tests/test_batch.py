@@ -81,3 +81,20 @@ def test_blender_command_entry_gives_the_same_json(extension, hdris, tmp_path):
     for record in (a, b):
         record.pop("timings"), record.pop("project_time_s")
     assert a == b
+
+
+def test_skip_existing_by_content_hash(hdris, tmp_path):
+    import shutil
+    src = tmp_path / "sky.exr"
+    shutil.copy(hdris["night"], src)
+    out = tmp_path / "out"
+    assert run_convert("--out", str(out), str(src), cwd=tmp_path).returncode == 0
+    first = (out / "sky.json").read_text()
+    again = run_convert("--skip-existing", "--out", str(out), str(src), cwd=tmp_path)
+    assert again.returncode == 0 and "up to date, skipped" in again.stdout
+    assert (out / "sky.json").read_text() == first  # untouched
+    changed = run_convert("--skip-existing", "--bands", "5", "--out", str(out), str(src), cwd=tmp_path)
+    assert "skipped" not in changed.stdout and json.loads((out / "sky.json").read_text())["bands"] == 5
+    shutil.copy(hdris["city"], src)  # same name, new content: converted again
+    content = run_convert("--skip-existing", "--bands", "5", "--out", str(out), str(src), cwd=tmp_path)
+    assert "skipped" not in content.stdout
