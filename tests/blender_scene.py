@@ -1,4 +1,5 @@
 """Helpers for tests under bpy: the built extension, worlds, a preview sphere, renders."""
+import contextlib
 import os
 import subprocess
 import sys
@@ -44,6 +45,19 @@ def environment_world(image, name="Test World", strength=1.0, projection="EQUIRE
         tree.links.new(mapping.outputs["Vector"], env.inputs["Vector"])
     bpy.context.scene.world = world
     return world
+
+
+@contextlib.contextmanager
+def reopened_without_auto_run(path):
+    """Saves the session to path and reopens it with Auto Run Python Scripts disabled."""
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    prefs = bpy.context.preferences.filepaths
+    prefs.use_scripts_auto_execute = False
+    try:
+        bpy.ops.wm.open_mainfile(filepath=path)
+        yield
+    finally:
+        prefs.use_scripts_auto_execute = True
 
 
 def load_bundled(name):

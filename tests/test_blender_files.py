@@ -5,7 +5,8 @@ import bpy
 import numpy as np
 
 from addon import irradiance
-from blender_scene import MODULE, coefficients, environment_world, load_bundled, preview_scene, render
+from blender_scene import (MODULE, coefficients, environment_world, load_bundled, preview_scene, render,
+                           reopened_without_auto_run)
 
 
 def haar_scene():
@@ -20,15 +21,8 @@ def haar_scene():
 def test_reopened_haar_file_renders_the_same_pixels(extension, tmp_path):
     haar_scene()
     before, mask = render(str(tmp_path / "before.exr"))
-    path = str(tmp_path / "haar.blend")
-    bpy.ops.wm.save_as_mainfile(filepath=path)
-    prefs = bpy.context.preferences.filepaths
-    try:
-        prefs.use_scripts_auto_execute = False
-        bpy.ops.wm.open_mainfile(filepath=path)
+    with reopened_without_auto_run(str(tmp_path / "haar.blend")):
         after, mask2 = render(str(tmp_path / "after.exr"))
-    finally:
-        prefs.use_scripts_auto_execute = True
     assert (mask == mask2).all()
     # The irradiance map is packed in the file: the same pixels (EEVEE is deterministic here).
     np.testing.assert_allclose(after["Combined"][mask], before["Combined"][mask], rtol=0, atol=1e-6)

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from addon import irradiance, metrics, sphere
-from blender_scene import coefficients, environment_world, load_bundled, preview_scene, render
+from blender_scene import (coefficients, environment_world, load_bundled, preview_scene, render,
+                           reopened_without_auto_run)
 from conftest import read_exr
 
 
@@ -133,12 +134,7 @@ def test_saved_file_renders_live_with_auto_run_disabled(extension, tmp_path):
     canary["value"] = 0.0
     canary.driver_add('["value"]').driver.expression = "__import__('math').pi"  # needs Python
     bpy.context.scene.collection.objects.link(canary)
-    path = str(tmp_path / "saved.blend")
-    bpy.ops.wm.save_as_mainfile(filepath=path)
-    prefs = bpy.context.preferences.filepaths
-    try:
-        prefs.use_scripts_auto_execute = False
-        bpy.ops.wm.open_mainfile(filepath=path)
+    with reopened_without_auto_run(str(tmp_path / "saved.blend")):
         assert bpy.app.autoexec_fail  # Python really was blocked for this file
         world = bpy.context.scene.world
         assert world.name == "Saved world"
@@ -152,5 +148,3 @@ def test_saved_file_renders_live_with_auto_run_disabled(extension, tmp_path):
         after, mask2 = render(str(tmp_path / "reopened-edited.exr"))
         check_render(after, mask & mask2, coefficients(world))
         assert np.median(after["Combined"][mask & mask2] / passes["Combined"][mask & mask2]) > 1.1
-    finally:
-        prefs.use_scripts_auto_execute = True
