@@ -1,28 +1,32 @@
-"""Headless conversion: image files -> World coefficients -> DIR/<stem>.json (and a preview PNG).
+"""Headless conversion: image files and .blend files -> coefficients, JSON and exports.
 
-Each input goes through the same operator an artist clicks, on a temporary World, so every
-entry point (convert.py with the bpy wheel, blender --background --python convert.py, and
-blender --command basis_lighting convert) gives the same numbers.
+Images go through the bpy-free core (conversion.py), in this process or in `--jobs` worker
+processes; .blend files are opened here, every world with an environment texture is projected
+by the same operator an artist clicks, and the file is saved back atomically. Every entry point
+(convert.py with the bpy wheel, blender --background --python convert.py, and
+blender --command basis_lighting convert) runs main(), so all give the same results.
 """
 import argparse
-import hashlib
 import json
 import math
 import os
+import selectors
+import shutil
+import subprocess
 import sys
-import tempfile
 import time
 
 import bpy
 
-from . import haar, nodes, pipeline, sphere, stage, storage
+from . import conversion, files, haar, layouts, nodes, pipeline, sphere, stage, storage
+from . import world as world_io
 
-LAYOUTS = {"latlong": "EQUIRECTANGULAR", "mirrorball": "MIRROR_BALL"}
+WORKER = os.path.join(os.path.dirname(os.path.abspath(__file__)), "worker.py")
 
 
 def parser():
-    p = argparse.ArgumentParser(prog="convert", description="Project HDRIs onto spherical harmonics.")
-    p.add_argument("inputs", nargs="+", metavar="INPUT", help="image files (.exr .hdr .tif .png .jpg)")
+    p = argparse.ArgumentParser(prog="convert", description="Project HDRIs onto spherical harmonics or Haar wavelets.")
+    p.add_argument("inputs", nargs="+", metavar="INPUT", help="image files (.exr .hdr .tif .png .jpg) or .blend files")
     p.add_argument("--method", default="SH", choices=["SH", "HAAR", "AUTO"], help="basis (default SH)")
     p.add_argument("--auto", action="store_true", help="the smallest model of the method that meets --tolerance")
     p.add_argument("--tolerance", type=float, default=0.01, help="relative RMS irradiance error (default 0.01)")
@@ -31,8 +35,14 @@ def parser():
     p.add_argument("--terms", type=int, default=pipeline.HAAR_DEFAULT_TERMS, help="Haar terms k (default 128)")
     p.add_argument("--face-size", type=int, default=64, choices=[16, 32, 64, 128, 256], help="Haar cube face size")
     p.add_argument("--rule", default="IRRADIANCE", choices=list(haar.RULES), help="Haar term selection")
-    p.add_argument("--layout", choices=sorted(LAYOUTS), help="image layout (default: from the aspect ratio)")
+    p.add_argument("--layout", choices=list(layouts.NAMES), help="image layout (default: from the aspect ratio)")
+    p.add_argument("--part", help="EXR part or layer to read (default: the first with RGB)")
     p.add_argument("--out", default=".", help="output folder (default: current folder)")
+    p.add_argument("--export", default="", metavar="KINDS",
+                   help=f"comma-separated extra outputs: {', '.join(conversion.EXPORTS)}, or all")
+    p.add_argument("--map-height", type=int, default=64, help="height of the EXR lat-long maps (default 64)")
+    p.add_argument("--jobs", type=int, default=1, help="worker processes for image inputs (default 1)")
+    p.add_argument("--backup", action="store_true", help="keep a converted .blend's original as <file>.blend1")
     p.add_argument("--render", metavar="PNG", help="also render an EEVEE preview sphere (one input only)")
     p.add_argument("--skip-existing", action="store_true",
                    help="skip inputs whose JSON already records the same content hash and parameters")
@@ -40,111 +50,139 @@ def parser():
     return p
 
 
-def _write_atomic(path, text):
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=os.path.basename(path))
+def options(args):
+    """The parsed arguments as the plain dict the core and the workers take."""
+    kinds = conversion.EXPORTS if args.export == "all" else [k for k in args.export.split(",") if k]
+    unknown = set(kinds) - set(conversion.EXPORTS)
+    if unknown:
+        parser().error(f"unknown export {', '.join(sorted(unknown))}; expected {', '.join(conversion.EXPORTS)} or all")
+    return {"method": args.method, "auto": args.auto, "tolerance": args.tolerance, "bands": args.bands,
+            "window": args.window, "terms": args.terms, "face_size": args.face_size, "rule": args.rule,
+            "layout": args.layout, "part": args.part, "out": args.out, "exports": sorted(set(kinds)),
+            "map_height": args.map_height, "backup": args.backup}
+
+
+def _operator_kwargs(opts):
+    params = conversion.parameters(opts)
+    if "face_size" in params:
+        params["face_size"] = str(params["face_size"])  # the operator's enum
+    return params
+
+
+def _environment_worlds():
+    found = []
+    for world in bpy.data.worlds:
+        try:
+            world_io.find_environment(world)
+            found.append(world)
+        except world_io.WorldError:
+            pass
+    return found
+
+
+def convert_blend(path, opts):
+    """Projects every world with an environment texture and saves the .blend back atomically."""
+    t0 = time.perf_counter()
+    source_hash = files.sha256(path)
+    bpy.ops.wm.open_mainfile(filepath=os.path.abspath(path), load_ui=False)
+    scene = bpy.context.scene
+    worlds, original = _environment_worlds(), scene.world
+    if not worlds:
+        raise ValueError("no world with an Environment Texture -> Background -> World Output")
+    records = []
     try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file the usual mode
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
+        for world in worlds:
+            scene.world = world
+            bpy.ops.basis_lighting.project_world(**_operator_kwargs(opts))
+            records.append(dict(world[storage.KEY].to_dict(), world=world.name))
+    finally:
+        scene.world = original
+    files.remove_stale(os.path.dirname(os.path.abspath(path)))  # what a killed run left
+    if opts["backup"]:
+        shutil.copy2(path, path + "1")  # Blender's own backup name: file.blend1
+    with files.replacing(path) as tmp:
+        bpy.ops.wm.save_as_mainfile(filepath=tmp, copy=True)
+    record = {"format_version": storage.FORMAT_VERSION, "input": os.path.abspath(path), "input_sha256": source_hash,
+              "output_sha256": files.sha256(path), "parameters": conversion.parameters(opts), "worlds": records,
+              "exports": [], "timings": {"total_s": time.perf_counter() - t0}}
+    files.write_atomic(conversion.output_path(path, opts), json.dumps(record, indent=1) + "\n")
+    return record
 
 
-def _sha256(path):
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
+def _blend_summary(record):
+    worlds = ", ".join(f"{w['world']} ({conversion.summary(dict(w, timings=record['timings']))})" for w in record["worlds"])
+    return f"{len(record['worlds'])} world(s) stored and saved: {worlds}"
 
 
-def _layout(image, requested):
-    if requested:
-        return LAYOUTS[requested]
-    width, height = image.size
-    if width == 2 * height:
-        return "EQUIRECTANGULAR"
-    if width == height:
-        return "MIRROR_BALL"
-    raise ValueError(f"cannot tell the layout of a {width}x{height} image; pass --layout")
-
-
-def _temporary_world(image, layout):
-    world = bpy.data.worlds.new("Basis Lighting batch")
-    tree = world.node_tree
-    env = tree.nodes.new("ShaderNodeTexEnvironment")
-    env.image, env.projection = image, layout
-    tree.links.new(env.outputs["Color"], tree.nodes["Background"].inputs["Color"])
-    return world
-
-
-def _parameters(args):
-    """The operator's keyword arguments for these options."""
-    if args.auto or args.method == "AUTO":
-        return {"method": args.method, "auto": True, "tolerance": args.tolerance,
-                "face_size": str(args.face_size), "rule": args.rule}
-    if args.method == "SH":
-        return {"method": "SH", "bands": args.bands, "window": args.window}
-    return {"method": "HAAR", "terms": args.terms, "face_size": str(args.face_size), "rule": args.rule}
-
-
-def _recorded(params):
-    """The parameters as the JSON records them (face size as a number)."""
-    return dict(params, **({"face_size": int(params["face_size"])} if "face_size" in params else {}))
-
-
-def _json_path(path, args):
-    return os.path.join(args.out, os.path.splitext(os.path.basename(path))[0] + ".json")
-
-
-def up_to_date(path, args):
-    """True when the output JSON was made from this exact content with these parameters."""
+def up_to_date(path, opts):
+    if not path.lower().endswith(".blend"):
+        return conversion.up_to_date(path, opts)
     try:
-        with open(_json_path(path, args)) as f:
+        with open(conversion.output_path(path, opts)) as f:
             record = json.load(f)
     except (OSError, ValueError):
         return False
-    return record.get("input_sha256") == _sha256(path) and record.get("parameters") == _recorded(_parameters(args))
+    return record.get("output_sha256") == files.sha256(path) and record.get("parameters") == conversion.parameters(opts)
 
 
-def convert(path, args):
-    """Projects one file and writes its JSON; returns the record."""
-    t0 = time.perf_counter()
-    if not os.path.isfile(path):
-        raise ValueError("file not found")
-    image = bpy.data.images.load(os.path.abspath(path))
-    world = None
+def _convert_here(path, opts):
+    """One input in this process: (ok, words for the progress line)."""
     try:
-        layout = _layout(image, args.layout)
-        world = _temporary_world(image, layout)
-        scene = bpy.context.scene
-        scene.world = world
-        params = _parameters(args)
-        bpy.ops.basis_lighting.project_world(**params)
-        record = world[storage.KEY].to_dict()
-        record.update({
-            "input": os.path.abspath(path), "input_sha256": _sha256(path),
-            "image_size": list(image.size), "layout": layout, "parameters": _recorded(params),
-            "timings": {"project_s": record["project_time_s"], "total_s": time.perf_counter() - t0},
-        })
-        _write_atomic(_json_path(path, args), json.dumps(record, indent=1) + "\n")
-        if args.render:
-            render_preview(args.render)
-        return record
-    finally:
-        if world is not None:
-            bpy.data.worlds.remove(world)
-        bpy.data.images.remove(image)
+        if not os.path.isfile(path):
+            raise FileNotFoundError("file not found")
+        if path.lower().endswith(".blend"):
+            return True, _blend_summary(convert_blend(path, opts))
+        return True, conversion.summary(conversion.convert_image(path, opts))
+    except (RuntimeError, ValueError, OSError, MemoryError) as err:
+        return False, conversion.reason(err)
 
 
-def render_preview(png_path, size=256):
-    """An EEVEE render of a white diffuse unit sphere under the stored basis lighting."""
+def _workers(paths, opts, jobs):
+    """Converts images in `jobs` worker processes; yields (path, ok, words) as each finishes."""
+    env = dict(os.environ, OPENBLAS_NUM_THREADS=str(max(1, (os.cpu_count() or 1) // jobs)))
+    env["OMP_NUM_THREADS"] = env["OPENBLAS_NUM_THREADS"]
+    pending, sel = list(reversed(paths)), selectors.DefaultSelector()
+
+    def start():
+        proc = subprocess.Popen([sys.executable, WORKER], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                text=True, bufsize=1, env=env)
+        sel.register(proc.stdout, selectors.EVENT_READ, [proc, None])
+        return proc
+
+    def feed(key_data):
+        proc, _ = key_data
+        if pending:
+            key_data[1] = pending.pop()
+            proc.stdin.write(json.dumps({"path": key_data[1], "opts": opts}) + "\n")
+            proc.stdin.flush()
+        else:
+            key_data[1] = None
+            proc.stdin.close()
+
+    for _ in range(min(jobs, len(paths))):
+        feed(sel.get_key(start().stdout).data)
+    while sel.get_map():
+        for key, _ in sel.select():
+            proc, path = key.data
+            line = key.fileobj.readline()
+            if line:
+                reply = json.loads(line)
+                yield reply["path"], reply["ok"], reply.get("summary") or reply.get("reason")
+                feed(key.data)
+                continue
+            sel.unregister(key.fileobj)
+            proc.wait()
+            if path is not None:  # died mid-task (killed, out of memory): name it, carry on
+                yield path, False, f"worker process died (exit code {proc.returncode})"
+                if pending:
+                    feed(sel.get_key(start().stdout).data)
+
+
+def render_preview(png_path, group, size=256):
+    """An EEVEE render of a white diffuse unit sphere under a stored group's lighting."""
     scene = bpy.context.scene
+    scene.world = bpy.data.worlds.new("Basis Lighting preview")
+    nodes.store(scene.world, group)
     ball = stage.build(scene, size)
     ball.data.materials.append(nodes.ensure_preview_material(nodes.ensure_model_group(scene.world)))
     r = scene.render
@@ -152,7 +190,7 @@ def render_preview(png_path, size=256):
     r.film_transparent = True
     r.image_settings.file_format, r.image_settings.color_mode = "PNG", "RGBA"
     # Standard view, exposed so the brightest normal sits just below white: the shading reads.
-    peak = pipeline.stored_irradiance(scene.world[storage.KEY].to_dict(), sphere.fibonacci(2048)).max() / math.pi
+    peak = pipeline.stored_irradiance(group, sphere.fibonacci(2048)).max() / math.pi
     scene.view_settings.view_transform, scene.view_settings.look = "Standard", "None"
     scene.view_settings.exposure = math.log2(0.9 / peak) if peak > 0 else 0.0
     r.filepath = os.path.abspath(png_path)
@@ -170,26 +208,37 @@ def command(argv):
 def main(argv):
     """Runs a batch; returns the process exit code (0 only if every input converted)."""
     args = parser().parse_args(argv)
-    if args.render and len(args.inputs) != 1:
-        parser().error("--render takes exactly one INPUT")
+    if args.render and (len(args.inputs) != 1 or args.inputs[0].lower().endswith(".blend")):
+        parser().error("--render takes exactly one image INPUT")
+    opts = options(args)
     os.makedirs(args.out, exist_ok=True)
-    failures = []
-    for k, path in enumerate(args.inputs, 1):
-        if args.skip_existing and os.path.isfile(path) and up_to_date(path, args):
-            if not args.quiet:
-                print(f"[{k}/{len(args.inputs)}] {path}: up to date, skipped")
-            continue
-        try:
-            record = convert(path, args)
-            if not args.quiet:
-                model = (f"SH {record['bands']} bands" if record["method"] == "SH" else
-                         f"Haar {len(record['haar_index'])} terms")
-                print(f"[{k}/{len(args.inputs)}] {path}: {model}, "
-                      f"error {100 * record['error_rel_rms']:.2f} % RMS, {record['timings']['total_s']:.2f} s")
-        except (RuntimeError, ValueError, OSError) as err:
+    files.remove_stale(args.out)
+    total, failures, done = len(args.inputs), [], 0
+
+    def report(path, ok, words):
+        nonlocal done
+        done += 1
+        if not ok:
             failures.append(path)
-            reason = str(err).strip().removeprefix("Error: ")  # bpy.ops prefixes operator errors
-            print(f"[{k}/{len(args.inputs)}] {path}: FAILED: {reason}", file=sys.stderr)
-    print(f"converted {len(args.inputs) - len(failures)} of {len(args.inputs)}"
-          + (f"; failed: {', '.join(failures)}" if failures else ""))
+            print(f"[{done}/{total}] {path}: FAILED: {words}", file=sys.stderr, flush=True)
+        elif not args.quiet:
+            print(f"[{done}/{total}] {path}: {words}", flush=True)
+
+    todo = []
+    for path in args.inputs:
+        if args.skip_existing and os.path.isfile(path) and up_to_date(path, opts):
+            report(path, True, "up to date, skipped")
+        else:
+            todo.append(path)
+    images = [p for p in todo if not p.lower().endswith(".blend") and os.path.isfile(p)]
+    if args.jobs > 1 and len(images) > 1:
+        for result in _workers(images, opts, args.jobs):
+            report(*result)
+        todo = [p for p in todo if p not in images]
+    for path in todo:
+        report(path, *_convert_here(path, opts))
+    if args.render and not failures:
+        with open(conversion.output_path(args.inputs[0], opts)) as f:
+            render_preview(args.render, conversion.stored_group(json.load(f)))
+    print(f"converted {total - len(failures)} of {total}" + (f"; failed: {', '.join(failures)}" if failures else ""))
     return 1 if failures else 0

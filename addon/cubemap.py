@@ -11,6 +11,15 @@ forward + a * right + b * up, normalised:
     3 -Y   -Y        -X      +Z
     4 +Z   +Z        +Y      +X
     5 -Z   -Z        -Y      +X
+
+Cross layouts put the faces on a grid of N x N cells as seen from inside, Z up, so that
+neighbouring cells share edges (cells marked * are the face turned 180 degrees):
+
+    horizontal (4 x 3)         vertical (3 x 4)
+         +Z*                        +Z*
+    +Y   +X   -Y   -X          +Y   +X   -Y
+         -Z                         -Z
+                                    -X*
 """
 import math
 
@@ -26,6 +35,14 @@ FACES = np.array([  # forward, right, up
     [[0, 0, 1], [0, 1, 0], [1, 0, 0]],
     [[0, 0, -1], [0, -1, 0], [1, 0, 0]],
 ], dtype=np.float64)
+
+
+CROSSES = {  # layout: (cells across, cells down, {(cell row, cell column): (face, turned)})
+    "HORIZONTAL_CROSS": (4, 3, {(0, 1): (4, True), (1, 0): (2, False), (1, 1): (0, False),
+                                (1, 2): (3, False), (1, 3): (1, False), (2, 1): (5, False)}),
+    "VERTICAL_CROSS": (3, 4, {(0, 1): (4, True), (1, 0): (2, False), (1, 1): (0, False),
+                              (1, 2): (3, False), (2, 1): (5, False), (3, 1): (1, True)}),
+}
 
 
 def check_face_size(n):
@@ -114,3 +131,42 @@ def from_equirect(rgb, n, image_from_world=None, per_texel=8, chunk=1 << 20):
         src = np.repeat(rgb[np.arange(height * split)[rows] // split, :, :3], split, axis=1)
         _splat(out, src, dirs, np.broadcast_to(weight[rows, None], dirs.shape[:2]), n)
     return out.reshape(6, n, n, 3) / solid_angles(n)[None, ..., None]
+
+
+def _cells(layout, n):
+    """(cells across, cells down) and per face: image row and column slices, 180-degree turn."""
+    across, down, cells = CROSSES[layout]
+    return across, down, {face: (slice(r * n, (r + 1) * n), slice(c * n, (c + 1) * n), turned)
+                          for (r, c), (face, turned) in cells.items()}
+
+
+def _turn(a, turned):
+    return a[::-1, ::-1] if turned else a
+
+
+def cross_grid(layout, height, width):
+    """Texel directions (H, W, 3) and exact solid angles (H, W) of a cross image; empty cells
+    get weight 0."""
+    across, down, cells = _cells(layout, width // CROSSES[layout][0])
+    n = width // across
+    if n < 1 or width != across * n or height != down * n:
+        raise ValueError(f"a {layout.lower().replace('_', ' ')} needs width:height {across}:{down} "
+                         f"in whole cells, got {width}x{height}")
+    dirs = np.zeros((height, width, 3))
+    dirs[..., 2] = 1.0
+    weights = np.zeros((height, width))
+    face_dirs, texel = directions(n), solid_angles(n)
+    for face, (rows, cols, turned) in cells.items():
+        dirs[rows, cols] = _turn(face_dirs[face], turned)
+        weights[rows, cols] = _turn(texel, turned)
+    return dirs, weights
+
+
+def to_cross(cube, layout):
+    """Lays a cube map (6, N, N, C) out as a cross image (empty cells black)."""
+    n = cube.shape[1]
+    across, down, cells = _cells(layout, n)
+    out = np.zeros((down * n, across * n, cube.shape[-1]), cube.dtype)
+    for face, (rows, cols, turned) in cells.items():
+        out[rows, cols] = _turn(cube[face], turned)
+    return out

@@ -10,7 +10,7 @@ import time
 
 import numpy as np
 
-from . import cubemap, haar, irradiance, metrics, pipeline, pixels as px, projection, rotation, sphere, window
+from . import haar, irradiance, metrics, pipeline, pixels as px, projection, rotation, window
 
 # Band counts 4, 6, 8, ... add a band with A_l = 0 (odd l > 1): never worth their cost.
 SH_BANDS = (1, 2, 3, 5, 7, 9, 11, 13, 15, 17)
@@ -55,11 +55,7 @@ def _sh_candidates(rgb, layout, m, normals, truth, tolerance, max_bands):
 
 
 def _haar_candidates(rgb, layout, m, normals, truth, tolerance, face_size, rule):
-    if layout == "EQUIRECTANGULAR":
-        cube = cubemap.from_equirect(rgb, face_size, m)
-    else:
-        dirs, weights = sphere.grid(layout, *rgb.shape[:2])
-        cube = cubemap.from_grid(rgb, dirs if m is None else dirs @ np.asarray(m), weights, face_size)
+    cube = pipeline.world_cube(rgb, layout, face_size, m)
     coeffs = haar.analyse(cube)
     for k in HAAR_TERMS:
         index, kept = haar.select(coeffs, k, rule)

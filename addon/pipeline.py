@@ -5,7 +5,7 @@ import time
 
 import numpy as np
 
-from . import cubemap, haar, irradiance, metrics, pixels as px, projection, rotation, sphere, storage, window
+from . import cubemap, haar, irradiance, layouts, metrics, pixels as px, projection, rotation, sphere, storage, window
 
 ESTIMATE_PIXELS = 1 << 16  # the image is coarsened to about this many pixels for the estimate
 ESTIMATE_NORMALS = 512
@@ -40,15 +40,34 @@ def coarsen(directions, values, weights, factor):
     return d, mean(v), total
 
 
-def reference(rgb, layout, image_from_world=None):
-    """(normals, brute-force irradiance there) of the (coarsened) image, in world axes when
-    image_from_world is given: the truth every error estimate is measured against."""
-    dirs, weights = sphere.grid(layout, *rgb.shape[:2])
-    factor = math.ceil(math.sqrt(rgb.shape[0] * rgb.shape[1] / ESTIMATE_PIXELS))
-    dirs, values, weights = coarsen(dirs, rgb, weights, factor)
+def coarse(rgb, layout, budget=ESTIMATE_PIXELS):
+    """(directions, radiance, solid angles) of the image merged into about `budget` pixels.
+    Equirect rows go in chunks of whole blocks, so memory stays bounded at any image size."""
+    height, width = rgb.shape[:2]
+    factor = math.ceil(math.sqrt(height * width / budget))
+    if layout != "EQUIRECTANGULAR":
+        dirs, weights = layouts.grid(layout, height, width)
+        return coarsen(dirs, rgb, weights, factor)
+    z, band = sphere.equirect_rows(height)
+    phi = sphere.equirect_phi(width)
+    parts, step = [], factor * max(1, (1 << 21) // (factor * width))
+    for start in range(0, height, step):
+        rows = slice(start, start + step)
+        s = np.sqrt(1.0 - z[rows] ** 2)[:, None]
+        dirs = np.stack(np.broadcast_arrays(s * np.cos(phi), s * np.sin(phi), z[rows, None]), axis=-1)
+        weights = np.broadcast_to(band[rows, None] * (2.0 * math.pi / width), dirs.shape[:2])
+        parts.append(coarsen(dirs, rgb[rows], weights, factor))
+    return tuple(np.concatenate(p) for p in zip(*parts))
+
+
+def reference(rgb, layout, image_from_world=None, normals=None, budget=ESTIMATE_PIXELS):
+    """(normals, brute-force irradiance there) of the coarsened image, in world axes when
+    image_from_world is given: the truth every error estimate is measured against. The normals
+    default to ESTIMATE_NORMALS equal-area ones."""
+    dirs, values, weights = coarse(rgb, layout, budget)
     if image_from_world is not None:
         dirs = dirs @ np.asarray(image_from_world)
-    normals = sphere.fibonacci(ESTIMATE_NORMALS)
+    normals = sphere.fibonacci(ESTIMATE_NORMALS) if normals is None else normals
     return normals, irradiance.brute_force(dirs, values, weights, normals)
 
 
@@ -87,6 +106,16 @@ def project_sh(pixels, layout="EQUIRECTANGULAR", bands=3, window_kind="NONE", st
     return SHResult(coeffs * strength, bands, window_kind, band_weights, errors, timings, notes)
 
 
+def world_cube(rgb, layout, face_size, image_from_world=None):
+    """Cube map (6, N, N, 3) in world axes of an image in any layout (energy-exact resampling)."""
+    if layout == "EQUIRECTANGULAR":
+        return cubemap.from_equirect(rgb, face_size, image_from_world)
+    dirs, weights = layouts.grid(layout, *rgb.shape[:2])
+    if image_from_world is not None:
+        dirs = dirs @ np.asarray(image_from_world)
+    return cubemap.from_grid(rgb, dirs, weights, face_size)
+
+
 HAAR_DEFAULT_TERMS = 128  # irradiance rule: 0.2-0.8 % RMS on all eight bundled HDRIs (tests/test_haar.py)
 
 
@@ -112,13 +141,7 @@ def project_haar(pixels, layout="EQUIRECTANGULAR", terms=HAAR_DEFAULT_TERMS, fac
         raise ValueError(f"terms must be at least 1, got {terms}")
     t0 = time.perf_counter()
     rgb, notes = px.sanitize(pixels, name)
-    if layout == "EQUIRECTANGULAR":
-        cube = cubemap.from_equirect(rgb, face_size, image_from_world)
-    else:
-        dirs, weights = sphere.grid(layout, *rgb.shape[:2])
-        if image_from_world is not None:
-            dirs = dirs @ np.asarray(image_from_world)
-        cube = cubemap.from_grid(rgb, dirs, weights, face_size)
+    cube = world_cube(rgb, layout, face_size, image_from_world)
     index, kept = haar.select(haar.analyse(cube), terms, rule)
     t1 = time.perf_counter()
     errors = estimate_errors(rgb, layout, lambda n: haar.irradiance_of(index, kept, face_size, n),
@@ -126,6 +149,30 @@ def project_haar(pixels, layout="EQUIRECTANGULAR", terms=HAAR_DEFAULT_TERMS, fac
     timings = {"project_s": t1 - t0, "estimate_s": time.perf_counter() - t1,
                "total_s": time.perf_counter() - t0}
     return HaarResult(index, kept * strength, face_size, rule, errors, timings, notes)
+
+
+def project_model(params, pixels, layout="EQUIRECTANGULAR", strength=1.0, image_from_world=None, name="image"):
+    """(result, stored group, model_choice.Choice or None) for the operator's parameters: method,
+    bands, window, terms, face_size, rule, auto, tolerance (missing ones take the defaults)."""
+    from . import model_choice  # it builds on this module
+    p = dict(DEFAULTS, **params)
+    face_size = int(p["face_size"])
+    if p["auto"] or p["method"] == "AUTO":
+        choice = model_choice.choose(pixels, layout, p["method"], p["tolerance"], strength, image_from_world,
+                                     name, face_size=face_size, rule=p["rule"])
+        make = storage.haar_group if choice.chosen.method == "HAAR" else storage.sh_group
+        return choice.result, make(choice.result, source=name), choice
+    if p["method"] == "HAAR":
+        result = project_haar(pixels, layout, p["terms"], face_size, p["rule"], strength, image_from_world, name)
+        return result, storage.haar_group(result, source=name), None
+    if p["method"] != "SH":
+        raise ValueError(f"unknown method {p['method']!r}; expected SH, HAAR or AUTO")
+    result = project_sh(pixels, layout, p["bands"], p["window"], strength, image_from_world, name)
+    return result, storage.sh_group(result, source=name), None
+
+
+DEFAULTS = {"method": "SH", "bands": 3, "window": "NONE", "terms": HAAR_DEFAULT_TERMS, "face_size": 64,
+            "rule": "IRRADIANCE", "auto": False, "tolerance": 0.01}
 
 
 def stored_irradiance(group, normals):

@@ -29,18 +29,33 @@ def as_rgb(pixels, name="image"):
     return a[..., :3].astype(np.float32, copy=False)
 
 
-def sanitize(pixels, name="image"):
-    """Returns (float32 (H, W, 3) pixels safe to project, list of notes about repairs)."""
+def sanitize(pixels, name="image", in_place=False):
+    """Returns (float32 (H, W, 3) pixels safe to project, list of notes about repairs).
+
+    Rows are checked in chunks and the image is copied only if something needs repair (never
+    with in_place, where the caller's array is repaired), so a clean 16k image costs no copy.
+    """
     rgb = as_rgb(pixels, name)
+    owned = in_place or not np.may_share_memory(rgb, pixels)
+    nonfinite = negative = 0
+    step = max(1, (4 << 20) // (rgb.shape[1] * 3))
+    for start in range(0, rgb.shape[0], step):
+        block = rgb[start : start + step]
+        bad, below = ~np.isfinite(block), block < 0
+        if not (bad.any() or below.any()):
+            continue
+        if not owned:  # rows before this one were clean: one copy, then repair in it
+            rgb, owned = rgb.copy(), True
+            block = rgb[start : start + step]
+        nonfinite += int(bad.any(axis=2).sum())
+        negative += int(below.any(axis=2).sum())
+        block[bad] = 0.0
+        np.maximum(block, 0.0, out=block)
     notes = []
-    bad = ~np.isfinite(rgb)
-    if bad.any():
-        rgb = np.where(bad, np.float32(0.0), rgb)
-        notes.append(f"{name}: {int(bad.any(axis=2).sum())} pixels had NaN/Inf values; treated as black")
-    negative = rgb < 0
-    if negative.any():
-        rgb = np.maximum(rgb, np.float32(0.0))
-        notes.append(f"{name}: {int(negative.any(axis=2).sum())} pixels were negative; clamped to 0")
+    if nonfinite:
+        notes.append(f"{name}: {nonfinite} pixels had NaN/Inf values; treated as black")
+    if negative:
+        notes.append(f"{name}: {negative} pixels were negative; clamped to 0")
     if rgb.shape[0] * rgb.shape[1] == 1:
         notes.append(f"{name}: a 1x1 image is a constant world; only its mean is meaningful")
     return rgb, notes

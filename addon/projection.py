@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from . import sh, sphere
+from . import layouts, sh, sphere
 
 # Measured on 4k images (bench/projection.py): up to this band count one GEMM on the interleaved
 # RGB rows is memory-bound and fastest, best with large chunks; above it the 3x wasted flops of
@@ -143,6 +143,6 @@ def project(pixels, layout, bands):
     """SH coefficients of a radiance image in any supported layout."""
     if layout == "EQUIRECTANGULAR":
         return project_equirect(pixels, bands)
-    dirs, weights = sphere.grid(layout, *pixels.shape[:2])
+    dirs, weights = layouts.grid(layout, *pixels.shape[:2])
     keep = weights > 0
     return project_samples(dirs[keep], pixels[keep], weights[keep], bands)

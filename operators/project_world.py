@@ -1,7 +1,7 @@
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty
 
-from ..addon import model_choice, nodes, pipeline, pixels, storage, world as world_io
+from ..addon import nodes, pipeline, pixels, world as world_io
 
 METHOD_ITEMS = [
     ("SH", "Spherical Harmonics", "Real SH of any band count: smooth, rotates exactly"),
@@ -64,25 +64,17 @@ class BASISLIGHT_OT_project_world(bpy.types.Operator):
     poll = classmethod(world_poll)
 
     def _project(self, light):
-        if self.auto or self.method == "AUTO":
-            choice = model_choice.choose(light.pixels, light.layout, self.method, self.tolerance, light.strength,
-                                         light.image_from_world, light.image_name, face_size=int(self.face_size),
-                                         rule=self.rule)
+        params = {k: getattr(self, k) for k in pipeline.DEFAULTS}
+        result, group, choice = pipeline.project_model(params, light.pixels, light.layout, light.strength,
+                                                       light.image_from_world, light.image_name)
+        if choice is not None:
             c = choice.chosen
             verdict = "meets" if choice.met else "nothing met; most accurate found:"
             self.report({"INFO"} if choice.met else {"WARNING"},
                         f"Auto ({100 * self.tolerance:g} % tolerance, {len(choice.candidates)} candidates): {verdict} "
                         f"{c.method} {c.size} {'bands' if c.method == 'SH' else 'terms'}, "
                         f"{100 * c.errors['rel_rms']:.2f} % RMS")
-            make = storage.haar_group if c.method == "HAAR" else storage.sh_group
-            return choice.result, make(choice.result, source=light.image_name)
-        if self.method == "HAAR":
-            result = pipeline.project_haar(light.pixels, light.layout, self.terms, int(self.face_size), self.rule,
-                                           light.strength, light.image_from_world, light.image_name)
-            return result, storage.haar_group(result, source=light.image_name)
-        result = pipeline.project_sh(light.pixels, light.layout, self.bands, self.window,
-                                     light.strength, light.image_from_world, light.image_name)
-        return result, storage.sh_group(result, source=light.image_name)
+        return result, group
 
     def execute(self, context):
         world = context.scene.world

@@ -5,6 +5,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from addon import pixels, projection
 from conftest import ROOT, read_exr
@@ -43,7 +44,8 @@ def test_batch_reports_bad_files_and_fails(hdris, tmp_path):
                          cwd=tmp_path)
     assert result.returncode == 1
     assert "converted 1 of 3" in result.stdout
-    assert "empty.exr: FAILED" in result.stderr and "nope.hdr: FAILED: file not found" in result.stderr
+    assert "empty.exr: FAILED: the file is empty" in result.stderr
+    assert "nope.hdr: FAILED: file not found" in result.stderr
     assert (tmp_path / "sunset.json").exists() and not (tmp_path / "empty.json").exists()
 
 
@@ -98,3 +100,104 @@ def test_skip_existing_by_content_hash(hdris, tmp_path):
     shutil.copy(hdris["city"], src)  # same name, new content: converted again
     content = run_convert("--skip-existing", "--bands", "5", "--out", str(out), str(src), cwd=tmp_path)
     assert "skipped" not in content.stdout
+
+
+def test_jobs_give_the_same_json(hdris, tmp_path):
+    names = ["city", "forest", "studio"]
+    one = run_convert("--out", str(tmp_path / "one"), *(hdris[n] for n in names), cwd=tmp_path)
+    two = run_convert("--jobs", "2", "--out", str(tmp_path / "two"), *(hdris[n] for n in names), cwd=tmp_path)
+    assert one.returncode == two.returncode == 0, two.stderr
+    assert "converted 3 of 3" in two.stdout and two.stdout.count("SH 3 bands") == 3
+    for n in names:
+        a, b = (json.loads((tmp_path / d / f"{n}.json").read_text()) for d in ("one", "two"))
+        for record in (a, b):
+            record.pop("timings"), record.pop("project_time_s")
+        # Workers run single-threaded BLAS, which sums rows in another order: equal to float32
+        # rounding of the row sums (1e-6, as float32 against float64 in test_projection.py).
+        np.testing.assert_allclose(a.pop("sh"), b.pop("sh"), rtol=1e-6, atol=1e-9)
+        assert a.pop("error_rel_rms") == pytest.approx(b.pop("error_rel_rms"), rel=1e-6)
+        assert a.pop("error_max_rel") == pytest.approx(b.pop("error_max_rel"), rel=1e-6)
+        assert a == b
+
+
+def _write(path, rgb, fmt="float"):
+    import OpenImageIO as oiio
+    rgb = np.asarray(rgb)
+    spec = oiio.ImageSpec(rgb.shape[1], rgb.shape[0], 3, {"float": oiio.FLOAT, "uint8": oiio.UINT8}[fmt])
+    out = oiio.ImageOutput.create(str(path))
+    out.open(str(path), spec)
+    out.write_image(rgb)
+    out.close()
+    return str(path)
+
+
+def test_mixed_batch_converts_the_good_and_names_the_bad(hdris, tmp_path):
+    forest = read_exr(hdris["forest"])
+    data = open(hdris["forest"], "rb").read()
+    (tmp_path / "empty.exr").write_bytes(b"")
+    (tmp_path / "cut.exr").write_bytes(data[: len(data) // 3])
+    (tmp_path / "notes.exr").write_text("these are not pixels\n" * 20)
+    nan = forest.copy()
+    nan[100:110, 200:220] = np.nan
+    nan[300, 300] = np.inf
+    good = {"nan": _write(tmp_path / "nan.exr", nan), "one": _write(tmp_path / "one.exr", [[[2.0, 1.0, 0.5]]]),
+            "png": _write(tmp_path / "png.png", np.full((64, 128, 3), 128, np.uint8), "uint8"),
+            "forest": hdris["forest"]}
+    bad = {"empty": "the file is empty", "cut": "truncated or corrupt", "notes": "not a readable image"}
+    inputs = [good["forest"], *(str(tmp_path / f"{n}.exr") for n in bad), good["nan"], good["one"], good["png"]]
+    result = run_convert("--out", str(tmp_path / "out"), *inputs, cwd=tmp_path)
+    assert result.returncode == 1
+    assert "converted 4 of 7" in result.stdout
+    for name, reason in bad.items():
+        assert f"{name}.exr: FAILED: {reason}" in result.stderr
+        assert not (tmp_path / "out" / f"{name}.json").exists()
+    records = {n: json.loads((tmp_path / "out" / f"{n}.json").read_text()) for n in ("nan", "one", "png")}
+    assert "201 pixels had NaN/Inf values; treated as black" in records["nan"]["notes"][0]
+    # a 1x1 world is constant: all its light is in L00 = radiance * sqrt(4 pi)
+    np.testing.assert_allclose(records["one"]["sh"][:3], np.array([2.0, 1.0, 0.5]) * np.sqrt(4 * np.pi), rtol=1e-6)
+    assert np.abs(records["one"]["sh"][3:]).max() < 1e-7  # the row integrals' quadrature error
+    assert records["png"]["encoding"] == "uint8 sRGB" and "highlights clip" in records["png"]["notes"][0]
+    srgb = ((128 / 255 + 0.055) / 1.055) ** 2.4  # code 128 decoded from sRGB
+    assert abs(records["png"]["sh"][0] / np.sqrt(4 * np.pi) - srgb) < 1e-5
+    assert not list((tmp_path / "out").glob(".tmp-*"))  # every output complete or absent
+
+
+def test_wrong_layout_override_is_named(hdris, tmp_path):
+    result = run_convert("--layout", "vcross", "--out", str(tmp_path), hdris["night"], cwd=tmp_path)
+    assert result.returncode == 1
+    assert "night.exr: FAILED: layout vcross needs width:height 3:4 in whole cells, got 1024x512" in result.stderr
+
+
+def test_cross_input_states_its_layout(hdris, tmp_path):
+    from addon import layouts
+    cross = layouts.from_equirect(read_exr(hdris["forest"]), "HORIZONTAL_CROSS", 128)
+    path = _write(tmp_path / "forest-cross.exr", cross)
+    assert run_convert("--out", str(tmp_path), path, cwd=tmp_path).returncode == 0
+    record = json.loads((tmp_path / "forest-cross.json").read_text())
+    assert record["layout"] == "HORIZONTAL_CROSS" and record["image_size"] == [512, 384]
+
+
+def test_exports_and_exr_maps(hdris, tmp_path):
+    import OpenImageIO as oiio
+    from addon import maps, pipeline, sphere
+    result = run_convert("--export", "all", "--map-height", "32", "--out", str(tmp_path), hdris["sunset"], cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    record = json.loads((tmp_path / "sunset.json").read_text())
+    assert record["exports"] == ["exr", "filament", "gltf", "threejs"]
+    for suffix in (".ibl.gltf.json", ".lightprobe.json", ".sh.txt"):
+        assert (tmp_path / f"sunset{suffix}").stat().st_size > 100
+    dirs, _ = sphere.equirect_grid(32, 64)
+    truth = maps.truth(read_exr(hdris["sunset"]), "EQUIRECTANGULAR", 32)
+    for name in ("radiance", "irradiance", "error"):
+        inp = oiio.ImageInput.open(str(tmp_path / f"sunset.{name}.exr"))
+        spec, pixels_ = inp.spec(), inp.read_image(oiio.FLOAT)
+        header = json.loads(spec.getattribute("basis_lighting"))
+        assert (spec.width, spec.height) == (64, 32) and header["map"] == name
+        assert header["sh"] == record["sh"] and header["parameters"] == record["parameters"]
+        if name == "irradiance":  # the stored model at each pixel's direction
+            np.testing.assert_allclose(pixels_, pipeline.stored_irradiance(record, dirs.reshape(-1, 3)).reshape(
+                32, 64, 3), rtol=1e-5, atol=1e-5)
+        if name == "error":  # against brute force, which the 3-band model misses by 1.4 % RMS
+            lum = truth @ [0.2126, 0.7152, 0.0722]
+            assert 0.002 < np.sqrt(np.mean((pixels_ @ [0.2126, 0.7152, 0.0722]) ** 2 * lum ** 2)) / np.sqrt(
+                np.mean(lum ** 2)) < 0.05

@@ -1,0 +1,93 @@
+"""One image file -> its JSON record and the exports asked for; bpy-free, so batch workers run
+it in plain Python processes. Options are a plain dict (the batch's parsed arguments)."""
+import json
+import os
+import time
+
+from . import exports, files, image_io, layouts, maps, pipeline
+
+EXPORTS = exports.KINDS + ("exr",)
+MAPS = ("radiance", "irradiance", "error")
+
+
+def parameters(opts):
+    """The projection parameters these options ask for, as the JSON records them."""
+    if opts["auto"] or opts["method"] == "AUTO":
+        return {"method": opts["method"], "auto": True, "tolerance": opts["tolerance"],
+                "face_size": opts["face_size"], "rule": opts["rule"]}
+    if opts["method"] == "SH":
+        return {"method": "SH", "bands": opts["bands"], "window": opts["window"]}
+    return {"method": "HAAR", "terms": opts["terms"], "face_size": opts["face_size"], "rule": opts["rule"]}
+
+
+def output_path(path, opts, suffix=".json"):
+    return os.path.join(opts["out"], os.path.splitext(os.path.basename(path))[0] + suffix)
+
+
+def up_to_date(path, opts):
+    """True when the JSON was made from this exact content with these parameters (and, since
+    the JSON is written last, every export beside it is complete)."""
+    try:
+        with open(output_path(path, opts)) as f:
+            record = json.load(f)
+    except (OSError, ValueError):
+        return False
+    return (record.get("input_sha256") == files.sha256(path) and record.get("parameters") == parameters(opts)
+            and record.get("exports") == sorted(opts["exports"]))
+
+
+def write_exports(record, rgb, layout, path, opts):
+    """The requested exports beside the JSON, each atomically."""
+    for kind in opts["exports"]:
+        if kind in exports.WRITERS:
+            write, suffix = exports.WRITERS[kind]
+            files.write_atomic(output_path(path, opts, suffix), write(record))
+    if "exr" in opts["exports"]:
+        height = opts["map_height"]
+        header = {k: record[k] for k in ("method", "bands", "sh", "face_size", "haar_index", "haar_rgb", "layout",
+                                         "parameters", "input_sha256", "error_rel_rms") if k in record}
+        model = maps.irradiance_map(record, height)
+        pictures = {"radiance": maps.radiance(record, height), "irradiance": model,
+                    "error": maps.error_map(model, maps.truth(rgb, layout, height))}
+        for name, image in pictures.items():
+            image_io.write_exr(output_path(path, opts, f".{name}.exr"), image, dict(header, map=name))
+
+
+def convert_image(path, opts):
+    """Projects one image file, writes its outputs (the JSON last) and returns the record."""
+    t0 = time.perf_counter()
+    image = image_io.read(path, opts.get("part"))
+    height, width = image.rgb.shape[:2]
+    layout = layouts.detect(width, height, opts.get("layout"))
+    t1 = time.perf_counter()
+    params = parameters(opts)
+    result, group, _ = pipeline.project_model(params, image.rgb, layout, name=os.path.basename(path))
+    t2 = time.perf_counter()
+    record = dict(group, input=os.path.abspath(path), input_sha256=files.sha256(path), image_size=[width, height],
+                  layout=layout, part=image.part, encoding=image.encoding, parameters=params,
+                  exports=sorted(opts["exports"]), notes=list(dict.fromkeys(image.notes + result.notes)))
+    write_exports(record, image.rgb, layout, path, opts)
+    record["timings"] = {"read_s": t1 - t0, "project_s": t2 - t1, "total_s": time.perf_counter() - t0}
+    files.write_atomic(output_path(path, opts), json.dumps(record, indent=1) + "\n")
+    return record
+
+
+def summary(record):
+    """The progress line's words for a converted input."""
+    model = (f"SH {record['bands']} bands" if record["method"] == "SH" else f"Haar {len(record['haar_index'])} terms")
+    return f"{model}, error {100 * record['error_rel_rms']:.2f} % RMS, {record['timings']['total_s']:.2f} s"
+
+
+def reason(err):
+    """An exception as the one-line reason a batch prints for a failed input."""
+    text = str(err).strip().removeprefix("Error: ") or type(err).__name__  # bpy.ops prefixes operator errors
+    return "out of memory" if isinstance(err, MemoryError) else text.splitlines()[0]
+
+
+def stored_group(record):
+    """The property-group fields of a record (what a World stores), without the provenance."""
+    return {k: v for k, v in record.items() if k not in PROVENANCE}
+
+
+PROVENANCE = ("input", "input_sha256", "image_size", "layout", "part", "encoding", "parameters", "exports", "notes",
+              "timings")

@@ -1,0 +1,123 @@
+"""Environment images from and to files: OpenImageIO reads (linear float32 RGB, top row first),
+OpenEXR writes.
+
+EXR parts and layers are matched by channel name (R, G, B, or <layer>.R/G/B), so any channel
+order works; the first part holding RGB (or grey) is used unless one is named. Integer formats
+(8-bit PNG/JPEG, 16-bit TIFF) are taken as sRGB-encoded unless the file says it is linear.
+"""
+from dataclasses import dataclass, field
+import json
+import os
+
+import numpy as np
+import OpenEXR
+import OpenImageIO as oiio
+
+from . import files, pixels as px
+
+_LINEAR = ("linear", "lin_", "scene_linear", "raw", "non-color", "acescg", "aces2065")
+
+
+@dataclass
+class Image:
+    rgb: np.ndarray  # float32 (H, W, 3), linear, top row first
+    part: str  # the EXR part / layer read ("" when the file has one)
+    encoding: str  # "float", "half", "uint8 sRGB", ...
+    notes: list = field(default_factory=list)
+
+
+def _rgb_channels(names, layer):
+    """Channel indices of R, G, B (or a lone grey channel) for a layer prefix, or None."""
+    prefix = f"{layer}." if layer else ""
+    lookup = {n[len(prefix):]: i for i, n in enumerate(names) if n.startswith(prefix) and "." not in n[len(prefix):]}
+    for keys in (("R", "G", "B"), ("r", "g", "b"), ("Y",), ("y",)):
+        if all(k in lookup for k in keys):
+            return [lookup[k] for k in keys]
+    return None
+
+
+def _layers(spec):
+    """(part/layer label, channel indices) of every readable layer in one subimage."""
+    name = spec.getattribute("name") or ""
+    names = list(spec.channelnames)
+    prefixes = [""] + sorted({n.rsplit(".", 1)[0] for n in names if "." in n})
+    for prefix in prefixes:
+        channels = _rgb_channels(names, prefix)
+        if channels is not None:
+            yield ".".join(p for p in (name, prefix) if p), channels
+
+
+def _choose(inp, path, wanted):
+    """(subimage, spec, label, channels) of the requested or first RGB layer."""
+    seen, found, subimage = [], [], 0
+    while inp.seek_subimage(subimage, 0):
+        spec = inp.spec()
+        found += spec.channelnames
+        for label, channels in _layers(spec):
+            seen.append(label or f"part {subimage}")
+            if wanted is None or wanted in (label, label.split(".")[-1], str(subimage)):
+                return subimage, spec, label, channels
+        subimage += 1
+    if wanted is None:
+        raise px.ImageError(f"no R, G, B (or grey Y) channels; it has {', '.join(found)}")
+    raise px.ImageError(f"no part or layer named {wanted!r}; found: {', '.join(seen) or 'none'}")
+
+
+def _encoding(spec):
+    """(description, is integer, is sRGB-encoded)."""
+    base = str(spec.format)
+    if base in ("float", "half", "double"):
+        return base, False, False
+    space = (spec.getattribute("oiio:ColorSpace") or "").lower()
+    linear = any(space.startswith(t) for t in _LINEAR)
+    return f"{base} {'linear' if linear else 'sRGB'}", True, not linear
+
+
+def _strips(inp, subimage, spec, channels, rows=256):
+    """Reads the chosen channels strip by strip into one float32 (H, W, 3 or 1) array, so the
+    decoder never holds a second full-size copy."""
+    lo, hi = min(channels), max(channels) + 1
+    out = np.empty((spec.height, spec.width, len(channels)), np.float32)
+    for y in range(spec.y, spec.y + spec.height, rows):
+        stop = min(y + rows, spec.y + spec.height)
+        strip = inp.read_scanlines(subimage, 0, y, stop, 0, lo, hi, oiio.FLOAT)
+        if strip is None or inp.has_error:
+            raise px.ImageError(f"truncated or corrupt ({inp.geterror() or 'read failed'})")
+        strip = np.asarray(strip).reshape(stop - y, spec.width, hi - lo)
+        out[y - spec.y : stop - spec.y] = strip[..., [c - lo for c in channels]]
+    return out
+
+
+def read(path, part=None):
+    """The image at `path` as an Image; a px.ImageError names what is wrong with the file.
+    NaN/Inf and negative pixels are repaired in place, with a note."""
+    if not os.path.isfile(path):
+        raise px.ImageError("file not found")
+    if os.path.getsize(path) == 0:
+        raise px.ImageError("the file is empty (0 bytes)")
+    inp = oiio.ImageInput.open(path)
+    if inp is None:
+        raise px.ImageError(f"not a readable image ({oiio.geterror() or 'unknown format'})")
+    try:
+        subimage, spec, label, channels = _choose(inp, path, part)
+        rgb = _strips(inp, subimage, spec, channels)
+    finally:
+        inp.close()
+    encoding, integer, srgb = _encoding(spec)
+    name = os.path.basename(path)
+    notes = [f"{name} is {encoding}: highlights clip at 1.0, so suns are far too dim"] if integer else []
+    if srgb:
+        rgb = px.srgb_to_linear(rgb)
+    if len(channels) == 1:
+        rgb = np.repeat(rgb, 3, axis=2)
+    rgb, repairs = px.sanitize(rgb, name, in_place=True)
+    return Image(rgb, label, encoding, notes + repairs)
+
+
+def write_exr(path, rgb, metadata):
+    """Writes float32 RGB (top row first) as a ZIP-compressed EXR, atomically, with `metadata`
+    (a dict) as a JSON string attribute "basis_lighting" in its header."""
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage,
+              "basis_lighting": json.dumps(metadata, sort_keys=True)}
+    with files.replacing(path) as tmp, OpenEXR.File(header, {"RGB": np.ascontiguousarray(rgb, np.float32)}) as f:
+        f.write(tmp)

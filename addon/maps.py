@@ -1,0 +1,46 @@
+"""Lat-long pictures of a stored model, rebuilt from its coefficients alone: the radiance the
+basis "sees", its irradiance, and the irradiance error against a brute-force integral.
+
+Maps are float32 (H, W, 3), top row first, in the world axes of the equirect convention.
+"""
+import numpy as np
+
+from . import cubemap, haar, metrics, pipeline, pixels as px, sh, sphere, storage
+
+
+def _directions(height):
+    dirs, _ = sphere.equirect_grid(height, 2 * height)
+    return dirs
+
+
+def radiance(group, height=64):
+    """The model's radiance: the SH series, or the kept Haar terms' cube map, at pixel centres."""
+    dirs = _directions(height)
+    if group.get("method") == "HAAR":
+        n, index, rgb = storage.haar_terms(group)
+        face, row, col = cubemap.texel_of(dirs, n)
+        out = haar.synthesise(index, rgb, n)[face, row, col]
+    else:
+        coeffs = storage.sh_coefficients(group)
+        out = (sh.evaluate(dirs.reshape(-1, 3), sh.bands_of(len(coeffs))) @ coeffs).reshape(dirs.shape)
+    return out.astype(np.float32)
+
+
+def irradiance_map(group, height=64):
+    """The model's irradiance E(n) with n the pixel's direction."""
+    dirs = _directions(height)
+    return pipeline.stored_irradiance(group, dirs.reshape(-1, 3)).reshape(dirs.shape).astype(np.float32)
+
+
+def truth(rgb, layout, height=64, image_from_world=None, strength=1.0):
+    """Brute-force irradiance of the source image at the map's pixel directions."""
+    normals = _directions(height).reshape(-1, 3)
+    _, e = pipeline.reference(px.sanitize(rgb)[0], layout, image_from_world, normals, budget=1 << 14)
+    return (strength * e).reshape(height, 2 * height, 3).astype(np.float32)
+
+
+def error_map(model, reference):
+    """Signed irradiance error relative to the true luminance (floored as metrics.errors does)."""
+    y = reference @ metrics.LUMINANCE
+    floor = np.maximum(y, 1e-3 * y.mean())[..., None]
+    return ((model - reference) / floor).astype(np.float32)

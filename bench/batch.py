@@ -1,0 +1,92 @@
+"""Batch conversion: decode time against projection time per file, and peak memory of worker
+processes on 16k x 8k inputs.
+
+    make bench            (writes bench/out/batch.md)
+
+Decode is OpenImageIO reading the file to float32 RGB; projection is the whole 3-band SH job
+(sanitize, projection, error estimate) on the decoded pixels, measured in the same process.
+The 4k files are the 1k HDRIs upscaled 4x (nearest) and written as half-float ZIP EXRs.
+Peak memory is the largest resident set of any worker (getrusage of the children) while
+`convert --jobs 2` converts two 16k x 8k files, against the 12 bytes per pixel of one
+decoded float32 RGB image.
+"""
+import argparse
+import os
+import platform
+import resource
+import subprocess
+import sys
+import tempfile
+
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+sys.path.insert(0, os.path.join(ROOT, "tests"))
+
+from addon import image_io, pipeline  # noqa: E402
+from conftest import bundled_hdris  # noqa: E402
+from timing import best_of  # noqa: E402
+
+
+def upscaled(path, factor, folder):
+    rgb = image_io.read(path).rgb
+    big = np.repeat(np.repeat(rgb, factor, axis=0), factor, axis=1)
+    out = os.path.join(folder, f"{os.path.splitext(os.path.basename(path))[0]}-x{factor}.exr")
+    image_io.write_exr(out, big.astype(np.float16).astype(np.float32), {"upscaled_from": path})
+    return out
+
+
+def decode_vs_project(paths):
+    rows = []
+    for path in paths:
+        rgb = image_io.read(path).rgb
+        decode = best_of(lambda: image_io.read(path), repeats=3)
+        project = best_of(lambda: pipeline.project_sh(rgb, bands=3), repeats=3)
+        rows.append((os.path.basename(path), f"{rgb.shape[1]}x{rgb.shape[0]}", decode, project))
+    return rows
+
+
+def big_input(folder, width=16384):
+    """A 16k x 8k sky: smooth gradient plus a sun, half float (compresses well)."""
+    height = width // 2
+    path = os.path.join(folder, "sky16k.exr")
+    v = np.linspace(1.0, 0.0, height, dtype=np.float32)[:, None, None]
+    rgb = np.broadcast_to(v * np.array([0.4, 0.6, 1.0], np.float32), (height, width, 3)).copy()
+    rgb[height // 4 : height // 4 + 16, width // 2 : width // 2 + 16] = 5000.0
+    image_io.write_exr(path, rgb, {"synthetic": "16k sky"})
+    return path, width * height
+
+
+def worker_peak(paths, out):
+    subprocess.run([sys.executable, os.path.join(ROOT, "convert.py"), "--jobs", "2", "--quiet", "--out", out, *paths],
+                   check=True, stdout=subprocess.DEVNULL)
+    return resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss * 1024  # Linux reports KiB
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--out", default="bench/out")
+    args = ap.parse_args()
+    os.makedirs(args.out, exist_ok=True)
+    hdris = bundled_hdris()
+    with tempfile.TemporaryDirectory() as tmp:
+        rows = decode_vs_project(list(hdris.values()))
+        rows += decode_vs_project([upscaled(hdris[n], 4, tmp) for n in ("forest", "studio", "sunrise")])
+        big, pixels = big_input(tmp)
+        copy = os.path.join(tmp, "sky16k-b.exr")
+        os.link(big, copy)
+        peak = worker_peak([big, copy], os.path.join(tmp, "out"))
+    lines = [f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python "
+             f"{platform.python_version()}; best of 3.", "",
+             "| file | size | decode (s) | project, 3 bands (s) | decode / project |", "|---|---|---|---|---|"]
+    lines += [f"| {n} | {s} | {d:.3f} | {p:.3f} | {d / p:.1f} |" for n, s, d, p in rows]
+    lines += ["", f"Peak worker memory, `--jobs 2` on two 16384x8192 EXRs: {peak / 2**30:.2f} GiB per worker "
+              f"({peak / pixels:.1f} bytes per pixel; one decoded float32 RGB image is 12)."]
+    with open(os.path.join(args.out, "batch.md"), "w") as f:
+        f.write("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,257 @@
+"""Image files in (OpenImageIO), layouts, and engine exports; bpy-free."""
+import json
+import math
+
+import numpy as np
+import OpenImageIO as oiio
+import pytest
+
+from addon import cubemap, exports, image_io, irradiance, layouts, pipeline, pixels, projection, sh, sphere, storage
+from conftest import read_exr
+
+
+def write(path, data, fmt=oiio.FLOAT, names=None):
+    data = np.asarray(data)
+    spec = oiio.ImageSpec(data.shape[1], data.shape[0], data.shape[2], fmt)
+    if names:
+        spec.channelnames = names
+    out = oiio.ImageOutput.create(str(path))
+    assert out.open(str(path), spec), oiio.geterror()
+    assert out.write_image(data)
+    out.close()
+    return str(path)
+
+
+RNG = np.random.default_rng(7)
+HDR = (RNG.random((8, 16, 3)) * 4).astype(np.float32)
+
+
+@pytest.mark.parametrize("suffix, fmt, tolerance", [
+    (".exr", oiio.FLOAT, 0), (".exr", oiio.HALF, 2**-11), (".tif", oiio.FLOAT, 0),  # half: 11-bit mantissa
+    (".hdr", oiio.FLOAT, 2**-7)])  # RGBE: 8-bit mantissas sharing the brightest channel's exponent
+def test_float_formats_read_linear(tmp_path, suffix, fmt, tolerance):
+    img = image_io.read(write(tmp_path / f"a{suffix}", HDR, fmt))
+    assert img.rgb.shape == HDR.shape and img.rgb.dtype == np.float32 and not img.notes
+    assert (np.abs(img.rgb - HDR) <= tolerance * HDR.max(axis=-1, keepdims=True)).all()
+
+
+def test_channel_order_and_multipart(tmp_path):
+    path = str(tmp_path / "multi.exr")
+    depth, beauty = oiio.ImageSpec(16, 8, 1, oiio.HALF), oiio.ImageSpec(16, 8, 4, oiio.FLOAT)
+    depth.channelnames, beauty.channelnames = ("Z",), ("B", "A", "G", "R")
+    depth.attribute("name", "depth")
+    beauty.attribute("name", "beauty")
+    out = oiio.ImageOutput.create(path)
+    out.open(path, [depth, beauty])
+    out.write_image(np.zeros((8, 16, 1), np.float16))
+    out.open(path, beauty, "AppendSubimage")
+    out.write_image(np.concatenate([HDR[..., 2:3], np.ones((8, 16, 1), np.float32), HDR[..., 1:2], HDR[..., :1]], -1))
+    out.close()
+    img = image_io.read(path)  # the first part with RGB, whatever the stored channel order
+    assert img.part == "beauty"
+    np.testing.assert_array_equal(img.rgb, HDR)
+    np.testing.assert_array_equal(image_io.read(path, part="beauty").rgb, HDR)
+    with pytest.raises(pixels.ImageError, match="no part or layer named 'diffuse'; found: beauty"):
+        image_io.read(path, part="diffuse")
+
+
+def test_layers_by_name(tmp_path):
+    path = write(tmp_path / "layers.exr", np.concatenate([HDR, 2 * HDR], -1), names=(
+        "diffuse.R", "diffuse.G", "diffuse.B", "R", "G", "B"))
+    np.testing.assert_array_equal(image_io.read(path).rgb, 2 * HDR)  # the unnamed layer first
+    np.testing.assert_array_equal(image_io.read(path, part="diffuse").rgb, HDR)
+
+
+def test_8bit_is_srgb_decoded(tmp_path):
+    codes = np.arange(256, dtype=np.uint8).reshape(16, 16, 1).repeat(3, axis=2)
+    img = image_io.read(write(tmp_path / "ramp.png", codes, oiio.UINT8))
+    c = codes / 255.0  # IEC 61966-2-1, written out here
+    expected = np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+    np.testing.assert_allclose(img.rgb, expected, atol=1e-6)
+    assert img.encoding == "uint8 sRGB" and "highlights clip at 1.0" in img.notes[0]
+    jpg = image_io.read(write(tmp_path / "ramp.jpg", codes, oiio.UINT8))
+    assert np.abs(jpg.rgb - expected).max() < 0.05  # JPEG is lossy: a few code values off
+
+
+@pytest.mark.parametrize("content, message", [
+    (b"", "the file is empty"), (b"not an image at all" * 10, "not a readable image")])
+def test_unreadable_files(tmp_path, content, message):
+    path = tmp_path / "bad.exr"
+    path.write_bytes(content)
+    with pytest.raises(pixels.ImageError, match=message):
+        image_io.read(str(path))
+
+
+def test_truncated_file(tmp_path, hdris):
+    data = open(hdris["forest"], "rb").read()
+    path = tmp_path / "cut.exr"
+    path.write_bytes(data[: len(data) // 2])
+    with pytest.raises(pixels.ImageError, match="truncated or corrupt"):
+        image_io.read(str(path))
+
+
+# Independent inverse maps, world direction -> (row, column) in a size-N image of the layout,
+# written from each layout's definition (README), not from the code under test.
+def _pixel(x, y, n):
+    return (1 - y) / 2 * n, (x + 1) / 2 * n
+
+
+def inverse_mirrorball(d, n):
+    h = d - np.array([0.0, 1.0, 0.0])  # ball normal between the view ray (0, 1, 0) and d
+    h /= np.linalg.norm(h, axis=-1, keepdims=True)
+    return _pixel(h[..., 0], h[..., 2], n)
+
+
+def inverse_angular(d, n):
+    px, py, pz = d[..., 0], d[..., 2], -d[..., 1]  # probe axes: x right, y up (world z), z toward the viewer
+    r = np.arccos(np.clip(pz, -1, 1)) / math.pi / np.maximum(np.hypot(px, py), 1e-12)
+    return _pixel(px * r, py * r, n)
+
+
+CROSS_CELLS = {  # face forward axis: (cell row, cell column, right, up) as seen from inside, Z up
+    "HORIZONTAL_CROSS": {(1, 0, 0): (1, 1, (0, -1, 0), (0, 0, 1)), (0, 1, 0): (1, 0, (1, 0, 0), (0, 0, 1)),
+                         (0, -1, 0): (1, 2, (-1, 0, 0), (0, 0, 1)), (-1, 0, 0): (1, 3, (0, 1, 0), (0, 0, 1)),
+                         (0, 0, 1): (0, 1, (0, -1, 0), (-1, 0, 0)), (0, 0, -1): (2, 1, (0, -1, 0), (1, 0, 0))},
+    "VERTICAL_CROSS": {(1, 0, 0): (1, 1, (0, -1, 0), (0, 0, 1)), (0, 1, 0): (1, 0, (1, 0, 0), (0, 0, 1)),
+                       (0, -1, 0): (1, 2, (-1, 0, 0), (0, 0, 1)), (-1, 0, 0): (3, 1, (0, -1, 0), (0, 0, -1)),
+                       (0, 0, 1): (0, 1, (0, -1, 0), (-1, 0, 0)), (0, 0, -1): (2, 1, (0, -1, 0), (1, 0, 0))},
+}
+
+
+def inverse_cross(layout, d, n):
+    rows, cols = np.zeros(len(d)), np.zeros(len(d))
+    for forward, (cell_row, cell_col, right, up) in CROSS_CELLS[layout].items():
+        f = np.array(forward, float)
+        mine = np.argmax(np.abs(d), axis=1) == np.argmax(np.abs(f))
+        mine &= np.sign(d[np.arange(len(d)), np.argmax(np.abs(f))]) == f.sum()
+        depth = d[mine] @ f
+        a, b = d[mine] @ np.array(right, float) / depth, d[mine] @ np.array(up, float) / depth
+        r, c = _pixel(a, b, n)
+        rows[mine], cols[mine] = cell_row * n + r, cell_col * n + c
+    return rows, cols
+
+
+def smooth_world(d):
+    """A smooth test radiance with features in every direction, so lookups can be compared."""
+    return np.stack([1.5 + d[..., 0], 1.5 + 0.8 * d[..., 1] * d[..., 2], 1.2 + d[..., 2] ** 2], -1)
+
+
+LAYOUT_SIZES = {"MIRROR_BALL": 256, "ANGULAR": 256, "HORIZONTAL_CROSS": 64, "VERTICAL_CROSS": 64}
+
+
+@pytest.mark.parametrize("layout", LAYOUT_SIZES)
+def test_resampled_layouts_put_each_direction_where_the_layout_says(layout):
+    dirs_eq, _ = sphere.equirect_grid(256, 512)
+    size = LAYOUT_SIZES[layout]
+    img = layouts.from_equirect(smooth_world(dirs_eq).astype(np.float32), layout, size)
+    d = sphere.fibonacci(400)
+    if layout == "MIRROR_BALL":
+        row, col = inverse_mirrorball(d, size)
+    elif layout == "ANGULAR":
+        row, col = inverse_angular(d, size)
+    else:
+        row, col = inverse_cross(layout, d, size)
+    r, c = np.clip(row.astype(int), 0, img.shape[0] - 1), np.clip(col.astype(int), 0, img.shape[1] - 1)
+    error = np.abs(img[r, c] - smooth_world(d))
+    if layout in cubemap.CROSSES:
+        # Energy-exact splatting leaves texel noise (a texel gets whole source pieces), so the
+        # mean, not the max: a flipped or swapped face is off by about 1 on average.
+        assert error.mean() < 0.1
+    else:
+        # The nearest pixel of a smooth world (slope <= 1.6 per radian, pixels <= 0.05 rad
+        # apart) away from the rim, where a pixel spans far more of the sphere.
+        inside = np.hypot(row / size * 2 - 1, col / size * 2 - 1) < 0.97
+        assert inside.mean() > 0.8 and error[inside].max() < 0.1
+
+
+@pytest.mark.parametrize("layout, tolerance", [
+    ("MIRROR_BALL", 0.002), ("HORIZONTAL_CROSS", 2e-4), ("VERTICAL_CROSS", 2e-4),
+    ("ANGULAR", 0.012)])  # the angular map squeezes the back hemisphere into its rim ring
+def test_layout_round_trip_keeps_the_coefficients(forest, layout, tolerance):
+    reference = projection.project(forest, "EQUIRECTANGULAR", 3)
+    img = layouts.from_equirect(forest, layout, 512 if layout in ("MIRROR_BALL", "ANGULAR") else 128)
+    assert layouts.detect(img.shape[1], img.shape[0], layouts.detect(img.shape[1], img.shape[0], layout)) == layout
+    got = projection.project(img, layout, 3)
+    # relative to the largest coefficient (L00): the crosses resample energy-exactly
+    assert np.abs(got - reference).max() / np.abs(reference).max() < tolerance
+
+
+def test_layout_solid_angles_cover_the_sphere():
+    for layout, (h, w) in {"MIRROR_BALL": (128, 128), "ANGULAR": (128, 128), "HORIZONTAL_CROSS": (96, 128),
+                           "VERTICAL_CROSS": (128, 96), "EQUIRECTANGULAR": (64, 128)}.items():
+        dirs, weights = layouts.grid(layout, h, w)
+        assert abs(weights.sum() - 4 * math.pi) < 1e-3, layout  # rim subsampling for the disks
+        np.testing.assert_allclose(np.linalg.norm(dirs, axis=-1), 1.0, atol=1e-12)
+
+
+def test_layout_detection_and_overrides():
+    assert layouts.detect(1024, 512) == "EQUIRECTANGULAR"
+    assert layouts.detect(512, 512) == "MIRROR_BALL"  # Blender's square layout
+    assert layouts.detect(512, 512, "angular") == "ANGULAR"
+    assert layouts.detect(256, 192) == "HORIZONTAL_CROSS" and layouts.detect(192, 256) == "VERTICAL_CROSS"
+    with pytest.raises(layouts.LayoutError, match="cannot tell the layout of a 1000x300 image"):
+        layouts.detect(1000, 300)
+    with pytest.raises(layouts.LayoutError, match="vcross needs width:height 3:4"):
+        layouts.detect(1024, 512, "vcross")
+    with pytest.raises(layouts.LayoutError, match="angular needs a square image"):
+        layouts.detect(1024, 512, "angular")
+
+
+# Readers of the exports, each written from its engine's documented convention.
+def babylon_irradiance(doc, d):
+    """Babylon.js: SphericalHarmonics.FromArray(irradianceCoefficients), its SH3ylmBasisConstants
+    (Condon-Shortley signs) times the trigonometric terms, in the glTF axes."""
+    c = np.asarray(doc["extensions"]["EXT_lights_image_based"]["ibls"][0]["irradianceCoefficients"])
+    k = [math.sqrt(1 / (4 * math.pi)), -math.sqrt(3 / (4 * math.pi)), math.sqrt(3 / (4 * math.pi)),
+         -math.sqrt(3 / (4 * math.pi)), math.sqrt(15 / (4 * math.pi)), -math.sqrt(15 / (4 * math.pi)),
+         math.sqrt(5 / (16 * math.pi)), -math.sqrt(15 / (4 * math.pi)), math.sqrt(15 / (16 * math.pi))]
+    x, y, z = d.T
+    terms = np.stack([np.ones_like(x), y, z, x, x * y, y * z, 3 * z * z - 1, x * z, x * x - y * y], -1)
+    return (terms * k) @ c
+
+
+def threejs_irradiance(doc, d):
+    """three.js SphericalHarmonics3.getIrradianceAt (Ramamoorthi-Hanrahan's constants)."""
+    c = np.reshape(doc["object"]["sh"], (9, 3))
+    x, y, z = d.T[..., None]
+    return (0.886227 * c[0] + 2 * 0.511664 * (c[1] * y + c[2] * z + c[3] * x)
+            + 2 * 0.429043 * (c[4] * x * y + c[5] * y * z + c[7] * x * z)
+            + c[6] * (0.743125 * z * z - 0.247708) + 0.429043 * c[8] * (x * x - y * y))
+
+
+def filament_irradiance(text, d):
+    """Filament's Irradiance_SphericalHarmonics (pre-scaled coefficients) gives E / pi."""
+    c = np.array([[float(v) for v in line.split(";")[0].strip("( )").split(",")] for line in text.splitlines()])
+    x, y, z = d.T
+    terms = np.stack([np.ones_like(x), y, z, x, y * x, y * z, 3 * z * z - 1, z * x, x * x - y * y], -1)
+    return math.pi * terms @ c
+
+
+def test_exports_reconstruct_the_same_irradiance(forest):
+    result = pipeline.project_sh(forest, bands=3)
+    group = storage.sh_group(result, source="forest")
+    d_yup = sphere.fibonacci(300)
+    blender = np.stack([d_yup[:, 0], -d_yup[:, 2], d_yup[:, 1]], -1)  # glTF (x, y, z) = Blender (x, z, -y)
+    truth = irradiance.evaluate(result.coeffs, blender)
+    scale = np.abs(truth).max()
+    for got in (babylon_irradiance(json.loads(exports.gltf(group)), d_yup),
+                threejs_irradiance(json.loads(exports.threejs(group)), d_yup),
+                filament_irradiance(exports.filament(group), d_yup)):
+        # three.js's constants have 6 digits, Filament's file 15: 1e-5 of the peak covers both
+        np.testing.assert_allclose(got, truth, atol=1e-5 * scale)
+
+
+def test_haar_model_exports_its_own_three_bands(forest):
+    result = pipeline.project_haar(forest, terms=256, face_size=32)
+    group = storage.haar_group(result)
+    d = sphere.fibonacci(300)
+    blender = np.stack([d[:, 0], -d[:, 2], d[:, 1]], -1)
+    haar_e = pipeline.stored_irradiance(group, blender)
+    got = threejs_irradiance(json.loads(exports.threejs(group)), d)
+    # a 3-band fit of the Haar model's lighting: within forest's 3-band error (2.5 %, DESIGN.md)
+    assert np.sqrt(np.mean((got - haar_e) ** 2)) / np.sqrt(np.mean(haar_e ** 2)) < 0.035
+
+
+def test_export_constants_are_the_basis():
+    d = sphere.fibonacci(50)
+    np.testing.assert_allclose(exports.polynomials(d) * exports.K, sh.evaluate(d, 3), atol=1e-12)
