@@ -24,11 +24,12 @@ demo: $(VENV)/.installed  ## forest.exr -> demo/forest.json and an EEVEE preview
 test: $(VENV)/.installed  ## the whole suite: core tests and tests under bpy
 	$(PY) -m pytest -q tests
 
-bench: $(VENV)/.bench  ## projection speed against a float32 sum and pyshtools (bench/out/)
+bench: $(VENV)/.bench  ## speed, accuracy, live update, trade-off and batch benchmarks (bench/out/)
 	$(PY) bench/projection.py --out bench/out
 	$(PY) bench/accuracy.py --out bench/out
 	$(PY) bench/live_update.py --out bench/out
 	$(PY) bench/tradeoff.py --out bench/out
+	$(PY) bench/batch.py --out bench/out
 
 zip: $(VENV)/.installed  ## the extension zip, built and validated by Blender's own tool
 	$(BLENDER_EXT) validate .

@@ -41,22 +41,36 @@ def coarsen(directions, values, weights, factor):
 
 
 def coarse(rgb, layout, budget=ESTIMATE_PIXELS):
-    """(directions, radiance, solid angles) of the image merged into about `budget` pixels.
-    Equirect rows go in chunks of whole blocks, so memory stays bounded at any image size."""
+    """(directions, radiance, solid angles) of the image merged into about `budget` pixels."""
     height, width = rgb.shape[:2]
     factor = math.ceil(math.sqrt(height * width / budget))
     if layout != "EQUIRECTANGULAR":
         dirs, weights = layouts.grid(layout, height, width)
         return coarsen(dirs, rgb, weights, factor)
+    return _coarse_equirect(rgb, factor)
+
+
+def _coarse_equirect(rgb, factor):
+    """coarsen() for an equirect image without its full-size direction grid: a pixel's solid
+    angle depends on its row only, so blocks sum columns in float32, then weighted rows.
+    Rows go in chunks of whole blocks: memory stays bounded at any image size."""
+    height, width = rgb.shape[:2]
     z, band = sphere.equirect_rows(height)
     phi = sphere.equirect_phi(width)
+    cols = np.arange(0, width, factor)
+    count = np.diff(np.append(cols, width))  # columns per block (the last may be short)
+    cos, sin = np.add.reduceat(np.cos(phi), cols), np.add.reduceat(np.sin(phi), cols)
     parts, step = [], factor * max(1, (1 << 21) // (factor * width))
     for start in range(0, height, step):
-        rows = slice(start, start + step)
-        s = np.sqrt(1.0 - z[rows] ** 2)[:, None]
-        dirs = np.stack(np.broadcast_arrays(s * np.cos(phi), s * np.sin(phi), z[rows, None]), axis=-1)
-        weights = np.broadcast_to(band[rows, None] * (2.0 * math.pi / width), dirs.shape[:2])
-        parts.append(coarsen(dirs, rgb[rows], weights, factor))
+        rows = np.arange(start, min(start + step, height))
+        w = band[rows] * (2.0 * math.pi / width)
+        heads = np.arange(0, len(rows), factor)
+        energy = np.add.reduceat(np.add.reduceat(rgb[rows], cols, axis=1) * w[:, None, None], heads, axis=0)
+        row_w = np.add.reduceat(w, heads)
+        weights = row_w[:, None] * count[None, :]
+        s = np.add.reduceat(w * np.sqrt(1.0 - z[rows] ** 2), heads)[:, None]
+        d = np.stack(np.broadcast_arrays(s * cos, s * sin, np.add.reduceat(w * z[rows], heads)[:, None] * count), -1)
+        parts.append((d / np.linalg.norm(d, axis=-1, keepdims=True), energy / weights[..., None], weights))
     return tuple(np.concatenate(p) for p in zip(*parts))
 
 

@@ -3,8 +3,9 @@ processes on 16k x 8k inputs.
 
     make bench            (writes bench/out/batch.md)
 
-Decode is OpenImageIO reading the file to float32 RGB; projection is the whole 3-band SH job
-(sanitize, projection, error estimate) on the decoded pixels, measured in the same process.
+Decode is OpenImageIO reading the file to float32 RGB; then the 3-band SH job on the decoded
+pixels, split as its timings report it: sanitize + projection, and the error estimate (the
+brute-force reference on the image coarsened to 64k pixels), measured in the same process.
 The 4k files are the 1k HDRIs upscaled 4x (nearest) and written as half-float ZIP EXRs.
 Peak memory is the largest resident set of any worker (getrusage of the children) while
 `convert --jobs 2` converts two 16k x 8k files, against the 12 bytes per pixel of one
@@ -42,8 +43,10 @@ def decode_vs_project(paths):
     for path in paths:
         rgb = image_io.read(path).rgb
         decode = best_of(lambda: image_io.read(path), repeats=3)
-        project = best_of(lambda: pipeline.project_sh(rgb, bands=3), repeats=3)
-        rows.append((os.path.basename(path), f"{rgb.shape[1]}x{rgb.shape[0]}", decode, project))
+        runs = [pipeline.project_sh(rgb, bands=3).timings for _ in range(4)][1:]  # after a warm-up
+        t = min(runs, key=lambda r: r["total_s"])
+        rows.append((os.path.basename(path), f"{rgb.shape[1]}x{rgb.shape[0]}", decode,
+                     t["sanitize_s"] + t["project_s"], t["estimate_s"]))
     return rows
 
 
@@ -79,8 +82,9 @@ def main():
         peak = worker_peak([big, copy], os.path.join(tmp, "out"))
     lines = [f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python "
              f"{platform.python_version()}; best of 3.", "",
-             "| file | size | decode (s) | project, 3 bands (s) | decode / project |", "|---|---|---|---|---|"]
-    lines += [f"| {n} | {s} | {d:.3f} | {p:.3f} | {d / p:.1f} |" for n, s, d, p in rows]
+             "| file | size | decode (ms) | project, 3 bands (ms) | error estimate (ms) | decode / project |",
+             "|---|---|---|---|---|---|"]
+    lines += [f"| {n} | {s} | {1e3 * d:.1f} | {1e3 * p:.1f} | {1e3 * e:.1f} | {d / p:.1f} |" for n, s, d, p, e in rows]
     lines += ["", f"Peak worker memory, `--jobs 2` on two 16384x8192 EXRs: {peak / 2**30:.2f} GiB per worker "
               f"({peak / pixels:.1f} bytes per pixel; one decoded float32 RGB image is 12)."]
     with open(os.path.join(args.out, "batch.md"), "w") as f:
