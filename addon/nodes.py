@@ -1,4 +1,7 @@
-"""The "Basis Lighting SH" and "Basis Lighting Haar" node groups and the preview material.
+"""The node groups ("Basis Lighting SH/Haar (<world>)") and preview materials of each World.
+
+Every world has its own group and preview material, found by a tag naming the world (names
+follow renames only loosely), so two scenes with different worlds each preview their own.
 
 SH: the group evaluates shader_program.build(bands) with Math nodes. Its coefficients are read
 live from world["basis_lighting"]["sh"] by drivers with simple expressions (v*k), which Blender
@@ -24,14 +27,11 @@ from . import haar, properties, sh, shader_program, storage
 from . import world as world_io
 from .storage import KEY
 
-SH_GROUP = "Basis Lighting SH"
-HAAR_GROUP = "Basis Lighting Haar"
 # (width, height): twice 2:1's rows, because irradiance bends most with elevation. Bilinear error
 # at k = 128: forest 0.45 %, city 0.95 %, studio 1.7 % at the worst normal (p99 0.14-0.7 %);
 # 128 x 64 gave up to 1.4-2.5 % for 0.6 s, 256 x 128 up to 0.4-1.7 % for 2.9 s.
 HAAR_MAP_SIZE = (128, 128)
-PREVIEW_MATERIAL = "Basis Lighting Preview"
-_TAG = "basis_lighting_model"  # on the node tree: (world, bands) it was built for
+_TAG = "basis_lighting_model"  # on groups: {world, method, bands, mapping}; on images and materials: world
 
 
 def _driver_expression(k):
@@ -164,7 +164,7 @@ def _build(tree, world, bands):
         acc = node.outputs["Vector"]
 
     _finish(tree, inp, out, acc)
-    tree[_TAG] = {"world": world, "bands": bands, "mapping": mapping}
+    tree[_TAG] = {"world": world, "method": "SH", "bands": bands, "mapping": mapping}
 
 
 def _mapping(world):
@@ -181,19 +181,30 @@ def _mapping_key(world):
     return f"{mapping.name}:{mapping.vector_type}" if mapping else ""
 
 
-def _group(name):
-    tree = bpy.data.node_groups.get(name)
-    if tree is None or tree.bl_idname != "ShaderNodeTree":
-        tree = bpy.data.node_groups.new(name, "ShaderNodeTree")
+def _tag(data):
+    tag = data.get(_TAG)
+    return tag.to_dict() if hasattr(tag, "to_dict") else {}
+
+
+def model_group(world, method):
+    """The world's existing node group for `method` ("SH" or "HAAR"), or None."""
+    return next((g for g in bpy.data.node_groups
+                 if _tag(g).get("world") == world and _tag(g).get("method") == method), None)
+
+
+def _group(world, method):
+    tree = model_group(world, method)
+    if tree is None:
+        tree = bpy.data.node_groups.new(f"Basis Lighting {'SH' if method == 'SH' else 'Haar'} ({world.name})",
+                                        "ShaderNodeTree")
     return tree
 
 
 def ensure_sh_group(world, bands):
-    """The group for this world and band count: (tree, rebuilt). Kept as is when it matches."""
-    tree = _group(SH_GROUP)
-    tag = tree.get(_TAG)
-    if (tag is not None and tag.get("world") == world and tag.get("bands") == bands
-            and tag.get("mapping") == _mapping_key(world) and len(tree.nodes)):
+    """The world's SH group for this band count: (tree, rebuilt). Kept as is when it matches."""
+    tree = _group(world, "SH")
+    tag = _tag(tree)
+    if tag.get("bands") == bands and tag.get("mapping") == _mapping_key(world) and len(tree.nodes):
         return tree, False
     _build(tree, world, bands)
     return tree, True
@@ -251,10 +262,9 @@ def sync_haar_maps():
 
 def ensure_haar_group(world):
     """The Haar group sampling this world's irradiance map: (tree, rebuilt)."""
-    tree = _group(HAAR_GROUP)
+    tree = _group(world, "HAAR")
     image = haar_map(world)
-    tag = tree.get(_TAG)
-    if tag is not None and tag.get("world") == world and tag.get("mapping") == _mapping_key(world) and len(tree.nodes):
+    if _tag(tree).get("mapping") == _mapping_key(world) and len(tree.nodes):
         return tree, False
     inp, out, normal, mapping = _start(tree, world)
     env = tree.nodes.new("ShaderNodeTexEnvironment")
@@ -295,9 +305,22 @@ def revalidate(tree):
             fcurve.driver.is_valid = True
 
 
+def preview_world(mat):
+    """The World a preview material shows, or None when `mat` is not a preview material."""
+    return mat.get(_TAG) if mat is not None else None
+
+
+def preview_material(world):
+    """The world's existing preview material, or None."""
+    return next((m for m in bpy.data.materials if preview_world(m) == world), None)
+
+
 def ensure_preview_material(tree):
-    """Emission of albedo * E / pi: what a white diffuse surface shows under the basis lighting."""
-    mat = bpy.data.materials.get(PREVIEW_MATERIAL) or bpy.data.materials.new(PREVIEW_MATERIAL)
+    """The preview material of the group's world, showing its lighting through `tree`: emission
+    of albedo * E / pi, what a white diffuse surface shows under the basis lighting."""
+    world = _tag(tree)["world"]
+    mat = preview_material(world) or bpy.data.materials.new(f"Basis Lighting Preview ({world.name})")
+    mat[_TAG] = world
     nodes, links = mat.node_tree.nodes, mat.node_tree.links
     nodes.clear()
     group = nodes.new("ShaderNodeGroup")

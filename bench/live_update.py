@@ -76,8 +76,8 @@ def main():
         blender_scene.preview_scene()
         bpy.context.scene.eevee.taa_render_samples = 1
         bpy.ops.basis_lighting.add_preview()
-        shipped = bpy.data.materials["Basis Lighting Preview"]
-        tree = bpy.data.node_groups["Basis Lighting SH"]
+        shipped = blender_scene.preview_material(world)
+        tree = blender_scene.model_group(world)
         variant_tree = attribute_variant(tree, world, bands)
         variant = shipped.copy()
         next(n for n in variant.node_tree.nodes if n.type == "GROUP").node_tree = variant_tree

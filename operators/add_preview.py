@@ -89,8 +89,11 @@ class BASISLIGHT_OT_toggle_preview(bpy.types.Operator):
 
     def execute(self, context):
         objects = preview_objects(context.scene)
-        mat = bpy.data.materials.get(nodes.PREVIEW_MATERIAL)
-        showing_basis = any(slot.material == mat for o in objects for slot in o.material_slots)
+        mat = nodes.preview_material(context.scene.world)
+        showing_basis = any(nodes.preview_world(slot.material) for o in objects for slot in o.material_slots)
+        if not showing_basis and mat is None:
+            self.report({"ERROR"}, "This scene's world has no preview material yet; use Add Preview to Selected")
+            return {"CANCELLED"}
         for obj in objects:
             if showing_basis:
                 _restore(obj)

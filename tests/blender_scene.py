@@ -126,3 +126,17 @@ def write_image(path, pixels, fmt=oiio.FLOAT):
     out.open(path, oiio.ImageSpec(pixels.shape[1], pixels.shape[0], pixels.shape[2], fmt))
     out.write_image(pixels)
     out.close()
+
+
+def extension_module(name):
+    """A module of the installed extension, e.g. "addon.nodes"."""
+    import importlib
+    return importlib.import_module(f"{MODULE}.{name}")
+
+
+def model_group(world, method="SH"):
+    return extension_module("addon.nodes").model_group(world, method)
+
+
+def preview_material(world):
+    return extension_module("addon.nodes").preview_material(world)

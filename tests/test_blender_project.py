@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from addon import pixels, projection, rotation
-from blender_scene import coefficients, environment_world, load_bundled, write_image
+from blender_scene import coefficients, environment_world, load_bundled, model_group, preview_material, write_image
 from conftest import read_exr
 
 
@@ -27,8 +27,7 @@ def test_contract_properties(extension, hdris):
     expected = projection.project_equirect(img, 3)
     np.testing.assert_allclose(np.reshape(group["sh"], (9, 3)), expected, rtol=1e-5, atol=1e-6)
     assert 0.015 < group["error_rel_rms"] < 0.035  # DESIGN.md: 2.5 % for forest at 3 bands
-    tree = bpy.data.node_groups["Basis Lighting SH"]
-    assert tree["basis_lighting_model"]["bands"] == 3
+    assert model_group(world)["basis_lighting_model"]["bands"] == 3
 
 
 def test_mapping_rotation_and_strength(extension, hdris):
@@ -196,7 +195,7 @@ def test_undo_restores_previous_coefficients(extension):
     assert bpy.data.worlds["Undo world"]["basis_lighting"]["bands"] == 5
     bpy.ops.ed.undo()
     assert bpy.data.worlds["Undo world"]["basis_lighting"].to_dict() == first
-    assert bpy.data.node_groups["Basis Lighting SH"]["basis_lighting_model"]["bands"] == 3
+    assert model_group(bpy.data.worlds["Undo world"])["basis_lighting_model"]["bands"] == 3
     bpy.ops.ed.redo()
     assert bpy.data.worlds["Undo world"]["basis_lighting"]["bands"] == 5
 
@@ -226,11 +225,11 @@ def test_panel_status_lines(extension):
 
 def test_node_group_has_only_what_the_model_needs(extension):
     from addon import shader_program
-    environment_world(load_bundled("forest"), name="Sizes")
+    world = environment_world(load_bundled("forest"), name="Sizes")
     fixed = 11  # group in/out, normal selection and normalisation (7), albedo and 1/pi (2)
     for bands in (3, 4, 5, 9):
         assert project(bands=bands) == {"FINISHED"}
-        tree = bpy.data.node_groups["Basis Lighting SH"]
+        tree = model_group(world)
         prog = shader_program.build(bands)
         assert len(tree.nodes) == fixed + len(prog.ops) + len(prog.terms)
         assert len(tree.animation_data.drivers) == 3 * len(prog.terms)
@@ -265,13 +264,13 @@ def test_error_table_on_demand(extension, hdris):
 
 def test_remove_and_toggle_preview_restore_own_materials(extension):
     from blender_scene import preview_scene
-    environment_world(load_bundled("forest"), name="Toggle world")
+    world = environment_world(load_bundled("forest"), name="Toggle world")
     assert project(bands=3) == {"FINISHED"}
     ball = preview_scene()
     own = bpy.data.materials.new("Own paint")
     ball.data.materials.append(own)
     assert bpy.ops.basis_lighting.add_preview() == {"FINISHED"}
-    preview = bpy.data.materials["Basis Lighting Preview"]
+    preview = preview_material(world)
     assert ball.material_slots[0].material == preview
     assert bpy.ops.basis_lighting.toggle_preview() == {"FINISHED"}
     assert ball.material_slots[0].material == own  # real lighting, own material

@@ -3,7 +3,7 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty
 
 from ..addon.pipeline import HAAR_DEFAULT_TERMS
 from ..operators.project_world import FACE_ITEMS, METHOD_ITEMS, RULE_ITEMS, WINDOW_ITEMS
-from .status import status_lines, table_lines
+from .status import preview_lines, status_lines, table_lines
 
 
 class BASISLIGHT_PG_settings(bpy.types.PropertyGroup):
@@ -52,6 +52,8 @@ class BASISLIGHT_PT_world(bpy.types.Panel):
         box = layout.box()
         for line in status_lines(context.scene.world):
             box.label(text=line)
+        for line in preview_lines(context.scene):
+            box.label(text=line, icon="ERROR")
         layout.operator("basis_lighting.error_table", icon="SORTSIZE")
         table = table_lines(context.scene.world)
         if table:

@@ -1,7 +1,7 @@
 """What the World panel shows, as plain functions of the World (tests call them directly)."""
 import json
 
-from ..addon import properties, storage, world as world_io
+from ..addon import nodes, properties, storage, world as world_io
 from ..operators.error_table import TABLE_KEY
 
 
@@ -42,4 +42,20 @@ def table_lines(world):
         window = " (auto window)" if row["window"] == "AUTO" else ""
         negative = f", min {100 * row['min_rel']:.1f} %" if row["min_rel"] < -1e-4 else ""
         lines.append(f"{row['method']} {row['size']} {unit}{window}: {100 * row['rel_rms']:.2f} %{negative}")
+    return lines
+
+
+def preview_lines(scene):
+    """Warnings about preview objects that do not show this scene's world: a material appended
+    from another file, or a scene whose world changed since Add Preview."""
+    lines = []
+    for obj in scene.objects:
+        shown = {nodes.preview_world(s.material) for s in obj.material_slots} - {None}
+        materials = [s.material for s in obj.material_slots if nodes.preview_world(s.material)]
+        for world in shown - {scene.world}:
+            stored = properties.read(world)
+            why = ("its world has no coefficients" if stored is None or stored.get("method") not in ("SH", "HAAR")
+                   else f"not this scene's world '{getattr(scene.world, 'name', 'none')}'")
+            lines.append(f"'{obj.name}' ({materials[0].name}) shows world '{world.name}', {why}: "
+                         "select it and Add Preview to light it from this scene's world")
     return lines
