@@ -25,7 +25,7 @@ import math
 
 import numpy as np
 
-from . import sphere
+from . import progress as pg, sphere
 
 FACES = np.array([  # forward, right, up
     [[1, 0, 0], [0, -1, 0], [0, 0, 1]],
@@ -107,7 +107,7 @@ def from_grid(rgb, grid_dirs, grid_weights, n):
     return out.reshape(6, n, n, 3) / solid_angles(n)[None, ..., None]
 
 
-def from_equirect(rgb, n, image_from_world=None, per_texel=8, chunk=1 << 20):
+def from_equirect(rgb, n, image_from_world=None, per_texel=8, chunk=1 << 20, progress=None):
     """Cube map (6, N, N, 3), in world axes, of an equirect image.
 
     image_from_world: M with image direction = M @ world direction (the Mapping rotation).
@@ -130,6 +130,7 @@ def from_equirect(rgb, n, image_from_world=None, per_texel=8, chunk=1 << 20):
             dirs = dirs @ np.asarray(image_from_world)  # world direction M^T w, as rows
         src = np.repeat(rgb[np.arange(height * split)[rows] // split, :, :3], split, axis=1)
         _splat(out, src, dirs, np.broadcast_to(weight[rows, None], dirs.shape[:2]), n)
+        pg.report(progress, (start + step) / (height * split))
     return out.reshape(6, n, n, 3) / solid_angles(n)[None, ..., None]
 
 

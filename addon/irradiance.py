@@ -3,7 +3,7 @@ import math
 
 import numpy as np
 
-from . import sh
+from . import progress as pg, sh
 
 
 def lambert(bands):
@@ -37,7 +37,7 @@ def evaluate(coeffs, normals, chunk=8192):
     return np.concatenate([sh.evaluate(n[s : s + chunk], bands) @ e for s in range(0, len(n), chunk)])
 
 
-def brute_force(directions, values, weights, normals, chunk=4096):
+def brute_force(directions, values, weights, normals, chunk=4096, progress=None):
     """E(n) = sum over samples of L * max(0, n.w) * dOmega: the reference integral.
 
     Cosines and per-chunk sums in float32 (cache-sized chunks), chunk totals in float64.
@@ -50,4 +50,5 @@ def brute_force(directions, values, weights, normals, chunk=4096):
     for s in range(0, len(d), chunk):
         cos = n @ d[s : s + chunk].T
         out += np.maximum(cos, 0.0, out=cos) @ lw[s : s + chunk]
+        pg.report(progress, (s + chunk) / len(d))
     return out

@@ -10,7 +10,7 @@ import time
 
 import numpy as np
 
-from . import haar, irradiance, metrics, pipeline, pixels as px, projection, rotation, window
+from . import haar, irradiance, metrics, pipeline, pixels as px, progress as pg, projection, rotation, window
 
 # Band counts 4, 6, 8, ... add a band with A_l = 0 (odd l > 1): never worth their cost.
 SH_BANDS = (1, 2, 3, 5, 7, 9, 11, 13, 15, 17)
@@ -39,8 +39,8 @@ def _meets(errors, tolerance):
     return errors["rel_rms"] <= tolerance and errors["min_rel"] >= -1e-4
 
 
-def _sh_candidates(rgb, layout, m, normals, truth, tolerance, max_bands):
-    full = projection.project(rgb, layout, max_bands)
+def _sh_candidates(rgb, layout, m, normals, truth, tolerance, max_bands, progress):
+    full = projection.project(rgb, layout, max_bands, progress)
     if m is not None:
         full = rotation.rotate(full, m)
     for bands in (b for b in SH_BANDS if b <= max_bands):
@@ -54,8 +54,8 @@ def _sh_candidates(rgb, layout, m, normals, truth, tolerance, max_bands):
                (window.apply(c, weights), weights))
 
 
-def _haar_candidates(rgb, layout, m, normals, truth, tolerance, face_size, rule):
-    cube = pipeline.world_cube(rgb, layout, face_size, m)
+def _haar_candidates(rgb, layout, m, normals, truth, tolerance, face_size, rule, progress):
+    cube = pipeline.world_cube(rgb, layout, face_size, m, progress)
     coeffs = haar.analyse(cube)
     for k in HAAR_TERMS:
         index, kept = haar.select(coeffs, k, rule)
@@ -64,17 +64,20 @@ def _haar_candidates(rgb, layout, m, normals, truth, tolerance, face_size, rule)
 
 
 def choose(pixels, layout="EQUIRECTANGULAR", method="AUTO", tolerance=0.01, strength=1.0,
-           image_from_world=None, name="image", max_bands=17, face_size=64, rule="IRRADIANCE"):
+           image_from_world=None, name="image", max_bands=17, face_size=64, rule="IRRADIANCE", progress=None):
     """Picks the cheapest model of `method` (SH, HAAR or AUTO for both) whose irradiance error is
     at most `tolerance` relative RMS with no negative irradiance; else the most accurate one."""
     t0 = time.perf_counter()
     rgb, notes = px.sanitize(pixels, name)
-    normals, truth = pipeline.reference(rgb, layout, image_from_world)
+    normals, truth = pipeline.reference(rgb, layout, image_from_world, progress=pg.span(progress, 0.0, 0.3))
     found = []
+    sh_end = 0.65 if method == "AUTO" else 1.0
     if method in ("SH", "AUTO"):
-        found += _sh_candidates(rgb, layout, image_from_world, normals, truth, tolerance, max_bands)
+        found += _sh_candidates(rgb, layout, image_from_world, normals, truth, tolerance, max_bands,
+                                pg.span(progress, 0.3, sh_end))
     if method in ("HAAR", "AUTO"):
-        found += _haar_candidates(rgb, layout, image_from_world, normals, truth, tolerance, face_size, rule)
+        found += _haar_candidates(rgb, layout, image_from_world, normals, truth, tolerance, face_size, rule,
+                                  pg.span(progress, 0.3 if method == "HAAR" else sh_end, 1.0))
     if not found:
         raise ValueError(f"unknown method {method!r}; expected SH, HAAR or AUTO")
     passing = [f for f in found if f[0].meets]

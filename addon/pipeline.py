@@ -5,7 +5,7 @@ import time
 
 import numpy as np
 
-from . import cubemap, haar, irradiance, layouts, metrics, pixels as px, projection, rotation, sphere, storage, window
+from . import cubemap, haar, irradiance, layouts, metrics, pixels as px, progress as pg, projection, rotation, sphere, storage, window
 
 ESTIMATE_PIXELS = 1 << 16  # the image is coarsened to about this many pixels for the estimate
 ESTIMATE_NORMALS = 512
@@ -74,7 +74,7 @@ def _coarse_equirect(rgb, factor):
     return tuple(np.concatenate(p) for p in zip(*parts))
 
 
-def reference(rgb, layout, image_from_world=None, normals=None, budget=ESTIMATE_PIXELS):
+def reference(rgb, layout, image_from_world=None, normals=None, budget=ESTIMATE_PIXELS, progress=None):
     """(normals, brute-force irradiance there) of the coarsened image, in world axes when
     image_from_world is given: the truth every error estimate is measured against. The normals
     default to ESTIMATE_NORMALS equal-area ones."""
@@ -82,17 +82,17 @@ def reference(rgb, layout, image_from_world=None, normals=None, budget=ESTIMATE_
     if image_from_world is not None:
         dirs = dirs @ np.asarray(image_from_world)
     normals = sphere.fibonacci(ESTIMATE_NORMALS) if normals is None else normals
-    return normals, irradiance.brute_force(dirs, values, weights, normals)
+    return normals, irradiance.brute_force(dirs, values, weights, normals, progress=progress)
 
 
-def estimate_errors(rgb, layout, model, image_from_world=None):
+def estimate_errors(rgb, layout, model, image_from_world=None, progress=None):
     """Irradiance error of model(normals) -> E against reference()."""
-    normals, truth = reference(rgb, layout, image_from_world)
+    normals, truth = reference(rgb, layout, image_from_world, progress=progress)
     return metrics.errors(model(normals), truth)
 
 
 def project_sh(pixels, layout="EQUIRECTANGULAR", bands=3, window_kind="NONE", strength=1.0,
-               image_from_world=None, name="image"):
+               image_from_world=None, name="image", progress=None):
     """Projects a radiance image to an SH model of `bands` bands.
 
     image_from_world: the 3x3 matrix M with image direction = M @ world direction (the Mapping
@@ -103,7 +103,7 @@ def project_sh(pixels, layout="EQUIRECTANGULAR", bands=3, window_kind="NONE", st
     t0 = time.perf_counter()
     rgb, notes = px.sanitize(pixels, name)
     t1 = time.perf_counter()
-    coeffs = projection.project(rgb, layout, bands)
+    coeffs = projection.project(rgb, layout, bands, pg.span(progress, 0.0, 0.6))
     t2 = time.perf_counter()
     if window_kind == "AUTO":
         band_weights, _ = window.auto(coeffs)
@@ -111,7 +111,8 @@ def project_sh(pixels, layout="EQUIRECTANGULAR", bands=3, window_kind="NONE", st
         band_weights = window.weights(window_kind, bands)
     coeffs = window.apply(coeffs, band_weights)
     # In image axes: the exact rotation and the scale leave the relative error as it is.
-    errors = estimate_errors(rgb, layout, lambda n: irradiance.evaluate(coeffs, n))
+    errors = estimate_errors(rgb, layout, lambda n: irradiance.evaluate(coeffs, n),
+                             progress=pg.span(progress, 0.6, 1.0))
     t3 = time.perf_counter()
     if image_from_world is not None and not np.allclose(image_from_world, np.eye(3)):
         coeffs = rotation.rotate(coeffs, image_from_world)
@@ -120,10 +121,10 @@ def project_sh(pixels, layout="EQUIRECTANGULAR", bands=3, window_kind="NONE", st
     return SHResult(coeffs * strength, bands, window_kind, band_weights, errors, timings, notes)
 
 
-def world_cube(rgb, layout, face_size, image_from_world=None):
+def world_cube(rgb, layout, face_size, image_from_world=None, progress=None):
     """Cube map (6, N, N, 3) in world axes of an image in any layout (energy-exact resampling)."""
     if layout == "EQUIRECTANGULAR":
-        return cubemap.from_equirect(rgb, face_size, image_from_world)
+        return cubemap.from_equirect(rgb, face_size, image_from_world, progress=progress)
     dirs, weights = layouts.grid(layout, *rgb.shape[:2])
     if image_from_world is not None:
         dirs = dirs @ np.asarray(image_from_world)
@@ -145,7 +146,7 @@ class HaarResult:
 
 
 def project_haar(pixels, layout="EQUIRECTANGULAR", terms=HAAR_DEFAULT_TERMS, face_size=64,
-                 rule="IRRADIANCE", strength=1.0, image_from_world=None, name="image"):
+                 rule="IRRADIANCE", strength=1.0, image_from_world=None, name="image", progress=None):
     """Resamples the image into a world-axis cube map and keeps its `terms` most important Haar
     terms. Haar does not rotate exactly, so the Mapping rotation is applied while resampling."""
     cubemap.check_face_size(face_size)
@@ -155,17 +156,18 @@ def project_haar(pixels, layout="EQUIRECTANGULAR", terms=HAAR_DEFAULT_TERMS, fac
         raise ValueError(f"terms must be at least 1, got {terms}")
     t0 = time.perf_counter()
     rgb, notes = px.sanitize(pixels, name)
-    cube = world_cube(rgb, layout, face_size, image_from_world)
+    cube = world_cube(rgb, layout, face_size, image_from_world, pg.span(progress, 0.0, 0.5))
     index, kept = haar.select(haar.analyse(cube), terms, rule)
     t1 = time.perf_counter()
     errors = estimate_errors(rgb, layout, lambda n: haar.irradiance_of(index, kept, face_size, n),
-                             image_from_world)
+                             image_from_world, pg.span(progress, 0.5, 1.0))
     timings = {"project_s": t1 - t0, "estimate_s": time.perf_counter() - t1,
                "total_s": time.perf_counter() - t0}
     return HaarResult(index, kept * strength, face_size, rule, errors, timings, notes)
 
 
-def project_model(params, pixels, layout="EQUIRECTANGULAR", strength=1.0, image_from_world=None, name="image"):
+def project_model(params, pixels, layout="EQUIRECTANGULAR", strength=1.0, image_from_world=None, name="image",
+                  progress=None):
     """(result, stored group, model_choice.Choice or None) for the operator's parameters: method,
     bands, window, terms, face_size, rule, auto, tolerance (missing ones take the defaults)."""
     from . import model_choice  # it builds on this module
@@ -173,15 +175,16 @@ def project_model(params, pixels, layout="EQUIRECTANGULAR", strength=1.0, image_
     face_size = int(p["face_size"])
     if p["auto"] or p["method"] == "AUTO":
         choice = model_choice.choose(pixels, layout, p["method"], p["tolerance"], strength, image_from_world,
-                                     name, face_size=face_size, rule=p["rule"])
+                                     name, face_size=face_size, rule=p["rule"], progress=progress)
         make = storage.haar_group if choice.chosen.method == "HAAR" else storage.sh_group
         return choice.result, make(choice.result, source=name), choice
     if p["method"] == "HAAR":
-        result = project_haar(pixels, layout, p["terms"], face_size, p["rule"], strength, image_from_world, name)
+        result = project_haar(pixels, layout, p["terms"], face_size, p["rule"], strength, image_from_world, name,
+                              progress)
         return result, storage.haar_group(result, source=name), None
     if p["method"] != "SH":
         raise ValueError(f"unknown method {p['method']!r}; expected SH, HAAR or AUTO")
-    result = project_sh(pixels, layout, p["bands"], p["window"], strength, image_from_world, name)
+    result = project_sh(pixels, layout, p["bands"], p["window"], strength, image_from_world, name, progress)
     return result, storage.sh_group(result, source=name), None
 
 

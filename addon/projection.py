@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from . import layouts, sh, sphere
+from . import layouts, progress as pg, sh, sphere
 
 # Measured on 4k images (bench/projection.py): up to this band count one GEMM on the interleaved
 # RGB rows is memory-bound and fastest, best with large chunks; above it the 3x wasted flops of
@@ -102,7 +102,7 @@ class _RowSums:
         return out.reshape(h, 3, -1)
 
 
-def project_equirect(pixels, bands):
+def project_equirect(pixels, bands, progress=None):
     """SH coefficients (n*n, 3) of an equirect radiance image (H, W, C>=3), float64."""
     height, width, channels = pixels.shape
     if channels < 3:
@@ -111,8 +111,11 @@ def project_equirect(pixels, bands):
     rows = max(1, CHUNK_BYTES // (width * channels * np.dtype(dtype).itemsize))
     with ThreadPoolExecutor(max_workers=2) as pool:
         row_sums = _RowSums(width, channels, bands, dtype, pool)
-        sums = np.concatenate([row_sums(np.asarray(pixels[start : start + rows], dtype=dtype))
-                               for start in range(0, height, rows)])
+        parts = []
+        for start in range(0, height, rows):
+            parts.append(row_sums(np.asarray(pixels[start : start + rows], dtype=dtype)))
+            pg.report(progress, (start + rows) / height)
+        sums = np.concatenate(parts)
 
     _, m = sh.degrees(bands)
     column = np.where(m >= 0, m, bands - 1 - m)  # which trig sum each coefficient uses
@@ -127,7 +130,7 @@ def project_equirect(pixels, bands):
     return out
 
 
-def project_samples(directions, values, weights, bands, chunk=1 << 16):
+def project_samples(directions, values, weights, bands, chunk=1 << 16, progress=None):
     """SH coefficients (n*n, 3) of radiance samples: sum of value * Y(direction) * weight, float64."""
     d = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
     v = np.asarray(values, dtype=np.float64).reshape(len(d), -1)[:, :3]
@@ -136,13 +139,14 @@ def project_samples(directions, values, weights, bands, chunk=1 << 16):
     for start in range(0, len(d), chunk):
         sl = slice(start, start + chunk)
         out += sh.evaluate(d[sl], bands).T @ (v[sl] * w[sl, None])
+        pg.report(progress, (start + chunk) / len(d))
     return out
 
 
-def project(pixels, layout, bands):
+def project(pixels, layout, bands, progress=None):
     """SH coefficients of a radiance image in any supported layout."""
     if layout == "EQUIRECTANGULAR":
-        return project_equirect(pixels, bands)
+        return project_equirect(pixels, bands, progress)
     dirs, weights = layouts.grid(layout, *pixels.shape[:2])
     keep = weights > 0
-    return project_samples(dirs[keep], pixels[keep], weights[keep], bands)
+    return project_samples(dirs[keep], pixels[keep], weights[keep], bands, progress=progress)

@@ -1,7 +1,7 @@
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty
 
-from ..addon import nodes, pipeline, pixels, world as world_io
+from ..addon import nodes, pipeline, pixels, progress, world as world_io
 
 METHOD_ITEMS = [
     ("SH", "Spherical Harmonics", "Real SH of any band count: smooth, rotates exactly"),
@@ -63,10 +63,12 @@ class BASISLIGHT_OT_project_world(bpy.types.Operator):
 
     poll = classmethod(world_poll)
 
-    def _project(self, light):
-        params = {k: getattr(self, k) for k in pipeline.DEFAULTS}
-        result, group, choice = pipeline.project_model(params, light.pixels, light.layout, light.strength,
-                                                       light.image_from_world, light.image_name)
+    def _params(self):
+        return {k: getattr(self, k) for k in pipeline.DEFAULTS}
+
+    def _finish(self, world, light, outcome):
+        """Stores a finished projection on the world and reports it."""
+        result, group, choice = outcome
         if choice is not None:
             c = choice.chosen
             verdict = "meets" if choice.met else "nothing met; most accurate found:"
@@ -74,16 +76,6 @@ class BASISLIGHT_OT_project_world(bpy.types.Operator):
                         f"Auto ({100 * self.tolerance:g} % tolerance, {len(choice.candidates)} candidates): {verdict} "
                         f"{c.method} {c.size} {'bands' if c.method == 'SH' else 'terms'}, "
                         f"{100 * c.errors['rel_rms']:.2f} % RMS")
-        return result, group
-
-    def execute(self, context):
-        world = context.scene.world
-        try:
-            light = world_io.read_world(world)
-            result, group = self._project(light)
-        except (world_io.WorldError, pixels.ImageError, ValueError) as err:
-            self.report({"ERROR"}, str(err))
-            return {"CANCELLED"}
         group["mapping_rotation"] = [float(a) for a in light.mapping_euler]  # drives live rotation
         tree, rebuilt = nodes.store(world, group)
         for note in light.notes + result.notes:
@@ -91,3 +83,79 @@ class BASISLIGHT_OT_project_world(bpy.types.Operator):
         action = "built" if rebuilt else "kept"
         self.report({"INFO"}, summary(group) + f"; node group '{tree.name}' {action} ({len(tree.nodes)} nodes)")
         return {"FINISHED"}
+
+    def execute(self, context):
+        world = context.scene.world
+        try:
+            light = world_io.read_world(world)
+            outcome = pipeline.project_model(self._params(), light.pixels, light.layout, light.strength,
+                                             light.image_from_world, light.image_name)
+        except ERRORS as err:
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        return self._finish(world, light, outcome)
+
+    def invoke(self, context, event):
+        """From the UI: project in a background job with progress; Esc cancels."""
+        if context.window is None:
+            return self.execute(context)
+        self._world = context.scene.world
+        try:
+            self._light = world_io.read_world(self._world)
+        except ERRORS as err:
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        self._job = start_job(self._light, self._params())
+        wm = context.window_manager
+        self._timer = wm.event_timer_add(0.1, window=context.window)
+        wm.progress_begin(0, 100)
+        wm.modal_handler_add(self)
+        self._show(context)
+        return {"RUNNING_MODAL"}
+
+    def modal(self, context, event):
+        job = self._job
+        if event.type == "ESC":
+            job.cancel()
+            job.wait()
+            self._end(context)
+            self.report({"WARNING"}, "Projection cancelled; the stored coefficients are unchanged")
+            return {"CANCELLED"}
+        if event.type != "TIMER":
+            return {"PASS_THROUGH"}  # the UI stays live while the job runs
+        if not job.done:
+            context.window_manager.progress_update(int(100 * job.fraction))
+            self._show(context)
+            return {"RUNNING_MODAL"}
+        self._end(context)
+        if job.error is not None:
+            self.report({"ERROR"}, str(job.error) if isinstance(job.error, ERRORS) else repr(job.error))
+            return {"CANCELLED"}
+        try:
+            self._world.name
+        except ReferenceError:
+            self.report({"ERROR"}, "The World was removed while it was being projected")
+            return {"CANCELLED"}
+        return self._finish(self._world, self._light, job.result)
+
+    def _show(self, context):
+        if context.workspace is not None:
+            context.workspace.status_text_set(f"Basis Lighting: projecting {self._light.image_name}, "
+                                              f"{100 * self._job.fraction:.0f} % (Esc to cancel)")
+
+    def _end(self, context):
+        wm = context.window_manager
+        wm.event_timer_remove(self._timer)
+        wm.progress_end()
+        if context.workspace is not None:
+            context.workspace.status_text_set(None)
+
+
+ERRORS = (world_io.WorldError, pixels.ImageError, ValueError)
+
+
+def start_job(light, params):
+    """The projection of a read world as a background progress.Job; its result is
+    (result, group, choice) as pipeline.project_model returns it."""
+    return progress.Job(lambda report: pipeline.project_model(params, light.pixels, light.layout, light.strength,
+                                                              light.image_from_world, light.image_name, report))
