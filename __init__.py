@@ -12,7 +12,7 @@ def register():
     global _cli
     for cls in _classes:
         bpy.utils.register_class(cls)
-    ui.register_properties()
+    ui.register()
     live.register()
     _cli = bpy.utils.register_cli_command("basis_lighting", batch.command)
 
@@ -23,6 +23,6 @@ def unregister():
         bpy.utils.unregister_cli_command(_cli)
         _cli = None
     live.unregister()
-    ui.unregister_properties()
+    ui.unregister()
     for cls in reversed(_classes):
         bpy.utils.unregister_class(cls)

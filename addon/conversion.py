@@ -7,7 +7,6 @@ import time
 from . import exports, files, image_io, layouts, maps, pipeline
 
 EXPORTS = exports.KINDS + ("exr",)
-MAPS = ("radiance", "irradiance", "error")
 
 
 def parameters(opts):
@@ -36,19 +35,17 @@ def up_to_date(path, opts):
             and record.get("exports") == sorted(opts["exports"]))
 
 
-def write_exports(record, rgb, layout, path, opts):
-    """The requested exports beside the JSON, each atomically."""
+def write_exports(record, rgb, layout, path, opts, image_from_world=None, strength=1.0):
+    """The requested exports beside the JSON, each atomically; the EXR error map compares with
+    `rgb` seen through image_from_world and strength, as the projection saw it."""
     for kind in opts["exports"]:
         if kind in exports.WRITERS:
             write, suffix = exports.WRITERS[kind]
             files.write_atomic(output_path(path, opts, suffix), write(record))
     if "exr" in opts["exports"]:
-        height = opts["map_height"]
         header = {k: record[k] for k in ("method", "bands", "sh", "face_size", "haar_index", "haar_rgb", "layout",
                                          "parameters", "input_sha256", "error_rel_rms") if k in record}
-        model = maps.irradiance_map(record, height)
-        pictures = {"radiance": maps.radiance(record, height), "irradiance": model,
-                    "error": maps.error_map(model, maps.truth(rgb, layout, height))}
+        pictures = maps.pictures(record, rgb, layout, opts["map_height"], image_from_world, strength)
         for name, image in pictures.items():
             image_io.write_exr(output_path(path, opts, f".{name}.exr"), image, dict(header, map=name))
 

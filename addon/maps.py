@@ -44,3 +44,14 @@ def error_map(model, reference):
     y = reference @ metrics.LUMINANCE
     floor = np.maximum(y, 1e-3 * y.mean())[..., None]
     return ((model - reference) / floor).astype(np.float32)
+
+
+KINDS = ("radiance", "irradiance", "error")
+
+
+def pictures(group, rgb, layout, height=64, image_from_world=None, strength=1.0):
+    """{kind: map} for KINDS; the error is against the source image `rgb` (as the world shows it:
+    image_from_world and strength as for the projection)."""
+    model = irradiance_map(group, height)
+    return {"radiance": radiance(group, height), "irradiance": model,
+            "error": error_map(model, truth(rgb, layout, height, image_from_world, strength))}

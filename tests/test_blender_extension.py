@@ -6,8 +6,9 @@ from blender_scene import MODULE
 
 EXPECTED = {bpy.types.Operator: ["BASIS_LIGHTING_OT_project_world", "BASIS_LIGHTING_OT_add_preview",
                                   "BASIS_LIGHTING_OT_remove_preview", "BASIS_LIGHTING_OT_toggle_preview",
-                                  "BASIS_LIGHTING_OT_error_table"],
-            bpy.types.Panel: ["BASISLIGHT_PT_world"], bpy.types.PropertyGroup: ["BASISLIGHT_PG_settings"]}
+                                  "BASIS_LIGHTING_OT_error_table", "BASIS_LIGHTING_OT_make_pictures", "BASIS_LIGHTING_OT_export"],
+            bpy.types.Panel: ["BASISLIGHT_PT_world"], bpy.types.PropertyGroup: ["BASISLIGHT_PG_settings"],
+            bpy.types.AddonPreferences: ["BASISLIGHT_AP_preferences"]}
 
 
 def registered_names():
@@ -23,7 +24,7 @@ def our_handlers():
 
 def test_installed_and_enabled(extension):
     assert MODULE in bpy.context.preferences.addons
-    assert len(registered_names()) == 7
+    assert len(registered_names()) == 10
     assert hasattr(bpy.types.Scene, "basis_lighting_settings")
 
 
@@ -36,5 +37,24 @@ def test_unregister_leaves_nothing_and_register_again(extension):
     assert "project_world" not in dir(bpy.ops.basis_lighting)
     assert our_handlers() == []
     bpy.ops.preferences.addon_enable(module=MODULE)
-    assert len(registered_names()) == 7 and hasattr(bpy.types.Scene, "basis_lighting_settings")
+    assert len(registered_names()) == 10 and hasattr(bpy.types.Scene, "basis_lighting_settings")
     assert our_handlers() == handlers
+
+
+def test_preferences_hold_the_panel_defaults(extension):
+    prefs = bpy.context.preferences.addons[MODULE].preferences
+    artist = bpy.data.scenes.new("Artist scene")
+    artist.basis_lighting_settings.bands = 9  # set by the artist: kept
+    untouched = bpy.data.scenes.new("Untouched scene")
+    assert untouched.basis_lighting_settings.bands == 3 and untouched.basis_lighting_settings.method == "SH"
+    try:
+        prefs.bands, prefs.method, prefs.tolerance = 7, "AUTO", 0.02
+        fresh = bpy.data.scenes.new("Fresh scene")
+        for scene in (untouched, fresh):  # never set: the new defaults
+            s = scene.basis_lighting_settings
+            assert (s.bands, s.method, round(s.tolerance, 6)) == (7, "AUTO", 0.02)
+        assert artist.basis_lighting_settings.bands == 9
+        # The operator's own defaults stay as documented for scripts.
+        assert bpy.ops.basis_lighting.project_world.get_rna_type().properties["bands"].default == 3
+    finally:
+        prefs.bands, prefs.method, prefs.tolerance = 3, "SH", 0.01

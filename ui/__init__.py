@@ -1,4 +1,5 @@
-"""Panels and their settings."""
-from .panel import classes, register_properties, unregister_properties
+"""Panels, their settings and the add-on preferences."""
+from .panel import classes
+from .settings import register, unregister
 
-__all__ = ["classes", "register_properties", "unregister_properties"]
+__all__ = ["classes", "register", "unregister"]

@@ -1,24 +1,6 @@
 import bpy
-from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty
 
-from ..addon.pipeline import HAAR_DEFAULT_TERMS
-from ..operators.project_world import FACE_ITEMS, METHOD_ITEMS, RULE_ITEMS, WINDOW_ITEMS
-from .status import preview_lines, status_lines, table_lines
-
-
-class BASISLIGHT_PG_settings(bpy.types.PropertyGroup):
-    method: EnumProperty(name="Method", items=METHOD_ITEMS, default="SH")
-    terms: IntProperty(name="Terms", default=HAAR_DEFAULT_TERMS, min=1, max=6 * 256 * 256,
-                       description="Haar terms k to keep")
-    face_size: EnumProperty(name="Face Size", items=FACE_ITEMS, default="64")
-    rule: EnumProperty(name="Rule", items=RULE_ITEMS, default="IRRADIANCE")
-    auto: BoolProperty(name="Auto Size", default=False,
-                       description="Pick the smallest model of the method that meets the tolerance")
-    tolerance: FloatProperty(name="Tolerance", default=0.01, min=1e-4, max=1.0,
-                             description="Largest relative RMS irradiance error allowed (0.01 = 1 %)")
-    bands: IntProperty(name="Bands", default=3, min=1, max=64,
-                       description="SH bands n (n*n coefficients; 3 = the classic 9)")
-    window: EnumProperty(name="Window", items=WINDOW_ITEMS, default="NONE")
+from .status import picture_thumbnails, preview_lines, status_lines, table_lines
 
 
 class BASISLIGHT_PT_world(bpy.types.Panel):
@@ -49,6 +31,16 @@ class BASISLIGHT_PT_world(bpy.types.Panel):
         row.operator("basis_lighting.add_preview", icon="MATERIAL")
         row.operator("basis_lighting.remove_preview", text="", icon="X")
         layout.operator("basis_lighting.toggle_preview", icon="ARROW_LEFTRIGHT")
+        row = layout.row(align=True)
+        row.operator("basis_lighting.make_pictures", icon="IMAGE_DATA")
+        row.operator("basis_lighting.export", text="Export...", icon="EXPORT")
+        thumbnails = picture_thumbnails(context.scene.world)
+        if thumbnails:
+            grid = layout.grid_flow(columns=len(thumbnails), align=True)
+            for name, icon in thumbnails:
+                col = grid.column()
+                col.template_icon(icon_value=icon, scale=4.0)
+                col.label(text=name)
         box = layout.box()
         for line in status_lines(context.scene.world):
             box.label(text=line)
@@ -62,12 +54,4 @@ class BASISLIGHT_PT_world(bpy.types.Panel):
                 col.label(text=line)
 
 
-classes = (BASISLIGHT_PG_settings, BASISLIGHT_PT_world)
-
-
-def register_properties():
-    bpy.types.Scene.basis_lighting_settings = bpy.props.PointerProperty(type=BASISLIGHT_PG_settings)
-
-
-def unregister_properties():
-    del bpy.types.Scene.basis_lighting_settings
+classes = (BASISLIGHT_PT_world,)

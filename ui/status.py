@@ -1,7 +1,7 @@
 """What the World panel shows, as plain functions of the World (tests call them directly)."""
 import json
 
-from ..addon import nodes, properties, storage, world as world_io
+from ..addon import maps, nodes, pictures, properties, storage, world as world_io
 from ..operators.error_table import TABLE_KEY
 
 
@@ -59,3 +59,10 @@ def preview_lines(scene):
             lines.append(f"'{obj.name}' ({materials[0].name}) shows world '{world.name}', {why}: "
                          "select it and Add Preview to light it from this scene's world")
     return lines
+
+
+def picture_thumbnails(world):
+    """(label, icon id) of the world's pictures that have a preview, in maps.KINDS order."""
+    found = pictures.find(world) if world is not None else {}
+    return [(kind.title(), found[kind].preview.icon_id) for kind in maps.KINDS
+            if kind in found and found[kind].preview is not None]

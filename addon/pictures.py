@@ -1,0 +1,47 @@
+"""The world's pictures as Blender images (for the Image Editor and the panel's thumbnails):
+the reconstructed environment, the irradiance map and the error map, from maps.py."""
+import bpy
+import numpy as np
+
+from . import maps
+
+_TAG = "basis_lighting_picture"  # on each image: {"world": World, "kind": one of maps.KINDS}
+
+
+def find(world):
+    """{kind: image} of the world's existing pictures."""
+    found = {}
+    for image in bpy.data.images:
+        tag = image.get(_TAG)
+        if tag is not None and tag.get("world") == world:
+            found[tag.get("kind")] = image
+    return found
+
+
+def _image(world, kind, height, existing):
+    image = existing.get(kind)
+    if image is not None and tuple(image.size) != (2 * height, height):
+        bpy.data.images.remove(image)
+        image = None
+    if image is None:
+        image = bpy.data.images.new(f"Basis Lighting {kind} ({world.name})", 2 * height, height,
+                                    alpha=False, float_buffer=True)
+        image[_TAG] = {"world": world, "kind": kind}
+    # Radiance and irradiance are scene-linear light; the error is a signed ratio, not a colour.
+    image.colorspace_settings.name = "Non-Color" if kind == "error" else "Linear Rec.709"
+    return image
+
+
+def update(world, pictures):
+    """Writes {kind: (H, W, 3) map, top row first} into the world's images; returns them."""
+    existing = find(world)
+    out = {}
+    for kind, rgb in pictures.items():
+        image = _image(world, kind, rgb.shape[0], existing)
+        rgba = np.concatenate([rgb[::-1], np.ones(rgb.shape[:2] + (1,), np.float32)], axis=-1)  # rows bottom first
+        image.pixels.foreach_set(rgba.astype(np.float32).ravel())
+        image.pack()  # generated pixels are otherwise lost on save
+        image.update()
+        image.preview_ensure()
+        out[kind] = image
+    return out

@@ -1,0 +1,69 @@
+import json
+import os
+
+import bpy
+from bpy.props import EnumProperty, StringProperty
+from bpy_extras.io_utils import ExportHelper
+
+from ..addon import conversion, exports, files, pixels, properties, world as world_io
+from .pictures import stored_poll
+
+KIND_ITEMS = [
+    ("JSON", "Basis Lighting JSON", "The stored property group, as batch conversion writes it"),
+    ("GLTF", "glTF EXT_lights_image_based", "irradianceCoefficients as Babylon.js reads them (Y up)"),
+    ("THREEJS", "three.js LightProbe", "ObjectLoader JSON with SphericalHarmonics3 radiance (Y up)"),
+    ("FILAMENT", "Filament sh.txt", "cmgen's irradiance, pre-scaled coefficients (Y up)"),
+    ("EXR", "EXR maps", "Lat-long radiance, irradiance and error maps, coefficients in the header"),
+]
+SUFFIX = {"JSON": ".json", "GLTF": ".ibl.gltf.json", "THREEJS": ".lightprobe.json", "FILAMENT": ".sh.txt",
+          "EXR": ".exr"}
+WRITER = {"GLTF": "gltf", "THREEJS": "threejs", "FILAMENT": "filament"}
+
+
+def with_suffix(path, kind):
+    stem = path
+    for suffix in sorted(SUFFIX.values(), key=len, reverse=True):
+        if stem.lower().endswith(suffix):
+            stem = stem[: -len(suffix)]
+            break
+    return stem + SUFFIX[kind]
+
+
+class BASISLIGHT_OT_export(bpy.types.Operator, ExportHelper):
+    """Export the World's stored coefficients for another engine or tool"""
+
+    bl_idname = "basis_lighting.export"
+    bl_label = "Export Basis Lighting"
+    bl_options = {"REGISTER"}
+
+    filename_ext = ".json"
+    filter_glob: StringProperty(default="*.json;*.txt;*.exr", options={"HIDDEN"})
+    kind: EnumProperty(name="Format", items=KIND_ITEMS, default="JSON")
+
+    poll = classmethod(stored_poll)
+
+    def check(self, context):
+        path = with_suffix(self.filepath, self.kind)
+        changed, self.filepath = path != self.filepath, path
+        return changed
+
+    def execute(self, context):
+        world = context.scene.world
+        group = properties.read(world)
+        path = with_suffix(self.filepath, self.kind)
+        try:
+            if self.kind == "JSON":
+                files.write_atomic(path, json.dumps(group, indent=1) + "\n")
+            elif self.kind == "EXR":
+                light = world_io.read_world(world)  # the error map needs the source
+                opts = {"exports": ["exr"], "out": os.path.dirname(path), "map_height": 128}
+                conversion.write_exports(dict(group, layout=light.layout), light.pixels, light.layout, path, opts,
+                                         light.image_from_world, light.strength)
+            else:
+                write, _ = exports.WRITERS[WRITER[self.kind]]
+                files.write_atomic(path, write(group))
+        except (world_io.WorldError, pixels.ImageError, OSError) as err:
+            self.report({"ERROR"}, f"Export failed: {err}")
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"Exported {self.kind} of world '{world.name}' to {path}")
+        return {"FINISHED"}
