@@ -10,10 +10,25 @@ import json
 import os
 
 import numpy as np
-import OpenEXR
-import OpenImageIO as oiio
 
 from . import files, pixels as px
+
+# Only batch conversion and EXR export need these; the extension registers without them (a
+# Blender build whose Python lacks them still previews and projects worlds).
+try:
+    import OpenImageIO as oiio
+except ImportError:
+    oiio = None
+try:
+    import OpenEXR
+except ImportError:
+    OpenEXR = None
+
+
+def _need(module, name):
+    if module is None:
+        raise px.ImageError(f"the Python module {name} is not installed in this Python ({name} reads and "
+                            f"writes image files here: pip install {name.lower()})")
 
 _LINEAR = ("linear", "lin_", "scene_linear", "raw", "non-color", "acescg", "aces2065")
 
@@ -91,6 +106,7 @@ def _strips(inp, subimage, spec, channels, rows=256):
 def read(path, part=None):
     """The image at `path` as an Image; a px.ImageError names what is wrong with the file.
     NaN/Inf and negative pixels are repaired in place, with a note."""
+    _need(oiio, "OpenImageIO")
     if not os.path.isfile(path):
         raise px.ImageError("file not found")
     if os.path.getsize(path) == 0:
@@ -117,6 +133,7 @@ def read(path, part=None):
 def write_exr(path, rgb, metadata):
     """Writes float32 RGB (top row first) as a ZIP-compressed EXR, atomically, with `metadata`
     (a dict) as a JSON string attribute "basis_lighting" in its header."""
+    _need(OpenEXR, "OpenEXR")
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage,
               "basis_lighting": json.dumps(metadata, sort_keys=True)}
     with files.replacing(path) as tmp, OpenEXR.File(header, {"RGB": np.ascontiguousarray(rgb, np.float32)}) as f:

@@ -58,3 +58,19 @@ def test_preferences_hold_the_panel_defaults(extension):
         assert bpy.ops.basis_lighting.project_world.get_rna_type().properties["bands"].default == 3
     finally:
         prefs.bands, prefs.method, prefs.tolerance = 3, "SH", 0.01
+
+
+def test_registers_and_explains_without_the_image_modules(tmp_path):
+    # A Blender whose Python lacks OpenImageIO and OpenEXR: the extension still registers and
+    # projects worlds; only image-file batch inputs fail, saying what is missing.
+    import subprocess
+    import sys
+    from conftest import ROOT, bundled_hdris
+    code = (f"import sys; sys.modules['OpenImageIO'] = None; sys.modules['OpenEXR'] = None; "
+            f"sys.path.insert(0, {ROOT!r}); import convert, bpy; convert._package(); "
+            f"print('registered', hasattr(bpy.ops.basis_lighting, 'project_world')); "
+            f"from basis_lighting.addon import batch; "
+            f"sys.exit(batch.main(['--out', {str(tmp_path)!r}, {bundled_hdris()['forest']!r}]))")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert "registered True" in result.stdout
+    assert result.returncode == 1 and "the Python module OpenImageIO is not installed" in result.stderr
