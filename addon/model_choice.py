@@ -40,10 +40,12 @@ def _meets(errors, tolerance):
 
 
 def _sh_candidates(rgb, layout, m, normals, truth, tolerance, max_bands, progress):
-    full = projection.project(rgb, layout, max_bands, progress)
+    full = projection.project(rgb, layout, max_bands, pg.span(progress, 0.0, 0.5))
     if m is not None:
         full = rotation.rotate(full, m)
-    for bands in (b for b in SH_BANDS if b <= max_bands):
+    sizes = [b for b in SH_BANDS if b <= max_bands]
+    for i, bands in enumerate(sizes):
+        pg.report(progress, 0.5 + 0.5 * i / len(sizes))
         c = full[: bands * bands]
         weights, kind = np.ones(bands), "NONE"
         errors = metrics.errors(irradiance.evaluate(c, normals), truth)
@@ -55,9 +57,10 @@ def _sh_candidates(rgb, layout, m, normals, truth, tolerance, max_bands, progres
 
 
 def _haar_candidates(rgb, layout, m, normals, truth, tolerance, face_size, rule, progress):
-    cube = pipeline.world_cube(rgb, layout, face_size, m, progress)
+    cube = pipeline.world_cube(rgb, layout, face_size, m, pg.span(progress, 0.0, 0.5))
     coeffs = haar.analyse(cube)
-    for k in HAAR_TERMS:
+    for i, k in enumerate(HAAR_TERMS):
+        pg.report(progress, 0.5 + 0.5 * i / len(HAAR_TERMS))
         index, kept = haar.select(coeffs, k, rule)
         errors = metrics.errors(haar.irradiance_of(index, kept, face_size, normals), truth)
         yield Candidate("HAAR", k, rule, 4 * k, errors, _meets(errors, tolerance)), (index, kept)

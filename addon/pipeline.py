@@ -40,17 +40,17 @@ def coarsen(directions, values, weights, factor):
     return d, mean(v), total
 
 
-def coarse(rgb, layout, budget=ESTIMATE_PIXELS):
+def coarse(rgb, layout, budget=ESTIMATE_PIXELS, progress=None):
     """(directions, radiance, solid angles) of the image merged into about `budget` pixels."""
     height, width = rgb.shape[:2]
     factor = math.ceil(math.sqrt(height * width / budget))
     if layout != "EQUIRECTANGULAR":
         dirs, weights = layouts.grid(layout, height, width)
         return coarsen(dirs, rgb, weights, factor)
-    return _coarse_equirect(rgb, factor)
+    return _coarse_equirect(rgb, factor, progress)
 
 
-def _coarse_equirect(rgb, factor):
+def _coarse_equirect(rgb, factor, progress=None):
     """coarsen() for an equirect image without its full-size direction grid: a pixel's solid
     angle depends on its row only, so blocks sum columns in float32, then weighted rows.
     Rows go in chunks of whole blocks: memory stays bounded at any image size."""
@@ -71,6 +71,7 @@ def _coarse_equirect(rgb, factor):
         s = np.add.reduceat(w * np.sqrt(1.0 - z[rows] ** 2), heads)[:, None]
         d = np.stack(np.broadcast_arrays(s * cos, s * sin, np.add.reduceat(w * z[rows], heads)[:, None] * count), -1)
         parts.append((d / np.linalg.norm(d, axis=-1, keepdims=True), energy / weights[..., None], weights))
+        pg.report(progress, (start + step) / height)
     return tuple(np.concatenate(p) for p in zip(*parts))
 
 
@@ -78,11 +79,11 @@ def reference(rgb, layout, image_from_world=None, normals=None, budget=ESTIMATE_
     """(normals, brute-force irradiance there) of the coarsened image, in world axes when
     image_from_world is given: the truth every error estimate is measured against. The normals
     default to ESTIMATE_NORMALS equal-area ones."""
-    dirs, values, weights = coarse(rgb, layout, budget)
+    dirs, values, weights = coarse(rgb, layout, budget, pg.span(progress, 0.0, 0.5))
     if image_from_world is not None:
         dirs = dirs @ np.asarray(image_from_world)
     normals = sphere.fibonacci(ESTIMATE_NORMALS) if normals is None else normals
-    return normals, irradiance.brute_force(dirs, values, weights, normals, progress=progress)
+    return normals, irradiance.brute_force(dirs, values, weights, normals, progress=pg.span(progress, 0.5, 1.0))
 
 
 def estimate_errors(rgb, layout, model, image_from_world=None, progress=None):
