@@ -3,8 +3,6 @@ the reconstructed environment, the irradiance map and the error map, from maps.p
 import bpy
 import numpy as np
 
-from . import maps
-
 _TAG = "basis_lighting_picture"  # on each image: {"world": World, "kind": one of maps.KINDS}
 
 

@@ -7,7 +7,6 @@ import OpenImageIO as oiio
 import pytest
 
 from addon import cubemap, exports, image_io, irradiance, layouts, pipeline, pixels, projection, sh, sphere, storage
-from conftest import read_exr
 
 
 def write(path, data, fmt=oiio.FLOAT, names=None):
