@@ -94,7 +94,9 @@ def convert_blend(path, opts):
         for world in worlds:
             scene.world = world
             bpy.ops.basis_lighting.project_world(**_operator_kwargs(opts))
-            records.append(dict(world[storage.KEY].to_dict(), world=world.name))
+            env = world_io.find_environment(world)[0]
+            records.append(dict(world[storage.KEY].to_dict(), world=world.name, image=env.image.name,
+                                image_size=list(env.image.size), layout=env.projection))
     finally:
         scene.world = original
     files.remove_stale(os.path.dirname(os.path.abspath(path)))  # what a killed run left

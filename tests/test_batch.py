@@ -79,10 +79,12 @@ def test_blender_command_entry_gives_the_same_json(extension, hdris, tmp_path):
     assert batch.command(["convert", "--out", str(tmp_path / "command"), hdris["sunset"]]) == 0
     assert batch.command(["nonsense"]) == 2
     assert run_convert("--out", str(tmp_path / "script"), hdris["sunset"], cwd=tmp_path).returncode == 0
-    a, b = (json.loads((tmp_path / d / "sunset.json").read_text()) for d in ("command", "script"))
-    for record in (a, b):
+    # Blender passes a script's own arguments after "--" (blender --background --python convert.py -- ...)
+    assert run_convert("--", "--out", str(tmp_path / "blender"), hdris["sunset"], cwd=tmp_path).returncode == 0
+    a, b, c = (json.loads((tmp_path / d / "sunset.json").read_text()) for d in ("command", "script", "blender"))
+    for record in (a, b, c):
         record.pop("timings"), record.pop("project_time_s")
-    assert a == b
+    assert a == b == c
 
 
 def test_skip_existing_by_content_hash(hdris, tmp_path):

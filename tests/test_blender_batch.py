@@ -54,6 +54,8 @@ def test_two_world_blend_is_converted_and_reopens_with_both(extension, hdris, tm
     assert sha(path + "1") == original  # the backup is the untouched original
     record = json.loads((tmp_path / "two.json").read_text())
     assert [w["world"] for w in record["worlds"]] == [forest, sunset] and record["output_sha256"] == sha(path)
+    assert [(w["image"], w["image_size"], w["layout"]) for w in record["worlds"]] == [
+        ("forest.exr", [1024, 512], "EQUIRECTANGULAR"), ("sunset.exr", [1024, 512], "EQUIRECTANGULAR")]
     bpy.ops.wm.open_mainfile(filepath=path)
     assert bpy.data.scenes[scene].world.name == forest  # the scene keeps its own world
     assert "basis_lighting" not in bpy.data.worlds[plain]
