@@ -61,7 +61,12 @@ class BASISLIGHT_OT_project_world(bpy.types.Operator):
                              description="Largest relative RMS irradiance error allowed (0.01 = 1 %); "
                                          "negative irradiance is never allowed")
 
-    poll = classmethod(world_poll)
+    @classmethod
+    def poll(cls, context):
+        if _running:
+            cls.poll_message_set("A projection is running; Esc cancels it")
+            return False
+        return world_poll(cls, context)
 
     def _params(self):
         return {k: getattr(self, k) for k in pipeline.DEFAULTS}
@@ -106,6 +111,7 @@ class BASISLIGHT_OT_project_world(bpy.types.Operator):
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
         self._job = start_job(self._light, self._params())
+        _running.append(self._job)
         wm = context.window_manager
         self._timer = wm.event_timer_add(0.1, window=context.window)
         wm.progress_begin(0, 100)
@@ -144,6 +150,7 @@ class BASISLIGHT_OT_project_world(bpy.types.Operator):
                                               f"{100 * self._job.fraction:.0f} % (Esc to cancel)")
 
     def _end(self, context):
+        _running.remove(self._job)
         wm = context.window_manager
         wm.event_timer_remove(self._timer)
         wm.progress_end()
@@ -152,6 +159,7 @@ class BASISLIGHT_OT_project_world(bpy.types.Operator):
 
 
 ERRORS = (world_io.WorldError, pixels.ImageError, ValueError)
+_running = []  # the job a modal projection polls: one at a time, so results cannot cross
 
 
 def start_job(light, params):

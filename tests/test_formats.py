@@ -163,15 +163,17 @@ def test_resampled_layouts_put_each_direction_where_the_layout_says(layout):
         assert inside.mean() > 0.8 and error[inside].max() < 0.1
 
 
+# Relative to the largest coefficient (L00). The crosses resample energy-exactly (2e-4 is the
+# float32 image); the disks are point-sampled (bilinear), so forest's sun pixels weigh in by
+# luck: 0.2 % at 512^2 for the mirror ball, and 1.2 % for the angular map, which squeezes the
+# back hemisphere into its rim ring.
 @pytest.mark.parametrize("layout, tolerance", [
-    ("MIRROR_BALL", 0.002), ("HORIZONTAL_CROSS", 2e-4), ("VERTICAL_CROSS", 2e-4),
-    ("ANGULAR", 0.012)])  # the angular map squeezes the back hemisphere into its rim ring
+    ("MIRROR_BALL", 0.002), ("HORIZONTAL_CROSS", 2e-4), ("VERTICAL_CROSS", 2e-4), ("ANGULAR", 0.012)])
 def test_layout_round_trip_keeps_the_coefficients(forest, layout, tolerance):
     reference = projection.project(forest, "EQUIRECTANGULAR", 3)
     img = layouts.from_equirect(forest, layout, 512 if layout in ("MIRROR_BALL", "ANGULAR") else 128)
     assert layouts.detect(img.shape[1], img.shape[0], layouts.detect(img.shape[1], img.shape[0], layout)) == layout
     got = projection.project(img, layout, 3)
-    # relative to the largest coefficient (L00): the crosses resample energy-exactly
     assert np.abs(got - reference).max() / np.abs(reference).max() < tolerance
 
 
