@@ -88,19 +88,29 @@ def _encoding(spec):
     return f"{base} {'linear' if linear else 'sRGB'}", True, not linear
 
 
-def _strips(inp, subimage, spec, channels, rows=256):
-    """Reads the chosen channels strip by strip into one float32 (H, W, 3 or 1) array, so the
-    decoder never holds a second full-size copy."""
+def _strips(inp, subimage, spec, channels, strip_bytes=64 << 20):
+    """Reads the chosen channels into one float32 (H, W, 3 or 1) array: whole when small (the
+    decoder's fastest path), else strip by strip so it never holds a second full-size copy."""
     lo, hi = min(channels), max(channels) + 1
+    pick = [c - lo for c in channels]
+    pick = slice(None) if pick == list(range(hi - lo)) else pick  # in order: no gather copy
+    rows = max(32, strip_bytes // (spec.width * (hi - lo) * 4))
+    if rows >= spec.height:
+        data = inp.read_image(subimage, 0, lo, hi, oiio.FLOAT)
+        _check(inp, data)
+        return np.ascontiguousarray(np.asarray(data).reshape(spec.height, spec.width, hi - lo)[..., pick])
     out = np.empty((spec.height, spec.width, len(channels)), np.float32)
     for y in range(spec.y, spec.y + spec.height, rows):
         stop = min(y + rows, spec.y + spec.height)
         strip = inp.read_scanlines(subimage, 0, y, stop, 0, lo, hi, oiio.FLOAT)
-        if strip is None or inp.has_error:
-            raise px.ImageError(f"truncated or corrupt ({inp.geterror() or 'read failed'})")
-        strip = np.asarray(strip).reshape(stop - y, spec.width, hi - lo)
-        out[y - spec.y : stop - spec.y] = strip[..., [c - lo for c in channels]]
+        _check(inp, strip)
+        out[y - spec.y : stop - spec.y] = np.asarray(strip).reshape(stop - y, spec.width, hi - lo)[..., pick]
     return out
+
+
+def _check(inp, data):
+    if data is None or inp.has_error:
+        raise px.ImageError(f"truncated or corrupt ({inp.geterror() or 'read failed'})")
 
 
 def read(path, part=None):

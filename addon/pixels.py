@@ -29,6 +29,11 @@ def as_rgb(pixels, name="image"):
     return a[..., :3].astype(np.float32, copy=False)
 
 
+def _pixels_with(mask):
+    """Pixels with any channel set in a (h, W, 3) mask (ORs of planes: any(axis=2) is slow)."""
+    return int(np.count_nonzero(mask[..., 0] | mask[..., 1] | mask[..., 2]))
+
+
 def sanitize(pixels, name="image", in_place=False):
     """Returns (float32 (H, W, 3) pixels safe to project, list of notes about repairs).
 
@@ -42,13 +47,13 @@ def sanitize(pixels, name="image", in_place=False):
     for start in range(0, rgb.shape[0], step):
         block = rgb[start : start + step]
         bad, below = ~np.isfinite(block), block < 0
-        if not (bad.any() or below.any()):
+        if not (np.count_nonzero(bad) or np.count_nonzero(below)):  # counting beats any() on bools
             continue
         if not owned:  # rows before this one were clean: one copy, then repair in it
             rgb, owned = rgb.copy(), True
             block = rgb[start : start + step]
-        nonfinite += int(bad.any(axis=2).sum())
-        negative += int(below.any(axis=2).sum())
+        nonfinite += _pixels_with(bad)
+        negative += _pixels_with(below)
         block[bad] = 0.0
         np.maximum(block, 0.0, out=block)
     notes = []
