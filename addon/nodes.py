@@ -17,7 +17,6 @@ calls it before every render and after depsgraph updates.
 Both groups turn their lookup normal with the world's Mapping rotation (see _live_rotation), so
 turning the world needs no new projection.
 """
-import hashlib
 import math
 
 import bpy
@@ -225,18 +224,12 @@ def haar_map(world):
     return image
 
 
-def _terms_hash(face_size, index, rgb):
-    h = hashlib.sha1(np.int64(face_size).tobytes())
-    h.update(np.ascontiguousarray(index, dtype=np.int64).tobytes())
-    h.update(np.ascontiguousarray(rgb, dtype=np.float64).tobytes())
-    return h.hexdigest()
-
-
 def sync_haar_map(world):
     """Recomputes the world's irradiance map if its stored terms changed; True if it did."""
-    n, index, rgb = storage.haar_terms(properties.read(world))
+    group = properties.read(world)
+    n, index, rgb = storage.haar_terms(group)
     image = haar_map(world)
-    digest = _terms_hash(n, index, rgb)
+    digest = storage.model_digest(group)
     if image.get("basis_lighting_hash") == digest and image.has_data:
         return False
     width, height = image.size

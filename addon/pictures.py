@@ -3,6 +3,8 @@ the reconstructed environment, the irradiance map and the error map, from maps.p
 import bpy
 import numpy as np
 
+from . import storage
+
 _TAG = "basis_lighting_picture"  # on each image: {"world": World, "kind": one of maps.KINDS}
 
 
@@ -30,8 +32,17 @@ def _image(world, kind, height, existing):
     return image
 
 
-def update(world, pictures):
-    """Writes {kind: (H, W, 3) map, top row first} into the world's images; returns them."""
+def current(image, group):
+    """Whether a picture shows the stored model (and not one projected before it)."""
+    try:
+        return image.get("basis_lighting_hash") == storage.model_digest(group)
+    except storage.StorageError:
+        return False
+
+
+def update(world, group, pictures):
+    """Writes {kind: (H, W, 3) map, top row first} of the stored `group` into the world's images;
+    returns them."""
     existing = find(world)
     out = {}
     for kind, rgb in pictures.items():
@@ -39,6 +50,7 @@ def update(world, pictures):
         rgba = np.concatenate([rgb[::-1], np.ones(rgb.shape[:2] + (1,), np.float32)], axis=-1)  # rows bottom first
         image.pixels.foreach_set(rgba.astype(np.float32).ravel())
         image.pack()  # generated pixels are otherwise lost on save
+        image["basis_lighting_hash"] = storage.model_digest(group)
         image.update()
         image.preview_ensure()
         out[kind] = image

@@ -3,6 +3,8 @@
 bpy-free: the same plain dict is stored as an ID-property group on the World and written as
 JSON by batch conversion. `sh` is coefficient-major RGB: [c0.r, c0.g, c0.b, c1.r, ...].
 """
+import hashlib
+
 import numpy as np
 
 from . import sh
@@ -70,3 +72,16 @@ def sh_coefficients(group):
     if bands < 1 or flat.size != 3 * sh.count(bands):
         raise StorageError(f"stored 'sh' has {flat.size} values; {bands} bands need {3 * sh.count(bands)}")
     return flat.reshape(-1, 3)
+
+
+def model_digest(group):
+    """A digest of the stored model alone (method and coefficients): derived data (maps,
+    pictures) records it to tell whether it is still current."""
+    h = hashlib.sha1(str(group.get("method")).encode())
+    if group.get("method") == "HAAR":
+        n, index, rgb = haar_terms(group)
+        for part in (np.int64(n), index, rgb):
+            h.update(np.ascontiguousarray(part).tobytes())
+    else:
+        h.update(np.ascontiguousarray(sh_coefficients(group)).tobytes())
+    return h.hexdigest()

@@ -6,7 +6,7 @@ processes on 16k x 8k inputs.
 Decode is OpenImageIO reading the file to float32 RGB; then the 3-band SH job on the decoded
 pixels, split as its timings report it: sanitize + projection, and the error estimate (the
 brute-force reference on the image coarsened to 64k pixels), measured in the same process.
-The 4k files are the 1k HDRIs upscaled 4x (nearest) and written as half-float ZIP EXRs.
+The 4k files are all eight 1k HDRIs upscaled 4x (nearest) and written as half-float ZIP EXRs.
 Peak memory is the largest resident set of any worker (getrusage of the children) while
 `convert --jobs 2` converts two 16k x 8k files, against the 12 bytes per pixel of one
 decoded float32 RGB image.
@@ -75,7 +75,7 @@ def main():
     hdris = bundled_hdris()
     with tempfile.TemporaryDirectory() as tmp:
         rows = decode_vs_project(list(hdris.values()))
-        rows += decode_vs_project([upscaled(hdris[n], 4, tmp) for n in ("forest", "studio", "sunrise")])
+        rows += decode_vs_project([upscaled(path, 4, tmp) for path in hdris.values()])
         big, pixels = big_input(tmp)
         copy = os.path.join(tmp, "sky16k-b.exr")
         os.link(big, copy)

@@ -43,6 +43,6 @@ class BASISLIGHT_OT_make_pictures(bpy.types.Operator):
         except (world_io.WorldError, pixels.ImageError) as err:  # no source: no error map
             self.report({"WARNING"}, f"No error map: {err}")
             made = {"radiance": maps.radiance(group, self.height), "irradiance": maps.irradiance_map(group, self.height)}
-        images = pictures.update(world, made)
+        images = pictures.update(world, group, made)
         self.report({"INFO"}, f"Pictures {', '.join(i.name for i in images.values())} in {time.perf_counter() - t0:.2f} s")
         return {"FINISHED"}

@@ -74,10 +74,15 @@ def test_pictures_of_a_haar_model_and_regeneration(extension):
     got = image_rgb(pictures.find(world)["irradiance"])
     np.testing.assert_allclose(got, pipeline.stored_irradiance(group, d.reshape(-1, 3)).reshape(d.shape),
                                rtol=1e-5, atol=1e-5)
-    # Edited terms, pictures made again: from the stored terms alone, same images updated.
+    # Edited terms: the panel says the pictures are stale; made again from the stored terms
+    # alone, the same images are updated.
+    status = extension_module("ui.status")
+    assert status.picture_lines(world) == []
     names = {k: im.name for k, im in pictures.find(world).items()}
     world["basis_lighting"]["haar_rgb"] = [2 * v for v in group["haar_rgb"]]
+    assert status.picture_lines(world) == ["Pictures show an earlier projection: Make Pictures to refresh them"]
     assert bpy.ops.basis_lighting.make_pictures(height=16) == {"FINISHED"}
+    assert status.picture_lines(world) == []
     again = pictures.find(world)
     assert {k: im.name for k, im in again.items()} == names
     np.testing.assert_allclose(image_rgb(again["irradiance"]), 2 * got, rtol=1e-5, atol=1e-5)

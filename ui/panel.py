@@ -1,6 +1,6 @@
 import bpy
 
-from .status import picture_thumbnails, preview_lines, status_lines, table_lines
+from .status import picture_lines, picture_thumbnails, preview_lines, status_lines, table_lines
 
 
 class BASISLIGHT_PT_world(bpy.types.Panel):
@@ -34,6 +34,8 @@ class BASISLIGHT_PT_world(bpy.types.Panel):
         row = layout.row(align=True)
         row.operator("basis_lighting.make_pictures", icon="IMAGE_DATA")
         row.operator("basis_lighting.export", text="Export...", icon="EXPORT")
+        for line in picture_lines(context.scene.world):
+            layout.label(text=line, icon="INFO")
         thumbnails = picture_thumbnails(context.scene.world)
         if thumbnails:
             grid = layout.grid_flow(columns=len(thumbnails), align=True)

@@ -61,6 +61,14 @@ def preview_lines(scene):
     return lines
 
 
+def picture_lines(world):
+    """A note when the world's pictures show an earlier projection than the stored one."""
+    found = pictures.find(world) if world is not None else {}
+    group = properties.read(world)
+    stale = [image.name for image in found.values() if not pictures.current(image, group)]
+    return ["Pictures show an earlier projection: Make Pictures to refresh them"] if stale else []
+
+
 def picture_thumbnails(world):
     """(label, icon id) of the world's pictures that have a preview, in maps.KINDS order."""
     found = pictures.find(world) if world is not None else {}
