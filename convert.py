@@ -10,10 +10,13 @@ import sys
 
 
 def _package():
-    """This folder is the extension: load it as a package and register it with this Blender."""
+    """The extension's package: the one this Blender already runs (installed and enabled), or
+    this folder, loaded as a package and registered."""
     import bpy
-    if hasattr(bpy.ops.basis_lighting, "project_world") and "basis_lighting" in sys.modules:
-        return sys.modules["basis_lighting"]
+    if hasattr(bpy.ops.basis_lighting, "project_world"):
+        for name, module in list(sys.modules.items()):
+            if (name == "basis_lighting" or name.endswith(".basis_lighting")) and hasattr(module, "addon"):
+                return module
     root = os.path.dirname(os.path.abspath(__file__))
     spec = importlib.util.spec_from_file_location("basis_lighting", os.path.join(root, "__init__.py"),
                                                   submodule_search_locations=[root])
@@ -30,5 +33,4 @@ def _argv():
 
 if __name__ == "__main__":
     from importlib import import_module
-    _package()
-    sys.exit(import_module("basis_lighting.addon.batch").main(_argv()))
+    sys.exit(import_module(_package().__name__ + ".addon.batch").main(_argv()))

@@ -78,6 +78,9 @@ def test_blender_command_entry_gives_the_same_json(extension, hdris, tmp_path):
     batch = __import__(MODULE + ".addon.batch", fromlist=["command"])
     assert batch.command(["convert", "--out", str(tmp_path / "command"), hdris["sunset"]]) == 0
     assert batch.command(["nonsense"]) == 2
+    # Run inside a Blender where the extension is enabled, convert.py uses that copy.
+    import convert
+    assert convert._package().__name__ == MODULE
     assert run_convert("--out", str(tmp_path / "script"), hdris["sunset"], cwd=tmp_path).returncode == 0
     # Blender passes a script's own arguments after "--" (blender --background --python convert.py -- ...)
     assert run_convert("--", "--out", str(tmp_path / "blender"), hdris["sunset"], cwd=tmp_path).returncode == 0
