@@ -56,6 +56,11 @@ def options(args):
     unknown = set(kinds) - set(conversion.EXPORTS)
     if unknown:
         parser().error(f"unknown export {', '.join(sorted(unknown))}; expected {', '.join(conversion.EXPORTS)} or all")
+    for name, value, low, high in (("--bands", args.bands, 1, 128), ("--terms", args.terms, 1, 6 * 256 * 256),
+                                   ("--jobs", args.jobs, 1, 256), ("--map-height", args.map_height, 2, 4096),
+                                   ("--tolerance", args.tolerance, 1e-6, 1.0)):
+        if not low <= value <= high:
+            parser().error(f"{name} must be between {low:g} and {high:g}, got {value:g}")
     return {"method": args.method, "auto": args.auto, "tolerance": args.tolerance, "bands": args.bands,
             "window": args.window, "terms": args.terms, "face_size": args.face_size, "rule": args.rule,
             "layout": args.layout, "part": args.part, "out": args.out, "exports": sorted(set(kinds)),
@@ -204,7 +209,10 @@ def command(argv):
     if not argv or argv[0] != "convert":
         print("usage: blender --command basis_lighting convert [options] INPUT...", file=sys.stderr)
         return 2
-    return main(argv[1:])
+    try:
+        return main(argv[1:])
+    except SystemExit as done:  # argparse's --help and usage errors: an exit code, not a crash
+        return done.code if isinstance(done.code, int) else 1
 
 
 def main(argv):

@@ -81,10 +81,10 @@ def reason(err):
     return "out of memory" if isinstance(err, MemoryError) else text.splitlines()[0]
 
 
+PROVENANCE = ("input", "input_sha256", "image_size", "layout", "part", "encoding", "parameters", "exports", "notes",
+              "timings")
+
+
 def stored_group(record):
     """The property-group fields of a record (what a World stores), without the provenance."""
     return {k: v for k, v in record.items() if k not in PROVENANCE}
-
-
-PROVENANCE = ("input", "input_sha256", "image_size", "layout", "part", "encoding", "parameters", "exports", "notes",
-              "timings")

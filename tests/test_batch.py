@@ -78,6 +78,7 @@ def test_blender_command_entry_gives_the_same_json(extension, hdris, tmp_path):
     batch = __import__(MODULE + ".addon.batch", fromlist=["command"])
     assert batch.command(["convert", "--out", str(tmp_path / "command"), hdris["sunset"]]) == 0
     assert batch.command(["nonsense"]) == 2
+    assert batch.command(["convert", "--bands", "0", hdris["sunset"]]) == 2  # usage error: a code, no exit
     # Run inside a Blender where the extension is enabled, convert.py uses that copy.
     import convert
     assert convert._package().__name__ == MODULE
@@ -206,3 +207,11 @@ def test_exports_and_exr_maps(hdris, tmp_path):
             lum = truth @ [0.2126, 0.7152, 0.0722]
             assert 0.002 < np.sqrt(np.mean((pixels_ @ [0.2126, 0.7152, 0.0722]) ** 2 * lum ** 2)) / np.sqrt(
                 np.mean(lum ** 2)) < 0.05
+
+
+def test_out_of_range_options_are_named_before_any_work(hdris, tmp_path):
+    result = run_convert("--bands", "0", "--out", str(tmp_path), hdris["night"], cwd=tmp_path)
+    assert result.returncode == 2 and "--bands must be between 1 and 128, got 0" in result.stderr
+    result = run_convert("--export", "gltf,usd", "--out", str(tmp_path), hdris["night"], cwd=tmp_path)
+    assert result.returncode == 2 and "unknown export usd" in result.stderr
+    assert not list(tmp_path.glob("*.json"))
