@@ -107,29 +107,69 @@ def from_grid(rgb, grid_dirs, grid_weights, n):
     return out.reshape(6, n, n, 3) / solid_angles(n)[None, ..., None]
 
 
-def from_equirect(rgb, n, image_from_world=None, per_texel=8, chunk=1 << 20, progress=None):
-    """Cube map (6, N, N, 3), in world axes, of an equirect image.
+def _overlap(lo, hi, n):
+    """For spans [lo, hi] (in cells) under one cell wide: first cell, its share, next cell."""
+    first = np.clip(np.floor(lo).astype(np.int64), 0, n - 1)
+    share = np.clip((first + 1 - lo) / np.maximum(hi - lo, 1e-12), 0.0, 1.0)
+    return first, share, np.minimum(first + 1, n - 1)
+
+
+def _splat_pieces(out, rgb, dirs, step1, step2, weights, n):
+    """Adds each small piece's energy to the texels its footprint overlaps, by area.
+
+    A piece is the parallelogram dirs +- step1/2 +- step2/2; its bounding box in face
+    coordinates is split between at most 2 x 2 texels (pieces are smaller than a texel), so
+    texel coverage follows the true outlines instead of jumping by whole pieces. A footprint
+    crossing a face edge stays on the centre's face (its edge texel).
+    """
+    d, t1, t2 = (np.reshape(x, (-1, 3)) for x in (dirs, step1, step2))
+    axis = np.argmax(np.abs(d), axis=-1)
+    face = 2 * axis + (np.take_along_axis(d, axis[:, None], -1)[:, 0] < 0)
+    forward, right, up = np.moveaxis(FACES[face], 1, 0)
+    dot = lambda x, y: np.einsum("ik,ik->i", x, y)
+    depth = dot(d, forward)
+    span = lambda axis_, c: 0.5 * sum(np.abs(dot(t, axis_) - c * dot(t, forward)) for t in (t1, t2)) / depth
+    a, b = dot(d, right) / depth, dot(d, up) / depth
+    ea, eb = span(right, a) * 0.5 * n, span(up, b) * 0.5 * n  # half extents, in texels
+    col, row = (a + 1.0) * 0.5 * n, (1.0 - b) * 0.5 * n
+    c0, fx, c1 = _overlap(col - ea, col + ea, n)
+    r0, fy, r1 = _overlap(row - eb, row + eb, n)
+    energy = np.reshape(rgb, (-1, 3)).astype(np.float64) * np.reshape(weights, (-1, 1))
+    for r, c, share in ((r0, c0, fy * fx), (r0, c1, fy * (1 - fx)), (r1, c0, (1 - fy) * fx),
+                        (r1, c1, (1 - fy) * (1 - fx))):
+        flat = (face * n + r) * n + c
+        for ch in range(3):
+            out[:, ch] += np.bincount(flat, weights=energy[:, ch] * share, minlength=len(out))
+
+
+def from_equirect(rgb, n, image_from_world=None, per_texel=4, chunk=1 << 20, progress=None):
+    """Cube map (6, N, N, 3), in world axes, of an equirect image: each texel's energy over its
+    solid angle, so energy is conserved exactly (a one-pixel sun keeps all of it).
 
     image_from_world: M with image direction = M @ world direction (the Mapping rotation).
-    Source pixels are split until about `per_texel` pieces span a texel, so texel coverage
-    follows the texel's true outline; rows go in chunks to bound memory.
+    Source pixels are split until about `per_texel` pieces span a texel and each piece is
+    shared between the texels it overlaps (_splat_pieces); rows go in chunks to bound memory.
     """
     check_face_size(n)
     height, width = rgb.shape[:2]
     split = max(1, math.ceil(per_texel * (math.pi / height) / ((math.pi / 2) / n)))
     z, band = sphere.equirect_rows(height * split)
     phi = sphere.equirect_phi(width * split)
-    weight = band * (2.0 * math.pi / (width * split))
+    d_theta, d_phi = math.pi / (height * split), 2.0 * math.pi / (width * split)
+    cos_phi, sin_phi = np.cos(phi), np.sin(phi)
     out = np.zeros((6 * n * n, 3))
     step = max(1, chunk // (width * split))
     for start in range(0, height * split, step):
         rows = slice(start, start + step)
-        s = np.sqrt(1.0 - z[rows] ** 2)[:, None]
-        dirs = np.stack(np.broadcast_arrays(s * np.cos(phi), s * np.sin(phi), z[rows, None]), -1)
+        s, c = np.sqrt(1.0 - z[rows] ** 2)[:, None], z[rows, None]
+        frame = [np.stack(np.broadcast_arrays(*v), -1) for v in (  # direction and its two steps
+            (s * cos_phi, s * sin_phi, c), (c * cos_phi * d_theta, c * sin_phi * d_theta, -s * d_theta),
+            (-s * sin_phi * d_phi, s * cos_phi * d_phi, 0.0 * c))]
         if image_from_world is not None:
-            dirs = dirs @ np.asarray(image_from_world)  # world direction M^T w, as rows
+            frame = [v @ np.asarray(image_from_world) for v in frame]  # world vectors M^T w, as rows
         src = np.repeat(rgb[np.arange(height * split)[rows] // split, :, :3], split, axis=1)
-        _splat(out, src, dirs, np.broadcast_to(weight[rows, None], dirs.shape[:2]), n)
+        weights = np.broadcast_to(band[rows, None] * d_phi, frame[0].shape[:2])
+        _splat_pieces(out, src, *frame, weights, n)
         pg.report(progress, (start + step) / (height * split))
     return out.reshape(6, n, n, 3) / solid_angles(n)[None, ..., None]
 

@@ -60,9 +60,22 @@ def test_tiny_sun_keeps_its_energy():
     _, w = sphere.equirect_grid(*img.shape[:2])
     energy = (img[..., 0] * w).sum()
     cube = cubemap.from_equirect(img, 64)
-    # Every source pixel's energy lands in exactly one texel: conserved to rounding.
+    # Every source piece's energy is shared out between texels, never lost: conserved to rounding.
     assert abs((cube[..., 0] * cubemap.solid_angles(64)).sum() - energy) < 1e-9 * energy
     assert (cube[..., 0] > 0).sum() <= 4  # and stays where the sun is
+
+
+def test_smooth_world_resamples_without_texel_noise():
+    # Each source piece is shared between the texels it overlaps, by area, so a smooth world
+    # comes out smooth. A texel holds its footprint's mean, not its centre's value: for this
+    # world (slope <= 1.6 per radian, 1.4 degree texels) those differ by < 0.2 % (median); the
+    # worst texels sit at face edges and corners, where footprints are bounding boxes.
+    # Whole pieces per texel gave 2.5 % (median) and 22 % (max) here.
+    smooth = lambda d: np.stack([1.5 + d[..., 0], 1.5 + 0.8 * d[..., 1] * d[..., 2], 1.2 + d[..., 2] ** 2], -1)
+    dirs, _ = sphere.equirect_grid(512, 1024)
+    cube = cubemap.from_equirect(smooth(dirs).astype(np.float32), 64)
+    error = np.abs(cube / smooth(cubemap.directions(64)) - 1.0)
+    assert np.median(error) < 0.004 and error.max() < 0.12
 
 
 def test_all_terms_reproduce_brute_force_irradiance(forest):
