@@ -107,20 +107,22 @@ def from_grid(rgb, grid_dirs, grid_weights, n):
     return out.reshape(6, n, n, 3) / solid_angles(n)[None, ..., None]
 
 
-def _overlap(lo, hi, n):
-    """For spans [lo, hi] (in cells) under one cell wide: first cell, its share, next cell."""
-    first = np.clip(np.floor(lo).astype(np.int64), 0, n - 1)
-    share = np.clip((first + 1 - lo) / np.maximum(hi - lo, 1e-12), 0.0, 1.0)
-    return first, share, np.minimum(first + 1, n - 1)
+def _parts(lo, hi):
+    """A span [lo, hi] (in texels, under one texel wide) cut at its texel boundary: the centres
+    of its two parts and the first part's share."""
+    cut = np.floor(lo) + 1.0
+    end = np.minimum(hi, cut)
+    return (0.5 * (lo + end), 0.5 * (cut + np.maximum(hi, cut))), np.clip((end - lo) / np.maximum(hi - lo, 1e-12), 0, 1)
 
 
 def _splat_pieces(out, rgb, dirs, step1, step2, weights, n):
     """Adds each small piece's energy to the texels its footprint overlaps, by area.
 
-    A piece is the parallelogram dirs +- step1/2 +- step2/2; its bounding box in face
-    coordinates is split between at most 2 x 2 texels (pieces are smaller than a texel), so
-    texel coverage follows the true outlines instead of jumping by whole pieces. A footprint
-    crossing a face edge stays on the centre's face (its edge texel).
+    A piece is the parallelogram dirs +- step1/2 +- step2/2. Its bounding box in face
+    coordinates is cut at texel boundaries into at most 2 x 2 parts (pieces are smaller than a
+    texel), each going to the texel under its centre, so texel coverage follows the true
+    outlines instead of jumping by whole pieces. Parts beyond the face's edge go to the
+    neighbouring face's texel there.
     """
     d, t1, t2 = (np.reshape(x, (-1, 3)) for x in (dirs, step1, step2))
     axis = np.argmax(np.abs(d), axis=-1)
@@ -132,14 +134,21 @@ def _splat_pieces(out, rgb, dirs, step1, step2, weights, n):
     a, b = dot(d, right) / depth, dot(d, up) / depth
     ea, eb = span(right, a) * 0.5 * n, span(up, b) * 0.5 * n  # half extents, in texels
     col, row = (a + 1.0) * 0.5 * n, (1.0 - b) * 0.5 * n
-    c0, fx, c1 = _overlap(col - ea, col + ea, n)
-    r0, fy, r1 = _overlap(row - eb, row + eb, n)
+    cols, fx = _parts(col - ea, col + ea)
+    rows, fy = _parts(row - eb, row + eb)
     energy = np.reshape(rgb, (-1, 3)).astype(np.float64) * np.reshape(weights, (-1, 1))
-    for r, c, share in ((r0, c0, fy * fx), (r0, c1, fy * (1 - fx)), (r1, c0, (1 - fy) * fx),
-                        (r1, c1, (1 - fy) * (1 - fx))):
-        flat = (face * n + r) * n + c
-        for ch in range(3):
-            out[:, ch] += np.bincount(flat, weights=energy[:, ch] * share, minlength=len(out))
+    for mv, wy in zip(rows, (fy, 1 - fy)):
+        for mu, wx in zip(cols, (fx, 1 - fx)):
+            flat = (face * n + np.clip(mv, 0, n - 1).astype(np.int64)) * n + np.clip(mu, 0, n - 1).astype(np.int64)
+            off = ((mu < 0) | (mu >= n) | (mv < 0) | (mv >= n)) & (wx * wy > 0)
+            if off.any():  # on the neighbouring face: find the texel by direction
+                pa, pb = mu[off] * 2.0 / n - 1.0, 1.0 - mv[off] * 2.0 / n
+                there = forward[off] + pa[:, None] * right[off] + pb[:, None] * up[off]
+                f2, r2, c2 = texel_of(there, n)
+                flat[off] = (f2 * n + r2) * n + c2
+            share = wx * wy
+            for ch in range(3):
+                out[:, ch] += np.bincount(flat, weights=energy[:, ch] * share, minlength=len(out))
 
 
 def from_equirect(rgb, n, image_from_world=None, per_texel=4, chunk=1 << 20, progress=None):

@@ -154,11 +154,10 @@ def test_resampled_layouts_put_each_direction_where_the_layout_says(layout):
     error = np.abs(img[r, c] - smooth_world(d))
     # The nearest pixel of a smooth world (slope <= 1.6 per radian, pixels <= 0.05 rad apart);
     # a flipped or swapped face or disk is off by about 1. Disks: away from the rim, where a
-    # pixel spans far more of the sphere. Cross texels at face edges also carry the footprint
-    # approximation of the cube resampler (test_haar.py): 0.2 there.
+    # pixel spans far more of the sphere.
     disk = layout in ("MIRROR_BALL", "ANGULAR")
     inside = np.hypot(row / size * 2 - 1, col / size * 2 - 1) < 0.97 if disk else np.ones(len(d), bool)
-    assert inside.mean() > 0.8 and error[inside].max() < (0.1 if disk else 0.2)
+    assert inside.mean() > 0.8 and error[inside].max() < 0.1
 
 
 # Relative to the largest coefficient (L00). The crosses resample energy-exactly (2e-4 is the

@@ -66,16 +66,16 @@ def test_tiny_sun_keeps_its_energy():
 
 
 def test_smooth_world_resamples_without_texel_noise():
-    # Each source piece is shared between the texels it overlaps, by area, so a smooth world
-    # comes out smooth. A texel holds its footprint's mean, not its centre's value: for this
-    # world (slope <= 1.6 per radian, 1.4 degree texels) those differ by < 0.2 % (median); the
-    # worst texels sit at face edges and corners, where footprints are bounding boxes.
-    # Whole pieces per texel gave 2.5 % (median) and 22 % (max) here.
+    # Each source piece is shared between the texels it overlaps (across face edges too), by
+    # area, so a smooth world comes out smooth. A texel holds its footprint's mean, not its
+    # centre's value, and footprints are bounding boxes: for this world (slope <= 1.6 per radian,
+    # 1.4 degree texels) measured 0.17 % median, 2.2 % max. Whole pieces per texel gave 2.5 %
+    # median and 22 % max; bounding boxes clamped at face edges 9.8 % max.
     smooth = lambda d: np.stack([1.5 + d[..., 0], 1.5 + 0.8 * d[..., 1] * d[..., 2], 1.2 + d[..., 2] ** 2], -1)
     dirs, _ = sphere.equirect_grid(512, 1024)
     cube = cubemap.from_equirect(smooth(dirs).astype(np.float32), 64)
     error = np.abs(cube / smooth(cubemap.directions(64)) - 1.0)
-    assert np.median(error) < 0.004 and error.max() < 0.12
+    assert np.median(error) < 0.004 and error.max() < 0.04
 
 
 def test_all_terms_reproduce_brute_force_irradiance(forest):

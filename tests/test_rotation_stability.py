@@ -49,9 +49,9 @@ def test_sh_does_not_pop(popping):
 
 def test_haar_default_rule_pops_within_bound(popping):
     # Measured on sunrise at 6 x 32^2: the sun's energy moves between 2.8 degree texels as the
-    # world turns, so even keeping every term pops 0.82 % per step (1.20 % when each source
+    # world turns, so even keeping every term pops 0.70 % per step (1.20 % when each source
     # piece went wholly to one texel; now it is shared by area). The irradiance rule adds little
-    # at 128 terms (0.83 %) and 1.49 % at 32, where magnitude ranking pops 13.8 %.
+    # at 128 terms (0.70 %) and 1.36 % at 32, where magnitude ranking pops 13.8 %.
     floor = popping["all terms"]
     assert 0.004 < floor < 0.01
     assert popping[("IRRADIANCE", 32)] < 2.0 * floor
