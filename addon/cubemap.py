@@ -85,25 +85,47 @@ def texel_of(d, n):
     return face, row, col
 
 
-def _splat(out, rgb, dirs, weights, n):
-    """Adds each sample's energy (L * dOmega) to the texel holding its direction."""
-    face, row, col = texel_of(dirs.reshape(-1, 3), n)
-    flat = (face * n + row) * n + col
-    energy = rgb.reshape(-1, 3).astype(np.float64) * weights.reshape(-1, 1)
-    for c in range(3):
-        out[:, c] += np.bincount(flat, weights=energy[:, c], minlength=len(out))
+def _steps(dirs):
+    """Per pixel of a direction grid (H, W, 3): the step to the next column and to the next row,
+    each the smaller of its one-sided differences, so a jump (a cross's cell border, a disk's
+    rim) does not pass for a pixel's size."""
+    def along(axis):
+        diff = np.diff(dirs, axis=axis)
+        pad = [(0, 0)] * 3
+        before, after = list(pad), list(pad)
+        before[axis], after[axis] = (1, 0), (0, 1)
+        back, ahead = np.pad(diff, before, mode="edge"), np.pad(diff, after, mode="edge")
+        smaller = np.linalg.norm(back, axis=-1) <= np.linalg.norm(ahead, axis=-1)
+        return np.where(smaller[..., None], back, ahead)
+    return along(1), along(0)
 
 
-def from_grid(rgb, grid_dirs, grid_weights, n):
-    """Cube map (6, N, N, 3) of radiance samples (directions in the cube's axes): each texel's
-    energy over its solid angle.
+def from_grid(rgb, grid_dirs, grid_weights, n, per_texel=4, chunk=1 << 20):
+    """Cube map (6, N, N, 3) of an image given per pixel as directions (in the cube's axes) and
+    solid angles: each texel's energy over its solid angle.
 
-    Energy is conserved exactly, so a one-pixel sun keeps all of it, and every source sample
-    under a texel is averaged into it rather than point-sampled.
+    Energy is conserved exactly, so a one-pixel sun keeps all of it. Each pixel's footprint
+    (from its neighbours' directions) is split into pieces about 1/per_texel of a texel and
+    shared between the texels it overlaps (_splat_pieces), whatever the two resolutions.
     """
     check_face_size(n)
+    keep = np.reshape(grid_weights, -1) > 0
+    dirs = np.reshape(grid_dirs, (-1, 3))[keep]
+    steps = [np.reshape(t, (-1, 3))[keep] for t in _steps(np.asarray(grid_dirs, dtype=np.float64))]
+    values = np.reshape(rgb, (-1, np.shape(rgb)[-1]))[keep, :3]
+    weights = np.reshape(grid_weights, -1)[keep]
+    spacing = np.median(np.linalg.norm(steps[0], axis=-1)) if len(dirs) else 0.0
+    split = max(1, math.ceil(per_texel * spacing / ((math.pi / 2) / n)))
+    offsets = (np.arange(split) + 0.5) / split - 0.5
     out = np.zeros((6 * n * n, 3))
-    _splat(out, rgb, grid_dirs, grid_weights, n)
+    for start in range(0, len(dirs), max(1, chunk // (split * split))):
+        sl = slice(start, start + max(1, chunk // (split * split)))
+        d, t1, t2 = dirs[sl], steps[0][sl] / split, steps[1][sl] / split
+        for oi in offsets:
+            for oj in offsets:
+                piece = d + oj * split * t1 + oi * split * t2
+                piece /= np.linalg.norm(piece, axis=-1, keepdims=True)
+                _splat_pieces(out, values[sl], piece, t1, t2, weights[sl] / split**2, n)
     return out.reshape(6, n, n, 3) / solid_angles(n)[None, ..., None]
 
 

@@ -78,6 +78,23 @@ def test_smooth_world_resamples_without_texel_noise():
     assert np.median(error) < 0.004 and error.max() < 0.04
 
 
+@pytest.mark.parametrize("layout, shape", [("HORIZONTAL_CROSS", (288, 384)), ("MIRROR_BALL", (1024, 1024))])
+def test_other_layouts_resample_smoothly_at_any_size(layout, shape):
+    # A 96-texel cross into 64-texel faces: 1.5 source texels per texel. With each source pixel
+    # going wholly to one texel, texels got 1, 2 or 4 of them: 33 % median error (mirror ball
+    # 2.5 %). Footprints shared by area: measured 0.2 % and 0.07 % median, p99 0.4 % and 1.7 %
+    # (the mirror ball's rim, where one pixel spans a wide ring of directions).
+    from addon import layouts
+    smooth = lambda d: np.stack([1.5 + d[..., 0], 1.5 + 0.8 * d[..., 1] * d[..., 2], 1.2 + d[..., 2] ** 2], -1)
+    dirs, weights = layouts.grid(layout, *shape)
+    img = smooth(dirs).astype(np.float32)
+    cube = cubemap.from_grid(img, dirs, weights, 64)
+    error = np.abs(cube / smooth(cubemap.directions(64)) - 1.0)
+    assert np.median(error) < 0.005 and np.percentile(error, 99) < 0.03
+    energy = (img * weights[..., None]).sum()
+    assert abs((cube * cubemap.solid_angles(64)[None, ..., None]).sum() - energy) < 1e-12 * energy
+
+
 def test_all_terms_reproduce_brute_force_irradiance(forest):
     n = 32
     cube = cubemap.from_equirect(forest, n)
