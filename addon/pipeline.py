@@ -7,7 +7,7 @@ import numpy as np
 
 from . import cubemap, haar, irradiance, layouts, metrics, pixels as px, progress as pg, projection, rotation, sphere, storage, window
 
-ESTIMATE_PIXELS = 1 << 16  # the image is coarsened to about this many pixels for the estimate
+ESTIMATE_PIXELS = 1 << 14  # the image is coarsened to about this many pixels for the estimate
 ESTIMATE_NORMALS = 512
 
 
@@ -22,8 +22,15 @@ class SHResult:
     notes: list = field(default_factory=list)
 
 
+# Added to each pixel's luminance when weighting directions, so a black block still gets its
+# geometric mean direction.
+_TINY = 1e-12
+
+
 def coarsen(directions, values, weights, factor):
-    """Merges factor x factor pixel blocks: solid angles add, radiance and direction average."""
+    """Merges factor x factor pixel blocks: solid angles add, radiance averages, and the
+    direction is the energy-weighted mean (luminance x solid angle), so a sun stays where it
+    is instead of moving to its block's centre."""
     if factor <= 1:
         return directions, values, weights
     h, w = weights.shape
@@ -31,13 +38,12 @@ def coarsen(directions, values, weights, factor):
     pad = lambda a: np.pad(a, [(0, ph), (0, pw)] + [(0, 0)] * (a.ndim - 2))
     d, v, wt = pad(directions), pad(values), pad(weights)
     shape = ((h + ph) // factor, factor, (w + pw) // factor, factor)
-    wt = wt.reshape(shape)
-    total = wt.sum(axis=(1, 3))
-    safe = np.where(total > 0, total, 1.0)[..., None]
-    mean = lambda a: (a.reshape(shape + (3,)) * wt[..., None]).sum(axis=(1, 3)) / safe
-    d = mean(d)
+    block_sum = lambda a: a.reshape(shape + a.shape[2:]).sum(axis=(1, 3))
+    total = block_sum(wt)
+    mean_v = block_sum(v * wt[..., None]) / np.where(total > 0, total, 1.0)[..., None]
+    d = block_sum(d * ((v @ metrics.LUMINANCE + _TINY) * wt)[..., None])
     d /= np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-30)
-    return d, mean(v), total
+    return d, mean_v, total
 
 
 def coarse(rgb, layout, budget=ESTIMATE_PIXELS, progress=None):
@@ -52,14 +58,16 @@ def coarse(rgb, layout, budget=ESTIMATE_PIXELS, progress=None):
 
 def _coarse_equirect(rgb, factor, progress=None):
     """coarsen() for an equirect image without its full-size direction grid: a pixel's solid
-    angle depends on its row only, so blocks sum columns in float32, then weighted rows.
-    Rows go in chunks of whole blocks: memory stays bounded at any image size."""
+    angle depends on its row only and its direction is separable in rows and columns, so
+    blocks sum columns in float32, then weighted rows. Rows go in chunks of whole blocks:
+    memory stays bounded at any image size."""
     height, width = rgb.shape[:2]
     z, band = sphere.equirect_rows(height)
     phi = sphere.equirect_phi(width)
     cols = np.arange(0, width, factor)
     count = np.diff(np.append(cols, width))  # columns per block (the last may be short)
-    cos, sin = np.add.reduceat(np.cos(phi), cols), np.add.reduceat(np.sin(phi), cols)
+    cos, sin = np.cos(phi).astype(np.float32), np.sin(phi).astype(np.float32)
+    luminance = metrics.LUMINANCE.astype(np.float32)
     parts, step = [], factor * max(1, (1 << 21) // (factor * width))
     for start in range(0, height, step):
         rows = np.arange(start, min(start + step, height))
@@ -68,8 +76,10 @@ def _coarse_equirect(rgb, factor, progress=None):
         energy = np.add.reduceat(np.add.reduceat(rgb[rows], cols, axis=1) * w[:, None, None], heads, axis=0)
         row_w = np.add.reduceat(w, heads)
         weights = row_w[:, None] * count[None, :]
-        s = np.add.reduceat(w * np.sqrt(1.0 - z[rows] ** 2), heads)[:, None]
-        d = np.stack(np.broadcast_arrays(s * cos, s * sin, np.add.reduceat(w * z[rows], heads)[:, None] * count), -1)
+        y = rgb[rows] @ luminance + np.float32(_TINY)  # energy weights for the direction
+        row_sum = lambda a, k: np.add.reduceat(np.add.reduceat(a, cols, axis=1) * k[:, None], heads, axis=0)
+        ws = w * np.sqrt(1.0 - z[rows] ** 2)
+        d = np.stack([row_sum(y * cos, ws), row_sum(y * sin, ws), row_sum(y, w * z[rows])], -1)
         parts.append((d / np.linalg.norm(d, axis=-1, keepdims=True), energy / weights[..., None], weights))
         pg.report(progress, (start + step) / height)
     return tuple(np.concatenate(p) for p in zip(*parts))
