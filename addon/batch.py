@@ -75,11 +75,11 @@ def _operator_kwargs(opts):
 
 
 def _environment_worlds():
+    """(world, its Environment Texture node) for every world that has one."""
     found = []
     for world in bpy.data.worlds:
         try:
-            world_io.find_environment(world)
-            found.append(world)
+            found.append((world, world_io.find_environment(world)[0]))
         except world_io.WorldError:
             pass
     return found
@@ -96,10 +96,9 @@ def convert_blend(path, opts):
         raise ValueError("no world with an Environment Texture -> Background -> World Output")
     records = []
     try:
-        for world in worlds:
+        for world, env in worlds:
             scene.world = world
             bpy.ops.basis_lighting.project_world(**_operator_kwargs(opts))
-            env = world_io.find_environment(world)[0]
             records.append(dict(world[storage.KEY].to_dict(), world=world.name, image=env.image.name,
                                 image_size=list(env.image.size), layout=env.projection))
     finally:
@@ -122,13 +121,10 @@ def _blend_summary(record):
 
 
 def up_to_date(path, opts):
+    """--skip-existing: a .blend is current when it is the file its JSON says was saved."""
     if not path.lower().endswith(".blend"):
         return conversion.up_to_date(path, opts)
-    try:
-        with open(conversion.output_path(path, opts)) as f:
-            record = json.load(f)
-    except (OSError, ValueError):
-        return False
+    record = conversion.recorded(path, opts)
     return record.get("output_sha256") == files.sha256(path) and record.get("parameters") == conversion.parameters(opts)
 
 
@@ -189,9 +185,9 @@ def render_preview(png_path, group, size=256):
     """An EEVEE render of a white diffuse unit sphere under a stored group's lighting."""
     scene = bpy.context.scene
     scene.world = bpy.data.worlds.new("Basis Lighting preview")
-    nodes.store(scene.world, group)
+    tree, _ = nodes.store(scene.world, group)
     ball = stage.build(scene, size)
-    ball.data.materials.append(nodes.ensure_preview_material(nodes.ensure_model_group(scene.world)))
+    ball.data.materials.append(nodes.ensure_preview_material(tree))
     r = scene.render
     r.engine = "BLENDER_EEVEE"
     r.film_transparent = True

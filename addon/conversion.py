@@ -23,14 +23,19 @@ def output_path(path, opts, suffix=".json"):
     return os.path.join(opts["out"], os.path.splitext(os.path.basename(path))[0] + suffix)
 
 
+def recorded(path, opts):
+    """The JSON an earlier run wrote for this input, or {} when there is none (or it is unreadable)."""
+    try:
+        with open(output_path(path, opts)) as f:
+            return json.load(f)
+    except (OSError, ValueError):
+        return {}
+
+
 def up_to_date(path, opts):
     """True when the JSON was made from this exact content with these parameters (and, since
     the JSON is written last, every export beside it is complete)."""
-    try:
-        with open(output_path(path, opts)) as f:
-            record = json.load(f)
-    except (OSError, ValueError):
-        return False
+    record = recorded(path, opts)
     return (record.get("input_sha256") == files.sha256(path) and record.get("parameters") == parameters(opts)
             and record.get("exports") == sorted(opts["exports"]))
 

@@ -30,12 +30,6 @@ NAMES = ("L00", "L1-1", "L10", "L11", "L2-2", "L2-1", "L20", "L21", "L22")
 KINDS = ("gltf", "threejs", "filament")
 
 
-def polynomials(d):
-    """p_i (N, 9) of unit directions (N, 3)."""
-    x, y, z = np.asarray(d, dtype=np.float64).reshape(-1, 3).T
-    return np.stack([np.ones_like(x), y, z, x, x * y, y * z, 3 * z * z - 1, x * z, x * x - y * y], -1)
-
-
 def radiance_sh9(group):
     """(9, 3) radiance coefficients in the Y-up axes: an SH model's first three bands, or the
     projection of a Haar model's cube map."""

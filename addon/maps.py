@@ -35,7 +35,7 @@ def irradiance_map(group, height=64):
 def truth(rgb, layout, height=64, image_from_world=None, strength=1.0):
     """Brute-force irradiance of the source image at the map's pixel directions."""
     normals = _directions(height).reshape(-1, 3)
-    _, e = pipeline.reference(px.sanitize(rgb)[0], layout, image_from_world, normals, budget=1 << 14)
+    _, e = pipeline.reference(px.sanitize(rgb)[0], layout, image_from_world, normals)
     return (strength * e).reshape(height, 2 * height, 3).astype(np.float32)
 
 

@@ -74,6 +74,14 @@ def sh_coefficients(group):
     return flat.reshape(-1, 3)
 
 
+def validate(group):
+    """Raises a StorageError unless `group` holds a usable model of either method."""
+    if group is not None and group.get("method") == "HAAR":
+        haar_terms(group)
+    else:
+        sh_coefficients(group)
+
+
 def model_digest(group):
     """A digest of the stored model alone (method and coefficients): derived data (maps,
     pictures) records it to tell whether it is still current."""

@@ -57,7 +57,7 @@ def measure(label, material, edit, out_dir):
     second, _ = timed_render(os.path.join(out_dir, f"{label}-2.exr"))
     t0 = time.perf_counter()
     edit()
-    edited, after = timed_render(os.path.join(out_dir, f"{label}-3.exr"))
+    _, after = timed_render(os.path.join(out_dir, f"{label}-3.exr"))
     edit_time = time.perf_counter() - t0
     changed = float(np.median(after[:, 0] / before[:, 0]))
     return first, second, edit_time, changed

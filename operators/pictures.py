@@ -9,12 +9,8 @@ from ..addon import maps, pictures, pixels, properties, storage, world as world_
 def stored_poll(cls, context):
     """poll() of operators that need usable stored coefficients on the scene's World."""
     world = context.scene.world if context.scene else None
-    group = properties.read(world)
     try:
-        if group is not None and group.get("method") == "HAAR":
-            storage.haar_terms(group)
-        else:
-            storage.sh_coefficients(group)
+        storage.validate(properties.read(world))
     except storage.StorageError:
         cls.poll_message_set("Project the world first: no usable coefficients are stored")
         return False

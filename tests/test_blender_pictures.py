@@ -56,8 +56,9 @@ def test_pictures_of_an_sh_model(extension, hdris):
     truth = true_irradiance(hdris["forest"], d)
     lum = truth @ metrics.LUMINANCE
     expected = (model - truth) / np.maximum(lum, 1e-3 * lum.mean())[..., None]
-    # The picture's truth is the image coarsened to 16k pixels, the test's all 512k: they part
-    # by up to 2 % of the true luminance at the darkest normals, 0.2 % RMS (errors reach 30 %).
+    # The picture's truth is the image merged into 16k blocks, the test's all 512k pixels:
+    # measured 0.8 % of the true luminance apart at worst (the darkest normals), 0.04 % RMS,
+    # where the errors themselves reach 30 %; the bounds leave room for other HDRI content.
     diff = image_rgb(found["error"]) - expected
     assert np.abs(diff).max() < 0.02 and np.sqrt(np.mean(diff ** 2)) < 0.002
     assert [label for label, _ in status.picture_thumbnails(world)] == ["Radiance", "Irradiance", "Error"]

@@ -6,7 +6,7 @@ import numpy as np
 import OpenImageIO as oiio
 import pytest
 
-from addon import cubemap, exports, image_io, irradiance, layouts, pipeline, pixels, projection, sh, sphere, storage
+from addon import exports, image_io, irradiance, layouts, pipeline, pixels, projection, sh, sphere, storage
 
 
 def write(path, data, fmt=oiio.FLOAT, names=None):
@@ -169,7 +169,7 @@ def test_resampled_layouts_put_each_direction_where_the_layout_says(layout):
 def test_layout_round_trip_keeps_the_coefficients(forest, layout, tolerance):
     reference = projection.project(forest, "EQUIRECTANGULAR", 3)
     img = layouts.from_equirect(forest, layout, 512 if layout in ("MIRROR_BALL", "ANGULAR") else 128)
-    assert layouts.detect(img.shape[1], img.shape[0], layouts.detect(img.shape[1], img.shape[0], layout)) == layout
+    assert layouts.detect(img.shape[1], img.shape[0], layout) == layout
     got = projection.project(img, layout, 3)
     assert np.abs(got - reference).max() / np.abs(reference).max() < tolerance
 
@@ -196,6 +196,12 @@ def test_layout_detection_and_overrides():
 
 
 # Readers of the exports, each written from its engine's documented convention.
+def sh9_terms(d):
+    """The nine polynomials Babylon.js and Filament evaluate (their shaders' trigonometric terms)."""
+    x, y, z = d.T
+    return np.stack([np.ones_like(x), y, z, x, x * y, y * z, 3 * z * z - 1, x * z, x * x - y * y], -1)
+
+
 def babylon_irradiance(doc, d):
     """Babylon.js: SphericalHarmonics.FromArray(irradianceCoefficients), its SH3ylmBasisConstants
     (Condon-Shortley signs) times the trigonometric terms, in the glTF axes."""
@@ -203,9 +209,7 @@ def babylon_irradiance(doc, d):
     k = [math.sqrt(1 / (4 * math.pi)), -math.sqrt(3 / (4 * math.pi)), math.sqrt(3 / (4 * math.pi)),
          -math.sqrt(3 / (4 * math.pi)), math.sqrt(15 / (4 * math.pi)), -math.sqrt(15 / (4 * math.pi)),
          math.sqrt(5 / (16 * math.pi)), -math.sqrt(15 / (4 * math.pi)), math.sqrt(15 / (16 * math.pi))]
-    x, y, z = d.T
-    terms = np.stack([np.ones_like(x), y, z, x, x * y, y * z, 3 * z * z - 1, x * z, x * x - y * y], -1)
-    return (terms * k) @ c
+    return (sh9_terms(d) * k) @ c
 
 
 def threejs_irradiance(doc, d):
@@ -220,9 +224,7 @@ def threejs_irradiance(doc, d):
 def filament_irradiance(text, d):
     """Filament's Irradiance_SphericalHarmonics (pre-scaled coefficients) gives E / pi."""
     c = np.array([[float(v) for v in line.split(";")[0].strip("( )").split(",")] for line in text.splitlines()])
-    x, y, z = d.T
-    terms = np.stack([np.ones_like(x), y, z, x, y * x, y * z, 3 * z * z - 1, z * x, x * x - y * y], -1)
-    return math.pi * terms @ c
+    return math.pi * sh9_terms(d) @ c
 
 
 def test_exports_reconstruct_the_same_irradiance(forest):
@@ -252,4 +254,5 @@ def test_haar_model_exports_its_own_three_bands(forest):
 
 def test_export_constants_are_the_basis():
     d = sphere.fibonacci(50)
-    np.testing.assert_allclose(exports.polynomials(d) * exports.K, sh.evaluate(d, 3), atol=1e-12)
+    # The Filament writer's K must be our basis's constants: Y_i = K_i * p_i
+    np.testing.assert_allclose(sh9_terms(d) * exports.K, sh.evaluate(d, 3), atol=1e-12)

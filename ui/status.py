@@ -50,13 +50,15 @@ def preview_lines(scene):
     from another file, or a scene whose world changed since Add Preview."""
     lines = []
     for obj in scene.objects:
-        shown = {nodes.preview_world(s.material) for s in obj.material_slots} - {None}
-        materials = [s.material for s in obj.material_slots if nodes.preview_world(s.material)]
-        for world in shown - {scene.world}:
-            stored = properties.read(world)
-            why = ("its world has no coefficients" if stored is None or stored.get("method") not in ("SH", "HAAR")
-                   else f"not this scene's world '{getattr(scene.world, 'name', 'none')}'")
-            lines.append(f"'{obj.name}' ({materials[0].name}) shows world '{world.name}', {why}: "
+        others = {s.material for s in obj.material_slots if nodes.preview_world(s.material) not in (None, scene.world)}
+        for mat in sorted(others, key=lambda m: m.name):
+            world = nodes.preview_world(mat)
+            try:
+                storage.validate(properties.read(world))
+                why = f"not this scene's world '{getattr(scene.world, 'name', 'none')}'"
+            except storage.StorageError:
+                why = "its world has no usable coefficients"
+            lines.append(f"'{obj.name}' ({mat.name}) shows world '{world.name}', {why}: "
                          "select it and Add Preview to light it from this scene's world")
     return lines
 
