@@ -22,7 +22,7 @@ import math
 import bpy
 import numpy as np
 
-from . import haar, properties, sh, shader_program, storage
+from . import haar, properties, sh, shader_program, storage, versions
 from . import world as world_io
 from .storage import KEY
 
@@ -33,7 +33,10 @@ HAAR_MAP_SIZE = (128, 128)
 _TAG = "basis_lighting_model"  # on groups: {world, method, bands, mapping}; on images and materials: world
 
 
-def _driver_expression(k):
+def driver_expression(k):
+    """'v*k' with k as a plain Python float: repr() of a numpy 2 float reads 'np.float64(...)',
+    which is not a simple expression, and with Auto Run off such a driver evaluates to 0."""
+    k = float(k)
     return f"v*{k!r}" if k >= 0 else f"-v*{-k!r}"
 
 
@@ -41,7 +44,7 @@ def _drive(socket, channel, world, data_path, k=1.0):
     """socket.default_value[channel] = k * (the World property at data_path), without Python."""
     driver = socket.driver_add("default_value", channel).driver
     driver.type = "SCRIPTED"
-    driver.expression = _driver_expression(k)
+    driver.expression = driver_expression(k)
     var = driver.variables.new()
     var.name, var.type = "v", "SINGLE_PROP"
     var.targets[0].id_type = "WORLD"
@@ -314,7 +317,8 @@ def ensure_preview_material(tree):
     world = _tag(tree)["world"]
     mat = preview_material(world) or bpy.data.materials.new(f"Basis Lighting Preview ({world.name})")
     mat[_TAG] = world
-    nodes, links = mat.node_tree.nodes, mat.node_tree.links
+    shading = versions.node_tree(mat)
+    nodes, links = shading.nodes, shading.links
     nodes.clear()
     group = nodes.new("ShaderNodeGroup")
     group.node_tree = tree
