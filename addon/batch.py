@@ -18,7 +18,7 @@ import time
 
 import bpy
 
-from . import conversion, files, haar, layouts, nodes, pipeline, sphere, stage, storage
+from . import conversion, files, haar, layouts, nodes, pipeline, sphere, stage, storage, versions
 from . import world as world_io
 
 WORKER = os.path.join(os.path.dirname(os.path.abspath(__file__)), "worker.py")
@@ -189,7 +189,7 @@ def render_preview(png_path, group, size=256):
     ball = stage.build(scene, size)
     ball.data.materials.append(nodes.ensure_preview_material(tree))
     r = scene.render
-    r.engine = "BLENDER_EEVEE"
+    r.engine = versions.EEVEE
     r.film_transparent = True
     r.image_settings.file_format, r.image_settings.color_mode = "PNG", "RGBA"
     # Standard view, exposed so the brightest normal sits just below white: the shading reads.

@@ -3,7 +3,8 @@
 Follows links through reroutes, honours the Mapping node's rotation (as a matrix, so the
 coefficients can be rotated instead of the image resampled) and the Background strength, and
 reads pixels as linear float from Blender's own image buffer (packed, generated and file images
-alike, with Blender's colour management).
+alike, with Blender's colour management). Before 5.0 a World may have nodes off: its plain colour
+is then a constant world.
 """
 from dataclasses import dataclass, field
 import os
@@ -11,8 +12,8 @@ import os
 import bpy
 import numpy as np
 
-from . import pixels as px
-from . import rotation
+from . import image_io, pixels as px
+from . import rotation, versions
 
 
 class WorldError(ValueError):
@@ -53,6 +54,8 @@ def find_environment(world):
     """(environment texture node, background node) or a WorldError naming what is missing."""
     if world is None:
         raise WorldError("The scene has no World")
+    if not versions.uses_nodes(world):
+        raise WorldError(f"World '{world.name}' has nodes off: it is lit by its plain colour")
     tree = world.node_tree
     out = _output_node(tree) if tree else None
     if out is None:
@@ -106,6 +109,10 @@ def _image_pixels(image, notes):
         path = bpy.path.abspath(image.filepath, library=image.library)
         if not os.path.isfile(path):
             raise WorldError(f"Image '{image.name}': file not found: {path}")
+        try:
+            image_io.verify(path)  # before Blender decodes it: its loader can hang on a truncated file
+        except px.ImageError as err:
+            raise WorldError(f"Image '{image.name}' could not be loaded: {err}") from None
     width, height = image.size
     if width == 0 or height == 0:  # Blender could not decode it
         raise WorldError(f"Image '{image.name}' could not be loaded (unreadable or truncated file?)")
@@ -122,8 +129,17 @@ def _image_pixels(image, notes):
     return rgb
 
 
+def plain_colour(world):
+    """The colour lighting a world with nodes off (before 5.0), or None when nodes light it."""
+    return None if world is None or versions.uses_nodes(world) else tuple(world.color)
+
+
 def read_world(world):
     """The world's environment lighting as a WorldLight, or a WorldError."""
+    colour = plain_colour(world)
+    if colour is not None:  # a constant world: a 2x1 lat-long of it is exact
+        return WorldLight(np.full((1, 2, 3), colour, np.float32), "EQUIRECTANGULAR", 1.0, np.eye(3),
+                          f"World colour ({world.name})")
     env, background = find_environment(world)
     strength_socket = background.inputs["Strength"]
     if strength_socket.is_linked:
