@@ -113,9 +113,8 @@ def _check(inp, data):
         raise px.ImageError(f"truncated or corrupt ({inp.geterror() or 'read failed'})")
 
 
-def read(path, part=None):
-    """The image at `path` as an Image; a px.ImageError names what is wrong with the file.
-    NaN/Inf and negative pixels are repaired in place, with a note."""
+def _open(path):
+    """An open oiio.ImageInput, or a px.ImageError naming why the file cannot be one."""
     _need(oiio, "OpenImageIO")
     if not os.path.isfile(path):
         raise px.ImageError("file not found")
@@ -124,6 +123,45 @@ def read(path, part=None):
     inp = oiio.ImageInput.open(path)
     if inp is None:
         raise px.ImageError(f"not a readable image ({oiio.geterror() or 'unknown format'})")
+    return inp
+
+
+_decodes = set()  # (path, size, mtime) of files verify() decoded whole
+
+
+def _readers():
+    """File name extensions OpenImageIO has a reader for ("exr", "hdr", ...)."""
+    listing = oiio.get_string_attribute("extension_list")  # "openexr:exr,sxr,mxr;tiff:tif,tiff;..."
+    return {ext for entry in listing.split(";") for ext in entry.partition(":")[2].split(",")}
+
+
+def verify(path):
+    """Decodes every pixel of the file's first image, strip by strip, and raises px.ImageError if
+    it is truncated or corrupt. Blender 4.2's own loader hangs on some truncated EXRs, so a file
+    is checked here before Blender touches it. Formats OpenImageIO cannot read are left to
+    Blender, and without OpenImageIO nothing is checked."""
+    if oiio is None or os.path.splitext(path)[1][1:].lower() not in _readers():
+        return
+    inp = _open(path)
+    try:
+        stat = os.stat(path)
+        key = (path, stat.st_size, stat.st_mtime_ns)
+        if key in _decodes:
+            return
+        spec = inp.spec()
+        rows = max(32, (64 << 20) // (spec.width * spec.nchannels * 4))
+        for y in range(spec.y, spec.y + spec.height, rows):
+            _check(inp, inp.read_scanlines(0, 0, y, min(y + rows, spec.y + spec.height), 0, 0, spec.nchannels,
+                                           oiio.FLOAT))
+        _decodes.add(key)
+    finally:
+        inp.close()
+
+
+def read(path, part=None):
+    """The image at `path` as an Image; a px.ImageError names what is wrong with the file.
+    NaN/Inf and negative pixels are repaired in place, with a note."""
+    inp = _open(path)
     try:
         subimage, spec, label, channels = _choose(inp, path, part)
         rgb = _strips(inp, subimage, spec, channels)
