@@ -10,13 +10,13 @@ import sys
 
 
 def _package():
-    """The extension's package: the one this Blender already runs (installed and enabled), or
-    this folder, loaded as a package and registered."""
+    """(the extension's package, whether this call registered it): the one this Blender already
+    runs (installed and enabled), or this folder, loaded as a package and registered."""
     import bpy
     if hasattr(bpy.ops.basis_lighting, "project_world"):
         for name, module in list(sys.modules.items()):
             if (name == "basis_lighting" or name.endswith(".basis_lighting")) and hasattr(module, "addon"):
-                return module
+                return module, False
     root = os.path.dirname(os.path.abspath(__file__))
     spec = importlib.util.spec_from_file_location("basis_lighting", os.path.join(root, "__init__.py"),
                                                   submodule_search_locations=[root])
@@ -24,7 +24,18 @@ def _package():
     sys.modules["basis_lighting"] = module
     spec.loader.exec_module(module)
     module.register()
-    return module
+    return module, True
+
+
+def run(argv):
+    """Runs a batch; returns its exit code. What this registered is unregistered again: Blender
+    4.2 and 4.5 crash or hang on exit while Python classes, handlers or commands are registered."""
+    package, registered = _package()
+    try:
+        return importlib.import_module(package.__name__ + ".addon.batch").main(argv)
+    finally:
+        if registered:
+            package.unregister()
 
 
 def _argv():
@@ -32,5 +43,4 @@ def _argv():
 
 
 if __name__ == "__main__":
-    from importlib import import_module
-    sys.exit(import_module(_package().__name__ + ".addon.batch").main(_argv()))
+    sys.exit(run(_argv()))
