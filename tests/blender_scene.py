@@ -15,21 +15,42 @@ BLENDER_EXT = os.path.join(bpy.utils.system_resource("SCRIPTS", path="addons_cor
                            "blender_ext.py")
 
 
-def install_extension(out_dir):
+PLATFORM = "linux_x64"  # the machines the suite runs on
+
+
+def build_zips(out_dir):
+    """{platform: zip path}: one zip per platform, as Blender's own tool builds them."""
+    os.makedirs(out_dir, exist_ok=True)
     subprocess.run([sys.executable, BLENDER_EXT, "validate", ROOT], check=True)
-    subprocess.run([sys.executable, BLENDER_EXT, "build", "--source-dir", ROOT, "--output-dir", out_dir],
-                   check=True, stdout=subprocess.DEVNULL)
-    zip_path = os.path.join(out_dir, [f for f in os.listdir(out_dir) if f.endswith(".zip")][0])
+    subprocess.run([sys.executable, BLENDER_EXT, "build", "--split-platforms", "--source-dir", ROOT,
+                    "--output-dir", out_dir], check=True, stdout=subprocess.DEVNULL)
+    return {f[:-4].rsplit("-", 1)[1]: os.path.join(out_dir, f) for f in os.listdir(out_dir) if f.endswith(".zip")}
+
+
+def install_extension(out_dir):
+    zip_path = build_zips(out_dir)[PLATFORM]
     result = bpy.ops.extensions.package_install_files(filepath=zip_path, repo="user_default",
                                                       enable_on_install=True)
     assert result == {"FINISHED"}
     return zip_path
 
 
+def with_nodes(data):
+    """A new World or Material with its node tree, as the UI makes them on every line."""
+    from addon import versions
+    versions.node_tree(data)
+    return data
+
+
+def disable_extension():
+    if MODULE in bpy.context.preferences.addons:
+        bpy.ops.preferences.addon_disable(module=MODULE)
+
+
 def environment_world(image, name="Test World", strength=1.0, projection="EQUIRECTANGULAR",
                       rotation=None):
     """A World with image -> Environment Texture [-> Mapping] -> Background, as a user builds it."""
-    world = bpy.data.worlds.new(name)
+    world = with_nodes(bpy.data.worlds.new(name))
     tree = world.node_tree
     background = tree.nodes["Background"]
     background.inputs["Strength"].default_value = strength
@@ -75,7 +96,8 @@ def preview_scene(size=96):
     scene.view_settings.view_transform = "Standard"
     scene.view_settings.look = "None"
     scene.view_settings.exposure, scene.view_settings.gamma = 0.0, 1.0
-    r.image_settings.media_type = "MULTI_LAYER_IMAGE"
+    if hasattr(r.image_settings, "media_type"):  # 5.0 and later
+        r.image_settings.media_type = "MULTI_LAYER_IMAGE"
     r.image_settings.file_format = "OPEN_EXR_MULTILAYER"
     r.image_settings.color_depth = "32"
     scene.view_layers[0].use_pass_normal = True
@@ -97,16 +119,21 @@ def read_parts(path):
     return out
 
 
-def render(path, engine="BLENDER_EEVEE", passes=("Combined",)):
-    """Renders the scene; returns {pass: (H, W, C)} and the covered-pixel mask."""
+SHORT_PASS_NAMES = {"Diffuse Direct": "DiffDir"}  # as multilayer EXRs name passes before 5.0
+
+
+def render(path, engine="EEVEE", passes=("Combined",)):
+    """Renders the scene with EEVEE or CYCLES; returns {pass: (H, W, C)} and the covered-pixel mask."""
+    from addon import versions
     scene = bpy.context.scene
-    scene.render.engine = engine
+    scene.render.engine = versions.EEVEE if engine == "EEVEE" else engine
     scene.render.filepath = path
     bpy.ops.render.render(write_still=True)
     parts = read_parts(path)
     out = {}
     for name in passes + ("Normal",):
-        keys = sorted((k for k in parts if k.split(".")[-2] == name), key=lambda k: "RGBXYZ".find(k[-1]))
+        names = {name, SHORT_PASS_NAMES.get(name)}
+        keys = sorted((k for k in parts if k.split(".")[-2] in names), key=lambda k: "RGBXYZ".find(k[-1]))
         out[name] = np.stack([parts[k] for k in keys if k[-1] != "A"], -1)
     alpha = parts["ViewLayer.Combined.A"]
     length = np.linalg.norm(out["Normal"], axis=-1)

@@ -81,7 +81,7 @@ def test_blender_command_entry_gives_the_same_json(extension, hdris, tmp_path):
     assert batch.command(["convert", "--bands", "0", hdris["sunset"]]) == 2  # usage error: a code, no exit
     # Run inside a Blender where the extension is enabled, convert.py uses that copy.
     import convert
-    assert convert._package().__name__ == MODULE
+    assert convert._package() == (sys.modules[MODULE], False)
     assert run_convert("--out", str(tmp_path / "script"), hdris["sunset"], cwd=tmp_path).returncode == 0
     # Blender passes a script's own arguments after "--" (blender --background --python convert.py -- ...)
     assert run_convert("--", "--out", str(tmp_path / "blender"), hdris["sunset"], cwd=tmp_path).returncode == 0

@@ -12,7 +12,7 @@ import bpy
 import numpy as np
 
 from addon import pixels, projection
-from blender_scene import environment_world, load_bundled
+from blender_scene import environment_world, load_bundled, with_nodes
 from conftest import ROOT, read_exr
 
 CONVERT = os.path.join(ROOT, "convert.py")
@@ -23,7 +23,7 @@ def two_world_blend(path):
     returns the names the session gave them (Blender adds .001 when a name is taken)."""
     forest = environment_world(load_bundled("forest"), name="Forest")
     sunset = environment_world(load_bundled("sunset"), name="Sunset", strength=2.0)
-    plain = bpy.data.worlds.new("Plain")
+    plain = with_nodes(bpy.data.worlds.new("Plain"))
     scene = bpy.data.scenes.new("Batch Scene")
     scene.world = forest
     bpy.data.libraries.write(path, {scene, forest, sunset, plain}, fake_user=True)

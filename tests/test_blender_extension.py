@@ -1,4 +1,8 @@
 """The built zip installs, enables, unregisters cleanly and registers again (under bpy)."""
+import os
+import subprocess
+import sys
+
 import bpy
 
 from blender_scene import MODULE
@@ -63,14 +67,58 @@ def test_preferences_hold_the_panel_defaults(extension):
 def test_registers_and_explains_without_the_image_modules(tmp_path):
     # A Blender whose Python lacks OpenImageIO and OpenEXR: the extension still registers and
     # projects worlds; only image-file batch inputs fail, saying what is missing.
-    import subprocess
-    import sys
     from conftest import ROOT, bundled_hdris
     code = (f"import sys; sys.modules['OpenImageIO'] = None; sys.modules['OpenEXR'] = None; "
-            f"sys.path.insert(0, {ROOT!r}); import convert, bpy; convert._package(); "
+            f"sys.path.insert(0, {ROOT!r}); import convert, bpy; package, _ = convert._package(); "
             f"print('registered', hasattr(bpy.ops.basis_lighting, 'project_world')); "
             f"from basis_lighting.addon import batch; "
-            f"sys.exit(batch.main(['--out', {str(tmp_path)!r}, {bundled_hdris()['forest']!r}]))")
+            f"code = batch.main(['--out', {str(tmp_path)!r}, {bundled_hdris()['forest']!r}]); "
+            f"package.unregister(); sys.exit(code)")
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert "registered True" in result.stdout
     assert result.returncode == 1 and "the Python module OpenImageIO is not installed" in result.stderr
+
+
+def test_split_platform_zips_hold_their_openexr_wheels(tmp_path):
+    import zipfile
+    from blender_scene import BLENDER_EXT, build_zips
+    tags = {"linux_x64": "manylinux_2_28_x86_64", "macos_arm64": "macosx_11_0_arm64",
+            "macos_x64": "macosx_10_15_x86_64", "windows_x64": "win_amd64"}
+    zips = build_zips(str(tmp_path))
+    assert sorted(zips) == sorted(tags)
+    for platform, path in zips.items():
+        subprocess.run([sys.executable, BLENDER_EXT, "validate", path], check=True, stdout=subprocess.DEVNULL)
+        wheels = sorted(n for n in zipfile.ZipFile(path).namelist() if n.endswith(".whl"))
+        # Python 3.11 for Blender 4.2 to 5.0, 3.13 from 5.1: each zip has both, for its platform only.
+        assert wheels == [f"wheels/openexr-3.5.3-cp{v}-cp{v}-{tags[platform]}.whl" for v in (311, 313)]
+
+
+def test_bundled_openexr_writes_the_exr_maps(tmp_path):
+    # Real Blender's Python has numpy and OpenImageIO but not OpenEXR: a site folder without it,
+    # run with `python -S`, stands for that. The zip's wheel must then be what writes the EXR.
+    import json
+    import sysconfig
+    import OpenImageIO as oiio
+    from blender_scene import PLATFORM, build_zips
+    from conftest import ROOT
+    zip_path = build_zips(str(tmp_path / "zips"))[PLATFORM]
+    site = tmp_path / "site"
+    site.mkdir()
+    packages = sysconfig.get_paths()["purelib"]
+    for name in os.listdir(packages):
+        if not name.lower().startswith(("openexr", "imath")):
+            os.symlink(os.path.join(packages, name), site / name)
+    tests = os.path.dirname(os.path.abspath(__file__))
+    env = dict(os.environ, HOME=str(tmp_path / "home"), PYTHONPATH=os.pathsep.join([str(site), tests, ROOT]))
+    base = str(tmp_path / "sunset")
+    result = subprocess.run([sys.executable, "-S", os.path.join(tests, "without_openexr.py"), zip_path, base],
+                            env=env, capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stdout[-1500:] + result.stderr[-1500:]
+    origin = next(line for line in result.stdout.splitlines() if line.startswith("OpenEXR from"))
+    assert f"{os.sep}extensions{os.sep}" in origin and packages not in origin
+    for kind in ("radiance", "irradiance", "error"):
+        inp = oiio.ImageInput.open(f"{base}.{kind}.exr")
+        assert inp, oiio.geterror()
+        header = json.loads(inp.spec().getattribute("basis_lighting"))
+        assert header["method"] == "SH" and header["bands"] == 3 and len(header["sh"]) == 27
+        inp.close()

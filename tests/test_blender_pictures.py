@@ -7,7 +7,7 @@ import numpy as np
 import OpenImageIO as oiio
 
 from addon import irradiance, metrics, pixels, sh
-from blender_scene import coefficients, environment_world, extension_module, load_bundled
+from blender_scene import coefficients, environment_world, extension_module, load_bundled, with_nodes
 from conftest import read_exr
 from test_formats import babylon_irradiance
 
@@ -133,7 +133,7 @@ def test_panel_lines_for_each_method(extension):
     group = world["basis_lighting"]
     assert lines[1].startswith("Model: SH" if group["method"] == "SH" else "Model: Haar")
     assert float(lines[2].split(":")[1].split("%")[0]) <= 2.0  # the tolerance it met
-    no_env = bpy.data.worlds.new("No texture")
+    no_env = with_nodes(bpy.data.worlds.new("No texture"))
     no_env.node_tree.nodes["Background"].inputs["Color"].default_value = (0.2, 0.3, 0.4, 1)
     assert status.status_lines(no_env) == [
         "World 'No texture': the Background's Color is a plain colour, not an Environment Texture"]

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from addon import pixels, projection, rotation
-from blender_scene import coefficients, environment_world, load_bundled, model_group, preview_material, write_image
+from blender_scene import (coefficients, environment_world, extension_module, load_bundled, model_group,
+                           preview_material, with_nodes, write_image)
 from conftest import read_exr
 
 
@@ -138,14 +139,20 @@ def test_missing_image_file(projected_world, tmp_path):
     fails_and_keeps(projected_world, "file not found: .*gone.exr")
 
 
-def test_truncated_file(projected_world, tmp_path):
+@pytest.mark.parametrize("pixels, kept", [(np.ones((64, 128, 3), np.float32), 1 / 3),  # cut in the header
+                                           (np.random.default_rng(1).random((64, 128, 3), np.float32), 0.6)])
+def test_truncated_file(projected_world, tmp_path, pixels, kept):
+    # The image datablock points at the file without decoding it, as in a saved .blend whose
+    # HDRI was cut short since: Blender 4.2's own loader hangs on the header cut, so the
+    # extension must name the problem before Blender touches the file.
     path = str(tmp_path / "truncated.exr")
-    write_image(path, np.ones((64, 128, 3), np.float32))
+    write_image(path, pixels)
     with open(path, "r+b") as f:
-        f.truncate(os.path.getsize(path) // 3)
+        f.truncate(int(os.path.getsize(path) * kept))
     env = next(n for n in projected_world.node_tree.nodes if n.type == "TEX_ENVIRONMENT")
-    env.image = bpy.data.images.load(path)
-    fails_and_keeps(projected_world, "could not be loaded")
+    env.image = bpy.data.images.new("truncated", 4, 2, float_buffer=True)
+    env.image.source, env.image.filepath = "FILE", path
+    fails_and_keeps(projected_world, r"Image 'truncated[.0-9]*' could not be loaded: (truncated or corrupt|not a readable image)")
 
 
 def test_nan_and_inf_pixels_are_reported_and_masked(extension, tmp_path):
@@ -177,6 +184,20 @@ def test_one_pixel_image_is_a_constant_world(extension):
     assert project(bands=3) == {"FINISHED"}
     c = coefficients(world)
     np.testing.assert_allclose(c[0], np.sqrt(4 * math.pi) * np.array([1, 2, 3]), rtol=1e-6)
+    np.testing.assert_allclose(c[1:], 0, atol=1e-6)
+
+
+@pytest.mark.skipif(bpy.app.version >= (5, 0, 0), reason="from 5.0 every World has a node tree")
+def test_world_with_nodes_off_is_its_constant_colour(extension):
+    # Before 5.0 a World may have nodes off (Blender's default in 4.x files): its plain colour lights it.
+    world = bpy.data.worlds.new("Nodes off")
+    world.color = (0.2, 0.3, 0.4)
+    bpy.context.scene.world = world
+    assert extension_module("ui.status").status_lines(world) == ["Source: the World colour (0.2, 0.3, 0.4), nodes off", "Not projected yet"]
+    assert project(bands=3) == {"FINISHED"}
+    c = coefficients(world)
+    # A constant radiance L projects onto Y_00 alone, as L * sqrt(4 pi); float32 pixels: 1e-6.
+    np.testing.assert_allclose(c[0], np.sqrt(4 * math.pi) * np.array(world.color), rtol=1e-6)
     np.testing.assert_allclose(c[1:], 0, atol=1e-6)
 
 
@@ -219,7 +240,7 @@ def test_panel_status_lines(extension):
     group = world["basis_lighting"]
     assert lines[2] == (f"Irradiance error: {100 * group['error_rel_rms']:.2f} % RMS, "
                         f"max {100 * group['error_max_rel']:.1f} %")
-    plain = bpy.data.worlds.new("Plain colour")
+    plain = with_nodes(bpy.data.worlds.new("Plain colour"))
     assert "not an Environment Texture" in status.status_lines(plain)[0]
 
 
@@ -234,6 +255,23 @@ def test_node_group_has_only_what_the_model_needs(extension):
         assert len(tree.nodes) == fixed + len(prog.ops) + len(prog.terms)
         assert len(tree.animation_data.drivers) == 3 * len(prog.terms)
     assert len(shader_program.build(4).terms) == len(shader_program.build(3).terms)
+
+
+def test_every_driver_is_a_simple_expression(extension):
+    # Simple expressions are what Blender evaluates without Python, so with Auto Run off. numpy 2
+    # prints its floats as 'np.float64(...)', which would make every SH coefficient read 0.
+    nodes = extension_module("addon.nodes")
+    assert nodes.driver_expression(np.float64(0.5)) == "v*0.5"
+    assert nodes.driver_expression(np.float32(-2.0)) == "-v*2.0"
+    world = environment_world(load_bundled("sunset"), name="Simple drivers", rotation=(0.1, 0.2, 0.3))
+    drivers = []
+    for kw in ({"bands": 9}, {"method": "HAAR", "terms": 16, "face_size": "16"}):
+        assert project(**kw) == {"FINISHED"}
+        tree = model_group(world, kw.get("method", "SH"))
+        drivers += [fc.driver for fc in tree.animation_data.drivers]
+    assert len(drivers) > 3 * 25 + 2 * 6  # 9-band coefficients (even bands), both rotations
+    for driver in drivers:
+        assert driver.is_simple_expression and "np." not in driver.expression, driver.expression
 
 
 def test_auto_size_stores_the_chosen_model(extension, hdris):
@@ -267,7 +305,7 @@ def test_remove_and_toggle_preview_restore_own_materials(extension):
     world = environment_world(load_bundled("forest"), name="Toggle world")
     assert project(bands=3) == {"FINISHED"}
     ball = preview_scene()
-    own = bpy.data.materials.new("Own paint")
+    own = with_nodes(bpy.data.materials.new("Own paint"))
     ball.data.materials.append(own)
     assert bpy.ops.basis_lighting.add_preview() == {"FINISHED"}
     preview = preview_material(world)

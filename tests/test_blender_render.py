@@ -7,7 +7,7 @@ import pytest
 
 from addon import irradiance, metrics, sphere
 from blender_scene import (coefficients, environment_world, load_bundled, preview_scene, render,
-                           reopened_without_auto_run)
+                           reopened_without_auto_run, with_nodes)
 from conftest import read_exr
 
 
@@ -81,7 +81,7 @@ def test_cycles_white_diffuse_sphere_agrees_with_9_bands(extension, hdris, tmp_p
     world = environment_world(load_bundled("forest"), rotation=angles)
     assert bpy.ops.basis_lighting.project_world(bands=9) == {"FINISHED"}
     ball = preview_scene()
-    mat = bpy.data.materials.new("White diffuse")
+    mat = with_nodes(bpy.data.materials.new("White diffuse"))
     tree = mat.node_tree
     tree.nodes.remove(tree.nodes["Principled BSDF"])
     bsdf = tree.nodes.new("ShaderNodeBsdfDiffuse")  # Lambert: roughness 0

@@ -89,6 +89,18 @@ def test_truncated_file(tmp_path, hdris):
         image_io.read(str(path))
 
 
+def test_verify_decodes_whole_files_and_leaves_unknown_formats_to_blender(tmp_path, hdris):
+    # Blender 4.2 hangs on some truncated EXRs, so files are verified before Blender reads them.
+    data = open(hdris["forest"], "rb").read()
+    image_io.verify(hdris["forest"])
+    for name, cut in (("header.exr", 300), ("pixels.exr", len(data) // 2)):
+        (tmp_path / name).write_bytes(data[:cut])
+        with pytest.raises(pixels.ImageError, match="truncated or corrupt|not a readable image"):
+            image_io.verify(str(tmp_path / name))
+    (tmp_path / "other.blend_image").write_bytes(data[:300])  # no OpenImageIO reader: Blender's call
+    image_io.verify(str(tmp_path / "other.blend_image"))
+
+
 # Independent inverse maps, world direction -> (row, column) in a size-N image of the layout,
 # written from each layout's definition (README), not from the code under test.
 def _pixel(x, y, n):

@@ -102,14 +102,23 @@ def test_one_pixel_world_is_constant():
     np.testing.assert_allclose(irradiance.evaluate(c, random_directions(50)), 2 * math.pi, rtol=1e-6)
 
 
-@pytest.mark.parametrize("name, bands, rel_rms", [
-    ("sunset", 3, 0.014), ("forest", 3, 0.025), ("studio", 3, 0.088), ("sunrise", 3, 0.066),
-    ("sunset", 9, 0.001), ("forest", 9, 0.003), ("studio", 9, 0.013), ("sunrise", 9, 0.013)])
-def test_error_estimates_match_design_measurements(hdris, name, bands, rel_rms):
-    # DESIGN.md's table was measured independently on these machines (SH vs brute force).
-    # Its figures carry two digits, so a 5 % band (or 0.0005 absolute at 0.1 %) is their rounding.
-    from conftest import read_exr
+# Relative RMS irradiance error of plain SH against the brute force over every pixel, at 512
+# equal-area normals, per bundled file. Those of 4.5 and later reproduce DESIGN.md's table.
+DESIGN_ERRORS = {
+    "3bcafdda4f2d": {3: 0.0142, 9: 0.0013}, "a164f20b86bc": {3: 0.0142, 9: 0.0013},  # sunset: 4.5+, 4.2
+    "bdf2298244af": {3: 0.0245, 9: 0.0031}, "63ad3243d0f9": {3: 0.0245, 9: 0.0031},  # forest
+    "c36c7fd390b2": {3: 0.0876, 9: 0.0132}, "e501dd8a1172": {3: 0.0750, 9: 0.0112},  # studio
+    "6a1180126e4d": {3: 0.0659, 9: 0.0129}, "b97206217e29": {3: 0.0674, 9: 0.0133},  # sunrise
+}
+
+
+@pytest.mark.parametrize("name", ["sunset", "forest", "studio", "sunrise"])
+@pytest.mark.parametrize("bands", [3, 9])
+def test_error_estimates_match_design_measurements(hdris, name, bands):
+    # The projection's own estimate runs on the image merged into 16k blocks, within 0.01 points
+    # of the full brute force (README); 0.03 points covers that and the rounding of the table.
+    from conftest import measured_on, read_exr
     errors = pipeline.project_sh(read_exr(hdris[name]), bands=bands).errors
-    assert errors["rel_rms"] == pytest.approx(rel_rms, rel=0.05, abs=5e-4)
+    assert errors["rel_rms"] == pytest.approx(measured_on(hdris[name], DESIGN_ERRORS)[bands], abs=3e-4)
     if (name, bands) == ("sunrise", 3):
         assert errors["min_rel"] < 0  # "goes negative"
