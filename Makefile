@@ -1,28 +1,38 @@
-# Basis Lighting: make demo | make test | make bench | make zip
-PYTHON ?= python3.11
-VENV := .venv
+# Basis Lighting: make demo | make test | make test-all | make bench | make zip
+# BLENDER picks the Blender line: each has its bpy wheel, its Python and its own venv.
+BLENDER ?= 5.3
+LINES := $(sort $(basename $(notdir $(wildcard requirements/[0-9]*.txt))))
+# The interpreter of the line's venv; when empty, tools/find-python looks on PATH, then in pyenv.
+PYTHON ?=
+VENV := .venv/$(BLENDER)
 PY := $(VENV)/bin/python
 BLENDER_EXT = $(PY) $$($(PY) -c "import bpy; print(bpy.utils.system_resource('SCRIPTS', path='addons_core/bl_pkg/cli'))")/blender_ext.py
 FOREST = $$($(PY) -c "import bpy, os; print(os.path.join(bpy.utils.system_resource('DATAFILES', path='studiolights/world'), 'forest.exr'))")
 
-.PHONY: demo test bench zip clean
+.PHONY: demo test test-all print-lines bench zip clean
 
-$(VENV)/.installed: requirements.txt
-	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "Basis Lighting needs Python 3.11 (the bpy 5.0.1 wheel is built for it): '$(PYTHON)' was not found. Install it or run: make PYTHON=/path/to/python3.11"; exit 1; }
-	@$(PYTHON) -c 'import sys; v = sys.version_info[:2]; sys.exit(0 if v == (3, 11) else "Basis Lighting needs Python 3.11 (the bpy 5.0.1 wheel is built for it); $(PYTHON) is %d.%d. Run: make PYTHON=/path/to/python3.11" % v)'
-	@[ -x $(PY) ] && $(PY) -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))' || { rm -rf $(VENV); $(PYTHON) -m venv $(VENV); }
-	$(PY) -m pip install --quiet --disable-pip-version-check -r requirements.txt
-	@touch $@
+$(VENV)/.installed: $(wildcard requirements/$(BLENDER).txt)
+	@tools/make-venv $(BLENDER) $(VENV) $(PYTHON)
 
-$(VENV)/.bench: requirements-bench.txt $(VENV)/.installed
-	$(PY) -m pip install --quiet --disable-pip-version-check -r requirements-bench.txt
+$(VENV)/.bench: requirements/bench.txt $(VENV)/.installed
+	$(PY) -m pip install --quiet --disable-pip-version-check -r requirements/bench.txt
 	@touch $@
 
 demo: $(VENV)/.installed  ## forest.exr -> demo/forest.json and an EEVEE preview demo/forest.png
 	$(PY) convert.py --bands 3 --out demo --render demo/forest.png "$(FOREST)"
 
-test: $(VENV)/.installed  ## the whole suite: core tests and tests under bpy
+wheels/.fetched: requirements/wheels.txt | $(VENV)/.installed
+	@tools/fetch-wheels $(PY)
+
+test: $(VENV)/.installed wheels/.fetched  ## the whole suite on one Blender line (BLENDER=5.3 by default)
 	$(PY) -m pytest -q tests
+
+test-all:  ## the whole suite on every tested line, each in its own venv
+	@failed=""; for line in $(LINES); do $(MAKE) --no-print-directory test BLENDER=$$line PYTHON= || failed="$$failed $$line"; done; \
+	if [ -n "$$failed" ]; then echo "FAILED on Blender$$failed"; exit 1; fi; echo "passed on Blender $(LINES)"
+
+print-lines:
+	@echo $(LINES)
 
 bench: $(VENV)/.bench  ## speed, accuracy, live update, trade-off and batch benchmarks (bench/out/)
 	$(PY) bench/projection.py --out bench/out
@@ -31,9 +41,10 @@ bench: $(VENV)/.bench  ## speed, accuracy, live update, trade-off and batch benc
 	$(PY) bench/tradeoff.py --out bench/out
 	$(PY) bench/batch.py --out bench/out
 
-zip: $(VENV)/.installed  ## the extension zip, built and validated by Blender's own tool
+zip: $(VENV)/.installed wheels/.fetched  ## one zip per platform, built and validated by Blender's own tool
 	$(BLENDER_EXT) validate .
-	$(BLENDER_EXT) build --source-dir . --output-dir build
+	@mkdir -p build
+	$(BLENDER_EXT) build --split-platforms --source-dir . --output-dir build
 
 clean:
-	rm -rf build demo bench/out .pytest_cache
+	rm -rf build demo bench/out wheels .pytest_cache
