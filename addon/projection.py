@@ -16,10 +16,12 @@ import numpy as np
 
 from . import layouts, progress as pg, sh, sphere
 
-# Measured on 4k images (bench/projection.py): up to this band count one GEMM on the interleaved
+# Measured at 1k and 4k (bench/projection.py): up to this band count one GEMM on the interleaved
 # RGB rows is memory-bound and fastest, best with large chunks; above it the 3x wasted flops of
-# that layout cost more than de-interleaving rows, which is fastest on cache-sized chunks.
-INTERLEAVED_MAX_BANDS = 5
+# that layout cost more than de-interleaving rows, which is fastest on cache-sized chunks. The
+# OpenBLAS of numpy 2 runs that GEMM about twice as fast, which moved the crossover at 4k from
+# 5 bands (numpy 1.26: Blender 4.2 to 5.0) to 11 (numpy 2: 5.1 and later).
+INTERLEAVED_MAX_BANDS = 5 if int(np.__version__.split(".")[0]) < 2 else 11
 CHUNK_BYTES = 24 << 20
 
 

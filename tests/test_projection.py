@@ -105,12 +105,12 @@ def test_16k_image_bounded_memory():
     x_over_s = np.cos(sphere.equirect_phi(width)).astype(np.float32)
     img[:] = 1.0
     img[..., 0] += np.sqrt(1 - z * z).astype(np.float32)[:, None] * x_over_s  # 1 + x in red
-    for bands in (3, 9):  # both kernels
+    for bands in (3, 17):  # both kernels
         tracemalloc.start()
         c = projection.project_equirect(img, bands)
         peak = tracemalloc.get_traced_memory()[1]
         tracemalloc.stop()
-        # Measured: 7 MiB (3 bands) and 39 MiB (9 bands, one 24 MiB chunk de-interleaved).
+        # Measured: 8 MiB (3 bands, interleaved) and 61 MiB (17 bands, one 24 MiB chunk de-interleaved).
         assert peak < 128 << 20, f"peak extra memory {peak / 2**20:.0f} MiB at {bands} bands"
         expected = np.zeros((bands * bands, 3))
         expected[0] = math.sqrt(4 * math.pi)
