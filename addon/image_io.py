@@ -6,6 +6,7 @@ order works; the first part holding RGB (or grey) is used unless one is named. I
 (8-bit PNG/JPEG, 16-bit TIFF) are taken as sRGB-encoded unless the file says it is linear.
 """
 from dataclasses import dataclass, field
+import functools
 import json
 import os
 
@@ -129,6 +130,7 @@ def _open(path):
 _decodes = set()  # (path, size, mtime) of files verify() decoded whole
 
 
+@functools.cache
 def _readers():
     """File name extensions OpenImageIO has a reader for ("exr", "hdr", ...)."""
     listing = oiio.get_string_attribute("extension_list")  # "openexr:exr,sxr,mxr;tiff:tif,tiff;..."
@@ -142,12 +144,12 @@ def verify(path):
     Blender, and without OpenImageIO nothing is checked."""
     if oiio is None or os.path.splitext(path)[1][1:].lower() not in _readers():
         return
-    inp = _open(path)
+    stat = os.stat(path) if os.path.isfile(path) else None
+    key = stat and (path, stat.st_size, stat.st_mtime_ns)
+    if key in _decodes:  # this version of the file was decoded whole before: not even opened
+        return
+    inp = _open(path)  # names a missing, empty or unreadable file
     try:
-        stat = os.stat(path)
-        key = (path, stat.st_size, stat.st_mtime_ns)
-        if key in _decodes:
-            return
         spec = inp.spec()
         rows = max(32, (64 << 20) // (spec.width * spec.nchannels * 4))
         for y in range(spec.y, spec.y + spec.height, rows):
