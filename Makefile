@@ -9,7 +9,7 @@ PY := $(VENV)/bin/python
 BLENDER_EXT = $(PY) $$($(PY) -c "import bpy; print(bpy.utils.system_resource('SCRIPTS', path='addons_core/bl_pkg/cli'))")/blender_ext.py
 FOREST = $$($(PY) -c "import bpy, os; print(os.path.join(bpy.utils.system_resource('DATAFILES', path='studiolights/world'), 'forest.exr'))")
 
-.PHONY: demo test test-all print-lines bench zip clean
+.PHONY: demo test test-all bench zip clean
 
 $(VENV)/.installed: $(wildcard requirements/$(BLENDER).txt)
 	@tools/make-venv $(BLENDER) $(VENV) $(PYTHON)
@@ -27,12 +27,10 @@ wheels/.fetched: requirements/wheels.txt | $(VENV)/.installed
 test: $(VENV)/.installed wheels/.fetched  ## the whole suite on one Blender line (BLENDER=5.3 by default)
 	$(PY) -m pytest -q tests
 
-test-all:  ## the whole suite on every tested line, each in its own venv
-	@failed=""; for line in $(LINES); do $(MAKE) --no-print-directory test BLENDER=$$line PYTHON= || failed="$$failed $$line"; done; \
+test-all:  ## the whole suite on every tested line, each in its own venv; all run, then any failure fails
+	@failed=""; for line in $(LINES); do echo "=== Blender $$line"; \
+	  $(MAKE) --no-print-directory test BLENDER=$$line PYTHON= || failed="$$failed $$line"; done; \
 	if [ -n "$$failed" ]; then echo "FAILED on Blender$$failed"; exit 1; fi; echo "passed on Blender $(LINES)"
-
-print-lines:
-	@echo $(LINES)
 
 bench: $(VENV)/.bench  ## speed, accuracy, live update, trade-off and batch benchmarks (bench/out/)
 	$(PY) bench/projection.py --out bench/out
