@@ -4,6 +4,7 @@ import subprocess
 import sys
 
 import bpy
+import numpy as np
 
 from blender_scene import MODULE
 
@@ -116,9 +117,15 @@ def test_bundled_openexr_writes_the_exr_maps(tmp_path):
     assert result.returncode == 0, result.stdout[-1500:] + result.stderr[-1500:]
     origin = next(line for line in result.stdout.splitlines() if line.startswith("OpenEXR from"))
     assert f"{os.sep}extensions{os.sep}" in origin and packages not in origin
+    from addon import pixels, projection
+    from conftest import bundled_hdris, read_exr
+    expected = projection.project_equirect(pixels.sanitize(read_exr(bundled_hdris()["sunset"]))[0], 3).ravel()
     for kind in ("radiance", "irradiance", "error"):
         inp = oiio.ImageInput.open(f"{base}.{kind}.exr")
         assert inp, oiio.geterror()
         header = json.loads(inp.spec().getattribute("basis_lighting"))
-        assert header["method"] == "SH" and header["bands"] == 3 and len(header["sh"]) == 27
         inp.close()
+        # The coefficients ride in the header as JSON: float64 text, so only the projection's own
+        # float32 row sums (1e-6, README) separate them from this process's projection.
+        assert header["method"] == "SH" and header["bands"] == 3
+        np.testing.assert_allclose(header["sh"], expected, rtol=1e-5, atol=1e-6)

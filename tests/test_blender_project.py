@@ -140,7 +140,8 @@ def test_missing_image_file(projected_world, tmp_path):
 
 
 @pytest.mark.parametrize("pixels, kept", [(np.ones((64, 128, 3), np.float32), 1 / 3),  # cut in the header
-                                           (np.random.default_rng(1).random((64, 128, 3), np.float32), 0.6)])
+                                           (np.random.default_rng(1).random((64, 128, 3), np.float32), 0.6)],
+                         ids=["header", "pixels"])
 def test_truncated_file(projected_world, tmp_path, pixels, kept):
     # The image datablock points at the file without decoding it, as in a saved .blend whose
     # HDRI was cut short since: Blender 4.2's own loader hangs on the header cut, so the
@@ -269,7 +270,8 @@ def test_every_driver_is_a_simple_expression(extension):
         assert project(**kw) == {"FINISHED"}
         tree = model_group(world, kw.get("method", "SH"))
         drivers += [fc.driver for fc in tree.animation_data.drivers]
-    assert len(drivers) > 3 * 25 + 2 * 6  # 9-band coefficients (even bands), both rotations
+    from addon import shader_program
+    assert len(drivers) == 3 * len(shader_program.build(9).terms) + 2 * 6  # coefficients, both turns
     for driver in drivers:
         assert driver.is_simple_expression and "np." not in driver.expression, driver.expression
 
