@@ -1,4 +1,4 @@
-# Basis Lighting: make demo | make test | make test-all | make bench | make zip
+# Basis Lighting: make demo | make test | make test-core | make test-all | make bench | make zip
 # BLENDER picks the Blender line: each has its bpy wheel, its Python and its own venv.
 BLENDER ?= 5.3
 LINES := $(sort $(basename $(notdir $(wildcard requirements/[0-9]*.txt))))
@@ -9,7 +9,7 @@ PY := $(VENV)/bin/python
 BLENDER_EXT = $(PY) $$($(PY) -c "import bpy; print(bpy.utils.system_resource('SCRIPTS', path='addons_core/bl_pkg/cli'))")/blender_ext.py
 FOREST = $$($(PY) -c "import bpy, os; print(os.path.join(bpy.utils.system_resource('DATAFILES', path='studiolights/world'), 'forest.exr'))")
 
-.PHONY: demo test test-all bench zip clean
+.PHONY: demo test test-core test-all bench zip clean
 
 $(VENV)/.installed: $(wildcard requirements/$(BLENDER).txt)
 	@tools/make-venv $(BLENDER) $(VENV) $(PYTHON)
@@ -26,6 +26,9 @@ wheels/.fetched: requirements/wheels.txt | $(VENV)/.installed
 
 test: $(VENV)/.installed wheels/.fetched  ## the whole suite on one Blender line (BLENDER=5.3 by default)
 	$(PY) -m pytest -q tests
+
+test-core: $(VENV)/.installed  ## the bpy-free core alone (tests/core): no Blender imported, no zip built
+	$(PY) -m pytest -q tests/core
 
 test-all:  ## the whole suite on every tested line, each in its own venv; all run, then any failure fails
 	@failed=""; for line in $(LINES); do echo "=== Blender $$line"; \

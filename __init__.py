@@ -2,16 +2,15 @@
 import bpy
 
 from . import operators, ui
-from .addon import batch, live
+from .addon.blender import batch, live
 
-_classes = ui.classes + operators.classes
+_register_classes, _unregister_classes = bpy.utils.register_classes_factory(ui.classes + operators.classes)
 _cli = None
 
 
 def register():
     global _cli
-    for cls in _classes:
-        bpy.utils.register_class(cls)
+    _register_classes()
     ui.register()
     live.register()
     _cli = bpy.utils.register_cli_command("basis_lighting", batch.command)
@@ -24,5 +23,4 @@ def unregister():
         _cli = None
     live.unregister()
     ui.unregister()
-    for cls in reversed(_classes):
-        bpy.utils.unregister_class(cls)
+    _unregister_classes()

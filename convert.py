@@ -15,7 +15,7 @@ def _package():
     import bpy
     if hasattr(bpy.ops.basis_lighting, "project_world"):
         for name, module in list(sys.modules.items()):
-            if (name == "basis_lighting" or name.endswith(".basis_lighting")) and hasattr(module, "addon"):
+            if (name == "basis_lighting" or name.endswith(".basis_lighting")) and hasattr(module, "register"):
                 return module, False
     root = os.path.dirname(os.path.abspath(__file__))
     spec = importlib.util.spec_from_file_location("basis_lighting", os.path.join(root, "__init__.py"),
@@ -32,7 +32,7 @@ def run(argv):
     4.2 and 4.5 crash or hang on exit while Python classes, handlers or commands are registered."""
     package, registered = _package()
     try:
-        return importlib.import_module(package.__name__ + ".addon.batch").main(argv)
+        return importlib.import_module(package.__name__ + ".addon.blender.batch").main(argv)
     finally:
         if registered:
             package.unregister()

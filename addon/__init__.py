@@ -1,1 +1,3 @@
-"""Basis Lighting engine: a bpy-free numeric core plus a thin bpy layer (world, properties, nodes)."""
+"""The engine, in the order the data flows: `core` (no Blender) turns an image into a stored
+model; `blender` reads the world from Blender and brings the model into it. `blender` imports
+`core`, never the reverse."""

@@ -8,10 +8,10 @@ import sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
-sys.path.insert(0, os.path.join(ROOT, "tests"))
+import tests  # noqa: E402,F401  (makes the repository importable as basis_lighting)
 
-from addon import pipeline  # noqa: E402
-from conftest import bundled_hdris, read_exr  # noqa: E402
+from basis_lighting.addon.core.model import fit  # noqa: E402
+from tests.data import bundled_hdris, read_exr  # noqa: E402
 
 MODELS = [(3, "NONE"), (3, "AUTO"), (5, "NONE"), (9, "NONE")]
 
@@ -27,7 +27,7 @@ def main():
         img = read_exr(path)
         cells = []
         for bands, window in MODELS:
-            e = pipeline.project_sh(img, bands=bands, window_kind=window).errors
+            e = fit.project_sh(img, bands=bands, window_kind=window).errors
             low = f", min {100 * e['min_rel']:.1f} %" if e["min_rel"] < 0 else ""
             cells.append(f"{100 * e['rel_rms']:.2f} % (max {100 * e['max_rel']:.0f} %{low})")
         lines.append(f"| {name} | " + " | ".join(cells) + " |")

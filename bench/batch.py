@@ -23,10 +23,11 @@ import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
-sys.path.insert(0, os.path.join(ROOT, "tests"))
+import tests  # noqa: E402,F401  (makes the repository importable as basis_lighting)
 
-from addon import image_io, pipeline  # noqa: E402
-from conftest import bundled_hdris  # noqa: E402
+from basis_lighting.addon.core.image import image_io  # noqa: E402
+from basis_lighting.addon.core.model import fit  # noqa: E402
+from tests.data import bundled_hdris  # noqa: E402
 from timing import best_of  # noqa: E402
 
 
@@ -43,7 +44,7 @@ def decode_vs_project(paths):
     for path in paths:
         rgb = image_io.read(path).rgb
         decode = best_of(lambda: image_io.read(path), repeats=3)
-        runs = [pipeline.project_sh(rgb, bands=3).timings for _ in range(4)][1:]  # after a warm-up
+        runs = [fit.project_sh(rgb, bands=3).timings for _ in range(4)][1:]  # after a warm-up
         t = min(runs, key=lambda r: r["total_s"])
         rows.append((os.path.basename(path), f"{rgb.shape[1]}x{rgb.shape[0]}", decode,
                      t["sanitize_s"] + t["project_s"], t["estimate_s"]))

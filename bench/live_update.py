@@ -14,13 +14,15 @@ import time
 
 os.environ.setdefault("HOME", tempfile.mkdtemp(prefix="basis-lighting-bench-"))
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, os.path.join(ROOT, "tests"))
+
+sys.path.insert(0, ROOT)
+import tests  # noqa: E402,F401  (makes the repository importable as basis_lighting)
 
 import bpy  # noqa: E402
 import numpy as np  # noqa: E402
 
-import blender_scene  # noqa: E402
-from addon import shader_program  # noqa: E402
+from tests.blender import scene as blender_scene  # noqa: E402
+from basis_lighting.addon.core.basis import shader_program  # noqa: E402
 
 
 BANDS = (3, 5, 9)

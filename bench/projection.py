@@ -13,10 +13,10 @@ import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
-sys.path.insert(0, os.path.join(ROOT, "tests"))
+import tests  # noqa: E402,F401  (makes the repository importable as basis_lighting)
 
-from addon import projection  # noqa: E402
-from conftest import bundled_hdris, read_exr  # noqa: E402
+from basis_lighting.addon.core.basis import projection  # noqa: E402
+from tests.data import bundled_hdris, read_exr  # noqa: E402
 from timing import best_of  # noqa: E402
 
 BANDS = (3, 5, 9, 17)

@@ -19,12 +19,14 @@ import time
 os.environ.setdefault("HOME", tempfile.mkdtemp(prefix="basis-lighting-bench-"))
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
-sys.path.insert(0, os.path.join(ROOT, "tests"))
+import tests  # noqa: E402,F401  (makes the repository importable as basis_lighting)
 
 import numpy as np  # noqa: E402
 
-from addon import cubemap, haar, irradiance, metrics, pipeline, pixels, projection, shader_program, sphere, window  # noqa: E402
-from conftest import bundled_hdris, read_exr  # noqa: E402
+from basis_lighting.addon.core.basis import haar, irradiance, projection, shader_program, window  # noqa: E402
+from basis_lighting.addon.core.image import cubemap, pixels, sphere  # noqa: E402
+from basis_lighting.addon.core.model import metrics, reference  # noqa: E402
+from tests.data import bundled_hdris, read_exr  # noqa: E402
 from timing import best_of  # noqa: E402
 
 SH_BANDS = (1, 2, 3, 5, 7, 9, 13, 17)
@@ -51,7 +53,7 @@ def synthetic_worlds(height=256):
 
 def measure_world(img):
     rgb, _ = pixels.sanitize(img)
-    normals, truth = pipeline.reference(rgb, "EQUIRECTANGULAR")
+    normals, truth = reference.reference(rgb, "EQUIRECTANGULAR")
     floor = best_of(lambda: rgb.sum(), 5, warm=False)
     rows = []
     full = projection.project_equirect(rgb, max(SH_BANDS))

@@ -1,9 +1,11 @@
-"""Operators: one user action per module."""
-from .add_preview import BASISLIGHT_OT_add_preview, BASISLIGHT_OT_remove_preview, BASISLIGHT_OT_toggle_preview
+"""Operators: one user action per module, thin (read the world, call the core, store, report)."""
+from .add_preview import BASISLIGHT_OT_add_preview
 from .error_table import BASISLIGHT_OT_error_table
 from .export import BASISLIGHT_OT_export
-from .pictures import BASISLIGHT_OT_make_pictures
+from .make_pictures import BASISLIGHT_OT_make_pictures
 from .project_world import BASISLIGHT_OT_project_world
+from .remove_preview import BASISLIGHT_OT_remove_preview
+from .toggle_preview import BASISLIGHT_OT_toggle_preview
 
 classes = (BASISLIGHT_OT_project_world, BASISLIGHT_OT_add_preview, BASISLIGHT_OT_remove_preview,
            BASISLIGHT_OT_toggle_preview, BASISLIGHT_OT_error_table, BASISLIGHT_OT_make_pictures,

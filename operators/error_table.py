@@ -1,11 +1,13 @@
+"""Compute Error Table: every SH band count and Haar term count measured on this world."""
 import json
 
 import bpy
 
-from ..addon import model_choice, pixels, world as world_io
-from .project_world import world_poll
-
-TABLE_KEY = "basis_lighting_table"  # derived: a JSON list of candidates, rebuilt on demand
+from ..addon.blender import world as world_io
+from ..addon.blender.settings import to_core
+from ..addon.core.model import choose
+from ..addon.core.record.storage import TABLE_KEY
+from .common import ERRORS, world_poll
 
 
 class BASISLIGHT_OT_error_table(bpy.types.Operator):
@@ -19,13 +21,13 @@ class BASISLIGHT_OT_error_table(bpy.types.Operator):
 
     def execute(self, context):
         world = context.scene.world
-        settings = getattr(context.scene, "basis_lighting_settings", None)
+        settings = context.scene.basis_lighting_settings
         try:
             light = world_io.read_world(world)
-            choice = model_choice.choose(light.pixels, light.layout, "AUTO", tolerance=0.0,
-                                         image_from_world=light.image_from_world, name=light.image_name,
-                                         face_size=int(settings.face_size) if settings else 64)
-        except (world_io.WorldError, pixels.ImageError, ValueError) as err:
+            choice = choose.choose(light.pixels, light.layout, "AUTO", tolerance=0.0,
+                                   image_from_world=light.image_from_world, name=light.image_name,
+                                   face_size=to_core("face_size", settings.face_size))
+        except ERRORS as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
         rows = [{"method": c.method, "size": c.size, "window": c.window, "cost": c.cost,

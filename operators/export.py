@@ -1,3 +1,4 @@
+"""Export Basis Lighting: the stored coefficients for another engine or tool."""
 import json
 import os
 
@@ -5,8 +6,11 @@ import bpy
 from bpy.props import EnumProperty, StringProperty
 from bpy_extras.io_utils import ExportHelper
 
-from ..addon import conversion, exports, files, pixels, properties, world as world_io
-from .pictures import stored_poll
+from ..addon.blender import properties
+from ..addon.blender import world as world_io
+from ..addon.core import files
+from ..addon.core.record import conversion, exports
+from .common import ERRORS, stored_poll
 
 KIND_ITEMS = [
     ("JSON", "Basis Lighting JSON", "The stored property group, as batch conversion writes it"),
@@ -62,7 +66,7 @@ class BASISLIGHT_OT_export(bpy.types.Operator, ExportHelper):
             else:
                 write, _ = exports.WRITERS[WRITER[self.kind]]
                 files.write_atomic(path, write(group))
-        except (world_io.WorldError, pixels.ImageError, OSError) as err:
+        except ERRORS + (OSError,) as err:
             self.report({"ERROR"}, f"Export failed: {err}")
             return {"CANCELLED"}
         self.report({"INFO"}, f"Exported {self.kind} of world '{world.name}' to {path}")

@@ -1,43 +1,14 @@
+"""Project World Lighting: the world's lighting onto a basis, stored on the World."""
 import bpy
-from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty
 
-from ..addon import nodes, pipeline, pixels, progress, world as world_io
-
-METHOD_ITEMS = [
-    ("SH", "Spherical Harmonics", "Real SH of any band count: smooth, rotates exactly"),
-    ("HAAR", "Haar Wavelets", "The k most important Haar terms of a cube map: local detail"),
-    ("AUTO", "Auto", "The cheapest SH or Haar model that meets the tolerance"),
-]
-WINDOW_ITEMS = [
-    ("NONE", "None", "Plain truncation: the most accurate, but rings (goes negative) near suns"),
-    ("HANN", "Hann", "Hann window over the band count: smooth, loses detail"),
-    ("LANCZOS", "Lanczos", "Lanczos (sinc) window over the band count"),
-    ("AUTO", "Auto", "The weakest window that keeps irradiance non-negative everywhere"),
-]
-RULE_ITEMS = [
-    ("IRRADIANCE", "Irradiance", "Rank terms by their share of diffuse irradiance (survives suns)"),
-    ("AREA", "Area", "Rank by magnitude times support area (Ng et al. 2003)"),
-    ("MAGNITUDE", "Magnitude", "Rank by magnitude: keeps a sun's fine details, drops the mean"),
-]
-FACE_ITEMS = [(str(n), str(n), f"6 x {n} x {n} cube map") for n in (16, 32, 64, 128, 256)]
-
-
-def world_poll(cls, context):
-    """poll() of the operators that act on the scene's World."""
-    if context.scene is None or context.scene.world is None:
-        cls.poll_message_set("The scene has no World")
-        return False
-    return True
-
-
-def summary(group):
-    errors = (f"irradiance error {100 * group['error_rel_rms']:.2f} % RMS, max {100 * group['error_max_rel']:.1f} %, "
-              f"lowest {100 * group['error_min_rel']:.1f} %")
-    if group["method"] == "HAAR":
-        model = f"Haar {len(group['haar_index'])} terms on a 6x{group['face_size']}x{group['face_size']} cube"
-    else:
-        model = f"SH {group['bands']} bands ({group['bands'] ** 2} coefficients)"
-    return f"{model} in {group['project_time_s']:.2f} s; {errors}"
+from ..addon.blender import nodes
+from ..addon.blender import world as world_io
+from ..addon.blender.settings import rna_property, to_core
+from ..addon.core import progress
+from ..addon.core.model import choose
+from ..addon.core.model.settings import SETTINGS
+from ..addon.core.record import storage
+from .common import ERRORS, world_poll
 
 
 class BASISLIGHT_OT_project_world(bpy.types.Operator):
@@ -47,19 +18,14 @@ class BASISLIGHT_OT_project_world(bpy.types.Operator):
     bl_label = "Project World Lighting"
     bl_options = {"REGISTER", "UNDO"}
 
-    method: EnumProperty(name="Method", items=METHOD_ITEMS, default="SH")
-    bands: IntProperty(name="Bands", description="SH bands n (n*n coefficients; 3 = the classic 9)",
-                       default=3, min=1, max=64)
-    window: EnumProperty(name="Window", items=WINDOW_ITEMS, default="NONE")
-    terms: IntProperty(name="Terms", description="Haar terms k to keep", default=pipeline.HAAR_DEFAULT_TERMS,
-                       min=1, max=6 * 256 * 256)
-    face_size: EnumProperty(name="Face Size", items=FACE_ITEMS, default="64")
-    rule: EnumProperty(name="Rule", items=RULE_ITEMS, default="IRRADIANCE")
-    auto: BoolProperty(name="Auto Size", default=False,
-                       description="Pick the smallest model of the method that meets the tolerance")
-    tolerance: FloatProperty(name="Tolerance", default=0.01, min=1e-4, max=1.0,
-                             description="Largest relative RMS irradiance error allowed (0.01 = 1 %); "
-                                         "negative irradiance is never allowed")
+    method: rna_property("method")
+    bands: rna_property("bands")
+    window: rna_property("window")
+    terms: rna_property("terms")
+    face_size: rna_property("face_size")
+    rule: rna_property("rule")
+    auto: rna_property("auto")
+    tolerance: rna_property("tolerance")
 
     @classmethod
     def poll(cls, context):
@@ -69,11 +35,12 @@ class BASISLIGHT_OT_project_world(bpy.types.Operator):
         return world_poll(cls, context)
 
     def _params(self):
-        return {k: getattr(self, k) for k in pipeline.DEFAULTS}
+        return {name: to_core(name, getattr(self, name)) for name in SETTINGS}
 
     def _finish(self, world, light, outcome):
         """Stores a finished projection on the world and reports it."""
-        result, group, choice = outcome
+        result, choice = outcome
+        group = storage.group(result, source=light.image_name)
         if choice is not None:
             c = choice.chosen
             verdict = "meets" if choice.met else "nothing met; most accurate found:"
@@ -81,20 +48,20 @@ class BASISLIGHT_OT_project_world(bpy.types.Operator):
                         f"Auto ({100 * self.tolerance:g} % tolerance, {len(choice.candidates)} candidates): {verdict} "
                         f"{c.method} {c.size} {'bands' if c.method == 'SH' else 'terms'}, "
                         f"{100 * c.errors['rel_rms']:.2f} % RMS")
-        group["mapping_rotation"] = [float(a) for a in light.mapping_euler]  # drives live rotation
+        group[storage.MAPPING_ROTATION] = [float(a) for a in light.mapping_euler]  # drives live rotation
         tree, rebuilt = nodes.store(world, group)
         for note in light.notes + result.notes:
             self.report({"WARNING"}, note)
         action = "built" if rebuilt else "kept"
-        self.report({"INFO"}, summary(group) + f"; node group '{tree.name}' {action} ({len(tree.nodes)} nodes)")
+        self.report({"INFO"}, storage.summary(group) + f"; node group '{tree.name}' {action} ({len(tree.nodes)} nodes)")
         return {"FINISHED"}
 
     def execute(self, context):
         world = context.scene.world
         try:
             light = world_io.read_world(world)
-            outcome = pipeline.project_model(self._params(), light.pixels, light.layout, light.strength,
-                                             light.image_from_world, light.image_name)
+            outcome = choose.project(self._params(), light.pixels, light.layout, light.strength,
+                                     light.image_from_world, light.image_name)
         except ERRORS as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
@@ -158,12 +125,11 @@ class BASISLIGHT_OT_project_world(bpy.types.Operator):
             context.workspace.status_text_set(None)
 
 
-ERRORS = (world_io.WorldError, pixels.ImageError, ValueError)
 _running = []  # the job a modal projection polls: one at a time, so results cannot cross
 
 
 def start_job(light, params):
     """The projection of a read world as a background progress.Job; its result is
-    (result, group, choice) as pipeline.project_model returns it."""
-    return progress.Job(lambda report: pipeline.project_model(params, light.pixels, light.layout, light.strength,
-                                                              light.image_from_world, light.image_name, report))
+    (result, choice) as choose.project returns it."""
+    return progress.Job(lambda report: choose.project(params, light.pixels, light.layout, light.strength,
+                                                      light.image_from_world, light.image_name, report))

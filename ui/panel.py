@@ -1,39 +1,76 @@
+"""The World properties' Basis Lighting panel: the stored model's status on top, then collapsible
+sub-panels in the order an artist works (Model, Preview, Pictures, Error Table, Export)."""
 import bpy
 
+from ..addon.core.model.settings import SETTINGS
 from .status import picture_lines, picture_thumbnails, preview_lines, status_lines, table_lines
 
 
-class BASISLIGHT_PT_world(bpy.types.Panel):
-    bl_label = "Basis Lighting"
+class WorldPanel:
     bl_space_type, bl_region_type, bl_context = "PROPERTIES", "WINDOW", "world"
 
     @classmethod
     def poll(cls, context):
         return context.scene is not None
 
+
+class SubPanel(WorldPanel):
+    bl_parent_id = "BASISLIGHT_PT_world"
+
+
+class BASISLIGHT_PT_world(WorldPanel, bpy.types.Panel):
+    bl_label = "Basis Lighting"
+
+    def draw(self, context):
+        col = self.layout.box().column(align=True)
+        for line in status_lines(context.scene.world):
+            col.label(text=line)
+
+
+def _shown(settings):
+    """The settings that matter for the chosen method and sizing."""
+    if settings.method == "AUTO":
+        return ("tolerance", "face_size", "rule")
+    if settings.method == "SH":
+        return ("auto", "tolerance") if settings.auto else ("auto", "bands", "window")
+    return ("auto", "tolerance", "face_size", "rule") if settings.auto else ("auto", "terms", "face_size", "rule")
+
+
+class BASISLIGHT_PT_model(SubPanel, bpy.types.Panel):
+    bl_label = "Model"
+
     def draw(self, context):
         layout = self.layout
+        layout.use_property_split, layout.use_property_decorate = True, False
         settings = context.scene.basis_lighting_settings
-        layout.prop(settings, "method")
-        automatic = settings.method == "AUTO" or settings.auto
-        if settings.method == "AUTO":
-            names = ("tolerance", "face_size", "rule")
-        elif settings.method == "SH":
-            names = ("auto", "tolerance") if automatic else ("auto", "bands", "window")
-        else:
-            names = ("auto", "tolerance", "face_size", "rule") if automatic else ("auto", "terms", "face_size", "rule")
+        names = ("method",) + _shown(settings)
         for name in names:
             layout.prop(settings, name)
         op = layout.operator("basis_lighting.project_world", icon="WORLD")
-        for name in ("method",) + names:
+        for name in SETTINGS:
             setattr(op, name, getattr(settings, name))
+
+
+class BASISLIGHT_PT_preview(SubPanel, bpy.types.Panel):
+    bl_label = "Preview"
+
+    def draw(self, context):
+        layout = self.layout
         row = layout.row(align=True)
         row.operator("basis_lighting.add_preview", icon="MATERIAL")
         row.operator("basis_lighting.remove_preview", text="", icon="X")
         layout.operator("basis_lighting.toggle_preview", icon="ARROW_LEFTRIGHT")
-        row = layout.row(align=True)
-        row.operator("basis_lighting.make_pictures", icon="IMAGE_DATA")
-        row.operator("basis_lighting.export", text="Export...", icon="EXPORT")
+        for line in preview_lines(context.scene):
+            layout.label(text=line, icon="ERROR")
+
+
+class BASISLIGHT_PT_pictures(SubPanel, bpy.types.Panel):
+    bl_label = "Pictures"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        layout = self.layout
+        layout.operator("basis_lighting.make_pictures", icon="IMAGE_DATA")
         for line in picture_lines(context.scene.world):
             layout.label(text=line, icon="INFO")
         thumbnails = picture_thumbnails(context.scene.world)
@@ -43,11 +80,14 @@ class BASISLIGHT_PT_world(bpy.types.Panel):
                 col = grid.column()
                 col.template_icon(icon_value=icon, scale=4.0)
                 col.label(text=name)
-        box = layout.box()
-        for line in status_lines(context.scene.world):
-            box.label(text=line)
-        for line in preview_lines(context.scene):
-            box.label(text=line, icon="ERROR")
+
+
+class BASISLIGHT_PT_error_table(SubPanel, bpy.types.Panel):
+    bl_label = "Error Table"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        layout = self.layout
         layout.operator("basis_lighting.error_table", icon="SORTSIZE")
         table = table_lines(context.scene.world)
         if table:
@@ -56,4 +96,13 @@ class BASISLIGHT_PT_world(bpy.types.Panel):
                 col.label(text=line)
 
 
-classes = (BASISLIGHT_PT_world,)
+class BASISLIGHT_PT_export(SubPanel, bpy.types.Panel):
+    bl_label = "Export"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        self.layout.operator("basis_lighting.export", text="Export...", icon="EXPORT")
+
+
+classes = (BASISLIGHT_PT_world, BASISLIGHT_PT_model, BASISLIGHT_PT_preview, BASISLIGHT_PT_pictures,
+           BASISLIGHT_PT_error_table, BASISLIGHT_PT_export)

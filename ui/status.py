@@ -1,8 +1,11 @@
 """What the World panel shows, as plain functions of the World (tests call them directly)."""
 import json
 
-from ..addon import maps, nodes, pictures, properties, storage, world as world_io
-from ..operators.error_table import TABLE_KEY
+from ..addon.blender import nodes, pictures, properties
+from ..addon.blender import world as world_io
+from ..addon.core.model.metrics import NEGATIVE
+from ..addon.core.record import maps, storage
+from ..addon.core.record.storage import TABLE_KEY
 
 
 def status_lines(world):
@@ -19,20 +22,11 @@ def status_lines(world):
                  f"strength {background.inputs['Strength'].default_value:g})"]
     group = properties.read(world)
     try:
-        if group is not None and group.get("method") == "HAAR":
-            n, index, _ = storage.haar_terms(group)
-            model = f"Model: Haar, {len(index)} terms on 6x{n}x{n}, rule {group.get('rule', '').title()}"
-        else:
-            storage.sh_coefficients(group)
-            model = (f"Model: SH, {group['bands']} bands ({group['bands'] ** 2} coefficients), "
-                     f"window {group.get('window', 'NONE').title()}")
+        storage.validate(group)
     except storage.StorageError as err:
         return lines + ["Not projected yet" if group is None else f"Stored coefficients unusable: {err}"]
-    return lines + [
-        model,
-        f"Irradiance error: {100 * group['error_rel_rms']:.2f} % RMS, max {100 * group['error_max_rel']:.1f} %",
-        f"Projected in {group['project_time_s']:.2f} s",
-    ]
+    return lines + [f"Model: {storage.describe(group)}", f"Irradiance error: {storage.accuracy(group)}",
+                    f"Projected in {group['project_time_s']:.2f} s"]
 
 
 def table_lines(world):
@@ -44,7 +38,7 @@ def table_lines(world):
     for row in json.loads(raw):
         unit = "bands" if row["method"] == "SH" else "terms"
         window = " (auto window)" if row["window"] == "AUTO" else ""
-        negative = f", min {100 * row['min_rel']:.1f} %" if row["min_rel"] < -1e-4 else ""
+        negative = f", min {100 * row['min_rel']:.1f} %" if row["min_rel"] < NEGATIVE else ""
         lines.append(f"{row['method']} {row['size']} {unit}{window}: {100 * row['rel_rms']:.2f} %{negative}")
     return lines
 
@@ -54,9 +48,10 @@ def preview_lines(scene):
     from another file, or a scene whose world changed since Add Preview."""
     lines = []
     for obj in scene.objects:
-        others = {s.material for s in obj.material_slots if nodes.preview_world(s.material) not in (None, scene.world)}
+        shown = {s.material: nodes.preview.world_of(s.material) for s in obj.material_slots}
+        others = {mat for mat, world in shown.items() if world not in (None, scene.world)}
         for mat in sorted(others, key=lambda m: m.name):
-            world = nodes.preview_world(mat)
+            world = nodes.preview.world_of(mat)
             try:
                 storage.validate(properties.read(world))
                 why = f"not this scene's world '{getattr(scene.world, 'name', 'none')}'"

@@ -1,0 +1,258 @@
+"""Headless conversion: image files and .blend files -> coefficients, JSON and exports.
+
+Images go through the bpy-free core (conversion.py), in this process or in `--jobs` worker
+processes; .blend files are opened here, every world with an environment texture is projected
+by the same operator an artist clicks, and the file is saved back atomically. Every entry point
+(convert.py with the bpy wheel, blender --background --python convert.py, and
+blender --command basis_lighting convert) runs main(), so all give the same results.
+"""
+import argparse
+import json
+import math
+import os
+import selectors
+import shutil
+import subprocess
+import sys
+import time
+
+import bpy
+
+from ..core import files
+from ..core.image import layouts, sphere
+from ..core.model.settings import SETTINGS
+from ..core.record import conversion, maps, storage
+from . import nodes, stage, versions
+from . import world as world_io
+
+WORKER = os.path.join(os.path.dirname(os.path.abspath(conversion.__file__)), "worker.py")
+
+
+def _flag(name):
+    return "--" + name.replace("_", "-")
+
+
+def _add_setting(p, s):
+    """One projection setting as an option: its name, type, default, choices and description."""
+    if isinstance(s.default, bool):
+        p.add_argument(_flag(s.name), action="store_true", help=s.description)
+    else:
+        p.add_argument(_flag(s.name), type=type(s.default), default=s.default, choices=s.values or None,
+                       help=f"{s.description} (default {s.default})")
+
+
+def parser():
+    p = argparse.ArgumentParser(prog="convert", description="Project HDRIs onto spherical harmonics or Haar wavelets.")
+    p.add_argument("inputs", nargs="+", metavar="INPUT", help="image files (.exr .hdr .tif .png .jpg) or .blend files")
+    for s in SETTINGS.values():
+        _add_setting(p, s)
+    p.add_argument("--layout", choices=list(layouts.NAMES), help="image layout (default: from the aspect ratio)")
+    p.add_argument("--part", help="EXR part or layer to read (default: the first with RGB)")
+    p.add_argument("--out", default=".", help="output folder (default: current folder)")
+    p.add_argument("--export", default="", metavar="KINDS",
+                   help=f"comma-separated extra outputs: {', '.join(conversion.EXPORTS)}, or all")
+    p.add_argument("--map-height", type=int, default=64, help="height of the EXR lat-long maps (default 64)")
+    p.add_argument("--jobs", type=int, default=1, help="worker processes for image inputs (default 1)")
+    p.add_argument("--backup", action="store_true", help="keep a converted .blend's original as <file>.blend1")
+    p.add_argument("--render", metavar="PNG", help="also render an EEVEE preview sphere (one input only)")
+    p.add_argument("--skip-existing", action="store_true",
+                   help="skip inputs whose JSON already records the same content hash and parameters")
+    p.add_argument("--quiet", action="store_true", help="only errors and the summary")
+    return p
+
+
+def options(args):
+    """The parsed arguments as the plain dict the core and the workers take."""
+    kinds = conversion.EXPORTS if args.export == "all" else [k for k in args.export.split(",") if k]
+    unknown = set(kinds) - set(conversion.EXPORTS)
+    if unknown:
+        parser().error(f"unknown export {', '.join(sorted(unknown))}; expected {', '.join(conversion.EXPORTS)} or all")
+    limits = [(_flag(s.name), getattr(args, s.name), s.low, s.high) for s in SETTINGS.values() if s.low is not None]
+    for name, value, low, high in limits + [("--jobs", args.jobs, 1, 256), ("--map-height", args.map_height, 2, 4096)]:
+        if not low <= value <= high:
+            parser().error(f"{name} must be between {low:g} and {high:g}, got {value:g}")
+    return {**{name: getattr(args, name) for name in SETTINGS}, "layout": args.layout, "part": args.part,
+            "out": args.out, "exports": sorted(set(kinds)), "map_height": args.map_height, "backup": args.backup}
+
+
+def _operator_kwargs(opts):
+    params = conversion.parameters(opts)
+    if "face_size" in params:
+        params["face_size"] = str(params["face_size"])  # the operator's enum
+    return params
+
+
+def _environment_worlds():
+    """(world, its Environment Texture node) for every world that has one."""
+    found = []
+    for world in bpy.data.worlds:
+        try:
+            found.append((world, world_io.find_environment(world)[0]))
+        except world_io.WorldError:
+            pass
+    return found
+
+
+def convert_blend(path, opts):
+    """Projects every world with an environment texture and saves the .blend back atomically."""
+    t0 = time.perf_counter()
+    source_hash = files.sha256(path)
+    bpy.ops.wm.open_mainfile(filepath=os.path.abspath(path), load_ui=False)
+    scene = bpy.context.scene
+    worlds, original = _environment_worlds(), scene.world
+    if not worlds:
+        raise ValueError("no world with an Environment Texture -> Background -> World Output")
+    records = []
+    try:
+        for world, env in worlds:
+            scene.world = world
+            bpy.ops.basis_lighting.project_world(**_operator_kwargs(opts))
+            records.append(dict(world[storage.KEY].to_dict(), world=world.name, image=env.image.name,
+                                image_size=list(env.image.size), layout=env.projection))
+    finally:
+        scene.world = original
+    files.remove_stale(os.path.dirname(os.path.abspath(path)))  # what a killed run left
+    if opts["backup"]:
+        shutil.copy2(path, path + "1")  # Blender's own backup name: file.blend1
+    with files.replacing(path) as tmp:
+        bpy.ops.wm.save_as_mainfile(filepath=tmp, copy=True)
+    record = {"format_version": storage.FORMAT_VERSION, "input": os.path.abspath(path), "input_sha256": source_hash,
+              "output_sha256": files.sha256(path), "parameters": conversion.parameters(opts), "worlds": records,
+              "exports": [], "timings": {"total_s": time.perf_counter() - t0}}
+    files.write_atomic(conversion.output_path(path, opts), json.dumps(record, indent=1) + "\n")
+    return record
+
+
+def _blend_summary(record):
+    worlds = ", ".join(f"{w['world']} ({conversion.summary(dict(w, timings=record['timings']))})" for w in record["worlds"])
+    return f"{len(record['worlds'])} world(s) stored and saved: {worlds}"
+
+
+def up_to_date(path, opts):
+    """--skip-existing: a .blend is current when it is the file its JSON says was saved."""
+    if not path.lower().endswith(".blend"):
+        return conversion.up_to_date(path, opts)
+    record = conversion.recorded(path, opts)
+    return record.get("output_sha256") == files.sha256(path) and record.get("parameters") == conversion.parameters(opts)
+
+
+def _convert_here(path, opts):
+    """One input in this process: (ok, words for the progress line)."""
+    try:
+        if not os.path.isfile(path):
+            raise FileNotFoundError("file not found")
+        if path.lower().endswith(".blend"):
+            return True, _blend_summary(convert_blend(path, opts))
+        return True, conversion.summary(conversion.convert_image(path, opts))
+    except (RuntimeError, ValueError, OSError, MemoryError) as err:
+        return False, conversion.reason(err)
+
+
+def _workers(paths, opts, jobs):
+    """Converts images in `jobs` worker processes; yields (path, ok, words) as each finishes."""
+    env = dict(os.environ, OPENBLAS_NUM_THREADS=str(max(1, (os.cpu_count() or 1) // jobs)))
+    env["OMP_NUM_THREADS"] = env["OPENBLAS_NUM_THREADS"]
+    pending, sel = list(reversed(paths)), selectors.DefaultSelector()
+
+    def start():
+        proc = subprocess.Popen([sys.executable, WORKER], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                text=True, bufsize=1, env=env)
+        sel.register(proc.stdout, selectors.EVENT_READ, [proc, None])
+        return proc
+
+    def feed(key_data):
+        proc, _ = key_data
+        if pending:
+            key_data[1] = pending.pop()
+            proc.stdin.write(json.dumps({"path": key_data[1], "opts": opts}) + "\n")
+            proc.stdin.flush()
+        else:
+            key_data[1] = None
+            proc.stdin.close()
+
+    for _ in range(min(jobs, len(paths))):
+        feed(sel.get_key(start().stdout).data)
+    while sel.get_map():
+        for key, _ in sel.select():
+            proc, path = key.data
+            line = key.fileobj.readline()
+            if line:
+                reply = json.loads(line)
+                yield reply["path"], reply["ok"], reply.get("summary") or reply.get("reason")
+                feed(key.data)
+                continue
+            sel.unregister(key.fileobj)
+            proc.wait()
+            if path is not None:  # died mid-task (killed, out of memory): name it, carry on
+                yield path, False, f"worker process died (exit code {proc.returncode})"
+                if pending:
+                    feed(sel.get_key(start().stdout).data)
+
+
+def render_preview(png_path, group, size=256):
+    """An EEVEE render of a white diffuse unit sphere under a stored group's lighting."""
+    scene = bpy.context.scene
+    scene.world = bpy.data.worlds.new("Basis Lighting preview")
+    tree, _ = nodes.store(scene.world, group)
+    ball = stage.build(scene, size)
+    ball.data.materials.append(nodes.preview.ensure(tree))
+    r = scene.render
+    r.engine = versions.EEVEE
+    r.film_transparent = True
+    r.image_settings.file_format, r.image_settings.color_mode = "PNG", "RGBA"
+    # Standard view, exposed so the brightest normal sits just below white: the shading reads.
+    peak = maps.irradiance_at(group, sphere.fibonacci(2048)).max() / math.pi
+    scene.view_settings.view_transform, scene.view_settings.look = "Standard", "None"
+    scene.view_settings.exposure = math.log2(0.9 / peak) if peak > 0 else 0.0
+    r.filepath = os.path.abspath(png_path)
+    bpy.ops.render.render(write_still=True)
+
+
+def command(argv):
+    """`blender --command basis_lighting convert [options] INPUT...`: argv starts at 'convert'."""
+    if not argv or argv[0] != "convert":
+        print("usage: blender --command basis_lighting convert [options] INPUT...", file=sys.stderr)
+        return 2
+    try:
+        return main(argv[1:])
+    except SystemExit as done:  # argparse's --help and usage errors: an exit code, not a crash
+        return done.code if isinstance(done.code, int) else 1
+
+
+def main(argv):
+    """Runs a batch; returns the process exit code (0 only if every input converted)."""
+    args = parser().parse_args(argv)
+    if args.render and (len(args.inputs) != 1 or args.inputs[0].lower().endswith(".blend")):
+        parser().error("--render takes exactly one image INPUT")
+    opts = options(args)
+    os.makedirs(args.out, exist_ok=True)
+    files.remove_stale(args.out)
+    total, failures, done = len(args.inputs), [], 0
+
+    def report(path, ok, words):
+        nonlocal done
+        done += 1
+        if not ok:
+            failures.append(path)
+            print(f"[{done}/{total}] {path}: FAILED: {words}", file=sys.stderr, flush=True)
+        elif not args.quiet:
+            print(f"[{done}/{total}] {path}: {words}", flush=True)
+
+    todo = []
+    for path in args.inputs:
+        if args.skip_existing and os.path.isfile(path) and up_to_date(path, opts):
+            report(path, True, "up to date, skipped")
+        else:
+            todo.append(path)
+    images = [p for p in todo if not p.lower().endswith(".blend") and os.path.isfile(p)]
+    if args.jobs > 1 and len(images) > 1:
+        for result in _workers(images, opts, args.jobs):
+            report(*result)
+        todo = [p for p in todo if p not in images]
+    for path in todo:
+        report(path, *_convert_here(path, opts))
+    if args.render and not failures:
+        with open(conversion.output_path(args.inputs[0], opts)) as f:
+            render_preview(args.render, conversion.stored_group(json.load(f)))
+    print(f"converted {total - len(failures)} of {total}" + (f"; failed: {', '.join(failures)}" if failures else ""))
+    return 1 if failures else 0

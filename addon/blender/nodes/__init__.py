@@ -1,0 +1,41 @@
+"""The node groups ("Basis Lighting SH/Haar (<world>)") and preview materials of each World.
+
+Every world has its own group and preview material, found by a tag naming the world (names
+follow renames only loosely), so two scenes with different worlds each preview their own.
+
+    common      drivers, the live-rotated lookup normal, sockets, tags
+    sh_group    SH as Math nodes whose coefficients drivers read from the World
+    haar_group  Haar as an irradiance map sampled by normal
+    preview     the preview material showing a group's lighting
+
+Both groups turn their lookup normal with the world's Mapping rotation (common.py), so
+turning the world needs no new projection.
+"""
+from ...core.basis import sh
+from ...core.record import storage
+from .. import properties
+from . import common, haar_group, preview, sh_group
+
+__all__ = ["store", "ensure_model_group", "common", "haar_group", "preview", "sh_group"]
+
+
+def store(world, group):
+    """Writes a new property group and brings its node group live: (tree, rebuilt)."""
+    if group["method"] == "HAAR":
+        tree, rebuilt = haar_group.ensure(world)
+        properties.write(world, group)
+        haar_group.sync(world)
+    else:
+        tree, rebuilt = sh_group.ensure(world, group["bands"])
+        properties.write(world, group)
+        common.revalidate(tree)
+    return tree, rebuilt
+
+
+def ensure_model_group(world):
+    """The node group of the world's stored model; a StorageError when nothing usable is stored."""
+    group = properties.read(world)
+    if group is not None and group.get("method") == "HAAR":
+        storage.haar_terms(group)
+        return haar_group.ensure(world)[0]
+    return sh_group.ensure(world, sh.bands_of(len(storage.sh_coefficients(group))))[0]

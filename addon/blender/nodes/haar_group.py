@@ -1,0 +1,80 @@
+"""The Haar node group. A term's irradiance has no closed form, so nodes cannot evaluate it
+cheaply: instead a float lat-long irradiance map is computed from the stored terms (inverse Haar,
+then a brute-force cosine sum: 1.4 s at face size 64) and sampled by normal through an
+Environment Texture node. sync_all() recomputes a map whenever its world's terms change; the
+extension calls it before every render and after depsgraph updates (live.py)."""
+import bpy
+import numpy as np
+
+from ...core.basis import haar
+from ...core.record import storage
+from ...core.record.storage import HASH_KEY, KEY, MODEL_TAG
+from .. import properties
+from .common import finish, mapping_key, start, tag_of, tree_for
+
+__all__ = ["MAP_SIZE", "map_image", "sync", "sync_all", "ensure"]
+
+# (width, height): twice 2:1's rows, because irradiance bends most with elevation. Bilinear error
+# at k = 128: forest 0.45 %, city 0.95 %, studio 1.7 % at the worst normal (p99 0.14-0.7 %);
+# 128 x 64 gave up to 1.4-2.5 % for 0.6 s, 256 x 128 up to 0.4-1.7 % for 2.9 s.
+MAP_SIZE = (128, 128)
+
+
+def _map_name(world):
+    return f"Basis Lighting Haar irradiance ({world.name})"
+
+
+def map_image(world):
+    """The world's irradiance map image, created (empty) if missing."""
+    image = next((im for im in bpy.data.images if im.get(MODEL_TAG) == world), None)
+    if image is None:
+        image = bpy.data.images.new(_map_name(world), *MAP_SIZE, alpha=False, float_buffer=True)
+        image.colorspace_settings.name = "Non-Color"  # irradiance values, no colour transform
+        image.use_half_precision = False
+        image[MODEL_TAG] = world
+    return image
+
+
+def sync(world):
+    """Recomputes the world's irradiance map if its stored terms changed; True if it did."""
+    group = properties.read(world)
+    n, index, rgb = storage.haar_terms(group)
+    image = map_image(world)
+    digest = storage.model_digest(group)
+    if image.get(HASH_KEY) == digest and image.has_data:
+        return False
+    width, height = image.size
+    e = haar.irradiance_map(index, rgb, n, height, width)[::-1]  # Blender's rows run bottom first
+    rgba = np.concatenate([e, np.ones(e.shape[:2] + (1,))], axis=-1).astype(np.float32)
+    image.pixels.foreach_set(rgba.ravel())
+    image.pack()  # generated pixels are otherwise lost on save
+    image[HASH_KEY] = digest
+    image.update()
+    return True
+
+
+def sync_all():
+    """Brings every world's Haar irradiance map up to date with its stored terms."""
+    for world in bpy.data.worlds:
+        group = world.get(KEY)
+        if group is not None and group.get("method") == "HAAR":
+            try:
+                sync(world)
+            except storage.StorageError:
+                pass  # inconsistent terms: keep the last good map; the panel reports it
+
+
+def ensure(world):
+    """The Haar group sampling this world's irradiance map: (tree, rebuilt)."""
+    tree = tree_for(world, "HAAR")
+    image = map_image(world)
+    if tag_of(tree).get("mapping") == mapping_key(world) and len(tree.nodes):
+        return tree, False
+    inp, out, normal, mapping = start(tree, world)
+    env = tree.nodes.new("ShaderNodeTexEnvironment")
+    env.image, env.interpolation, env.projection = image, "Linear", "EQUIRECTANGULAR"
+    env.location = (250, 0)
+    tree.links.new(normal, env.inputs["Vector"])
+    finish(tree, inp, out, env.outputs["Color"])
+    tree[MODEL_TAG] = {"world": world, "method": "HAAR", "mapping": mapping}
+    return tree, True

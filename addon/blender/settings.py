@@ -1,0 +1,30 @@
+"""The core's projection settings (core.model.settings) as Blender properties, so the operator,
+the scene settings and the preferences declare each one exactly as the batch does."""
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty
+
+from ..core.model.settings import SETTINGS
+
+__all__ = ["rna_property", "enum_items", "to_core"]
+
+
+def enum_items(s):
+    """EnumProperty items of a choice: identifiers are strings, so numbers become their text."""
+    return [(str(value), label, description) for value, label, description in s.items]
+
+
+def rna_property(name, **extra):
+    """The bpy property of setting `name`: label, default, limits or items and description."""
+    s = SETTINGS[name]
+    kw = dict(name=s.label, description=s.description, **extra)
+    if s.items:
+        return EnumProperty(items=enum_items(s), default=str(s.default), **kw)
+    if isinstance(s.default, bool):
+        return BoolProperty(default=s.default, **kw)
+    make = IntProperty if isinstance(s.default, int) else FloatProperty
+    return make(default=s.default, min=s.low, max=s.high, **kw)
+
+
+def to_core(name, value):
+    """An RNA value of setting `name` as the core takes it (a face size enum back to its number)."""
+    s = SETTINGS[name]
+    return type(s.default)(value) if s.items else value

@@ -1,0 +1,141 @@
+"""Orthonormal Haar wavelets on cube maps (Ng, Ramamoorthi and Hanrahan 2003).
+
+Each face is transformed with the non-standard 2D decomposition, in place: the face's scaling
+coefficient at [0, 0], and at each level s = 1, 2, 4, ... N/2 the horizontal, vertical and
+diagonal details in [0:s, s:2s], [s:2s, 0:s] and [s:2s, s:2s]. The transform acts on L * sqrt(dOmega),
+so dot products of coefficient vectors are integrals over the sphere. A coefficient's global index
+is face * N^2 + row * N + column. RGB share one set of kept indices: one set costs a third of the
+index storage, and the terms that matter (the means and coarse levels) matter in every channel.
+"""
+import functools
+
+import numpy as np
+
+from ..image import cubemap, sphere
+from ..image.pixels import LUMINANCE
+from . import irradiance
+
+__all__ = ["RULES", "SQRT_HALF", "step", "forward", "inverse", "analyse", "synthesise", "support_fraction",
+           "scores", "select", "irradiance_of", "irradiance_map"]
+
+RULES = ("MAGNITUDE", "AREA", "IRRADIANCE")
+SQRT_HALF = np.sqrt(0.5)
+
+
+def step(x, axis, orthonormal=True):
+    """One 1D Haar level along `axis`: (averages, details) of neighbouring pairs."""
+    a, b = np.take(x, range(0, x.shape[axis], 2), axis), np.take(x, range(1, x.shape[axis], 2), axis)
+    scale = SQRT_HALF if orthonormal else 0.5
+    return (a + b) * scale, (a - b) * scale
+
+
+def forward(faces):
+    """(..., N, N, ...) per-face arrays, face axes at -3 and -2 -> Haar coefficients, same shape."""
+    out = np.array(faces, dtype=np.float64)
+    size = out.shape[-2]
+    while size > 1:
+        block = out[..., :size, :size, :]
+        low, high = step(block, -2)  # columns
+        ll, lh = step(low, -3)  # rows of the averages
+        hl, hh = step(high, -3)
+        half = size // 2
+        out[..., :half, :half, :], out[..., :half, half:size, :] = ll, hl
+        out[..., half:size, :half, :], out[..., half:size, half:size, :] = lh, hh
+        size = half
+    return out
+
+
+def _unstep(low, high, axis):
+    a, b = (low + high) * SQRT_HALF, (low - high) * SQRT_HALF
+    shape = list(low.shape)
+    shape[axis] *= 2
+    out = np.empty(shape)
+    idx = [slice(None)] * len(shape)
+    idx[axis] = slice(0, None, 2)
+    out[tuple(idx)] = a
+    idx[axis] = slice(1, None, 2)
+    out[tuple(idx)] = b
+    return out
+
+
+def inverse(coeffs):
+    """Inverse of forward()."""
+    out = np.array(coeffs, dtype=np.float64)
+    n, size = out.shape[-2], 1
+    while size < n:
+        two = 2 * size
+        ll, hl = out[..., :size, :size, :], out[..., :size, size:two, :]
+        lh, hh = out[..., size:two, :size, :], out[..., size:two, size:two, :]
+        low, high = _unstep(ll, lh, -3), _unstep(hl, hh, -3)
+        out[..., :two, :two, :] = _unstep(low, high, -2)
+        size = two
+    return out
+
+
+def analyse(radiance):
+    """Cube radiance (6, N, N, 3) -> Haar coefficients (6 N^2, 3) of L * sqrt(dOmega)."""
+    n = radiance.shape[1]
+    weighted = radiance * np.sqrt(cubemap.solid_angles(n))[None, ..., None]
+    return forward(weighted).reshape(-1, 3)
+
+
+def synthesise(index, rgb, n):
+    """Cube radiance (6, N, N, 3) of the kept terms."""
+    coeffs = np.zeros((6 * n * n, 3))
+    coeffs[np.asarray(index, dtype=np.int64)] = np.reshape(rgb, (-1, 3))
+    weighted = inverse(coeffs.reshape(6, n, n, 3))
+    return weighted / np.sqrt(cubemap.solid_angles(n))[None, ..., None]
+
+
+def support_fraction(n):
+    """Each coefficient's support, as a fraction of its face (6 N^2,): 1 for the scaling terms."""
+    level = np.maximum.outer(np.arange(n), np.arange(n))
+    size = np.where(level == 0, 1, 2 ** np.floor(np.log2(np.maximum(level, 1))).astype(int))
+    frac = (1.0 / size) ** 2
+    return np.tile(frac.reshape(-1), 6)
+
+
+@functools.lru_cache(maxsize=4)
+def _irradiance_norms(n, normals=512):
+    """Per coefficient: the RMS over normals of its basis function's irradiance (read-only)."""
+    dirs = cubemap.directions(n).reshape(-1, 3)
+    kernel = np.maximum(sphere.fibonacci(normals) @ dirs.T, 0.0)  # (normals, texels)
+    kernel *= np.sqrt(np.tile(cubemap.solid_angles(n).reshape(-1), 6))
+    transfer = forward(kernel.reshape(normals, 6, n, n)[..., None])[..., 0].reshape(normals, -1)
+    norms = np.sqrt(np.mean(transfer**2, axis=0))
+    norms.flags.writeable = False
+    return norms
+
+
+def scores(coeffs, rule):
+    """Importance of each term under a selection rule, by luminance of |coefficient|."""
+    n = int(round(np.sqrt(len(coeffs) / 6)))
+    magnitude = np.abs(coeffs) @ LUMINANCE
+    if rule == "MAGNITUDE":
+        return magnitude
+    if rule == "AREA":
+        return magnitude * support_fraction(n)
+    if rule == "IRRADIANCE":
+        return magnitude * _irradiance_norms(n)
+    raise ValueError(f"unknown rule {rule!r}; expected one of {', '.join(RULES)}")
+
+
+def select(coeffs, k, rule="IRRADIANCE"):
+    """Indices (sorted) of the k most important terms and their RGB values."""
+    k = min(int(k), len(coeffs))
+    keep = np.sort(np.argsort(-scores(coeffs, rule), kind="stable")[:k])
+    return keep, coeffs[keep]
+
+
+def irradiance_of(index, rgb, n, normals):
+    """Irradiance (N, 3) of the kept terms at unit normals: the brute-force integral of the cube."""
+    radiance = synthesise(index, rgb, n)
+    weights = np.broadcast_to(cubemap.solid_angles(n), (6, n, n))
+    return irradiance.brute_force(cubemap.directions(n), radiance, weights, normals)
+
+
+def irradiance_map(index, rgb, n, height, width):
+    """Lat-long irradiance (H, W, 3) of the kept terms at pixel-centre normals, top row first:
+    the texture the EEVEE node group samples by normal (bilinear, exact at pixel centres)."""
+    dirs, _ = sphere.equirect_grid(height, width)
+    return irradiance_of(index, rgb, n, dirs.reshape(-1, 3)).reshape(height, width, 3)

@@ -1,0 +1,72 @@
+"""Fitting one model of a given size to a radiance image: SH of n bands, or the k most important
+Haar terms of a world-axis cube map, each with its error estimate."""
+import time
+
+import numpy as np
+
+from .. import progress as pg
+from ..basis import haar, irradiance, projection, rotation, window
+from ..image import cubemap, layouts
+from ..image import pixels as px
+from . import settings
+from .reference import estimate_errors
+from .results import HaarResult, SHResult
+
+__all__ = ["project_sh", "project_haar", "world_cube"]
+
+
+def project_sh(pixels, layout="EQUIRECTANGULAR", bands=3, window_kind="NONE", strength=1.0,
+               image_from_world=None, name="image", progress=None):
+    """Projects a radiance image to an SH model of `bands` bands.
+
+    image_from_world: the 3x3 matrix M with image direction = M @ world direction (the Mapping
+    node's rotation); the coefficients are rotated exactly instead of resampling the image.
+    """
+    settings.check("bands", bands)
+    t0 = time.perf_counter()
+    rgb, notes = px.sanitize(pixels, name)
+    t1 = time.perf_counter()
+    coeffs = projection.project(rgb, layout, bands, pg.span(progress, 0.0, 0.6))
+    t2 = time.perf_counter()
+    if window_kind == "AUTO":
+        band_weights, _ = window.auto(coeffs)
+    else:
+        band_weights = window.weights(window_kind, bands)
+    coeffs = window.apply(coeffs, band_weights)
+    # In image axes: the exact rotation and the scale leave the relative error as it is.
+    errors = estimate_errors(rgb, layout, lambda n: irradiance.evaluate(coeffs, n),
+                             progress=pg.span(progress, 0.6, 1.0))
+    t3 = time.perf_counter()
+    if image_from_world is not None and not np.allclose(image_from_world, np.eye(3)):
+        coeffs = rotation.rotate(coeffs, image_from_world)
+    timings = {"sanitize_s": t1 - t0, "project_s": t2 - t1, "estimate_s": t3 - t2,
+               "total_s": time.perf_counter() - t0}
+    return SHResult(coeffs * strength, bands, window_kind, band_weights, errors, timings, notes)
+
+
+def world_cube(rgb, layout, face_size, image_from_world=None, progress=None):
+    """Cube map (6, N, N, 3) in world axes of an image in any layout (energy-exact resampling)."""
+    if layout == "EQUIRECTANGULAR":
+        return cubemap.from_equirect(rgb, face_size, image_from_world, progress=progress)
+    dirs, weights = layouts.grid(layout, *rgb.shape[:2])
+    if image_from_world is not None:
+        dirs = dirs @ np.asarray(image_from_world)
+    return cubemap.from_grid(rgb, dirs, weights, face_size)
+
+
+def project_haar(pixels, layout="EQUIRECTANGULAR", terms=settings.HAAR_DEFAULT_TERMS, face_size=64,
+                 rule="IRRADIANCE", strength=1.0, image_from_world=None, name="image", progress=None):
+    """Resamples the image into a world-axis cube map and keeps its `terms` most important Haar
+    terms. Haar does not rotate exactly, so the Mapping rotation is applied while resampling."""
+    settings.check("face_size", face_size)
+    settings.check("terms", terms)
+    t0 = time.perf_counter()
+    rgb, notes = px.sanitize(pixels, name)
+    cube = world_cube(rgb, layout, face_size, image_from_world, pg.span(progress, 0.0, 0.5))
+    index, kept = haar.select(haar.analyse(cube), terms, rule)
+    t1 = time.perf_counter()
+    errors = estimate_errors(rgb, layout, lambda n: haar.irradiance_of(index, kept, face_size, n),
+                             image_from_world, pg.span(progress, 0.5, 1.0))
+    timings = {"project_s": t1 - t0, "estimate_s": time.perf_counter() - t1,
+               "total_s": time.perf_counter() - t0}
+    return HaarResult(index, kept * strength, face_size, rule, errors, timings, notes)

@@ -1,0 +1,101 @@
+"""One image file -> its JSON record and the exports asked for. It needs no Blender, so batch
+workers run it in plain Python processes. Options are a plain dict (the batch's parsed arguments)."""
+import json
+import os
+import time
+
+from .. import files
+from ..image import image_io, layouts
+from ..model import choose
+from . import exports, maps, storage
+
+__all__ = ["EXPORTS", "parameters", "output_path", "recorded", "up_to_date", "write_exports", "convert_image",
+           "summary", "reason", "PROVENANCE", "stored_group"]
+
+EXPORTS = exports.KINDS + ("exr",)
+
+
+def parameters(opts):
+    """The projection parameters these options ask for, as the JSON records them."""
+    if opts["auto"] or opts["method"] == "AUTO":
+        return {"method": opts["method"], "auto": True, "tolerance": opts["tolerance"],
+                "face_size": opts["face_size"], "rule": opts["rule"]}
+    if opts["method"] == "SH":
+        return {"method": "SH", "bands": opts["bands"], "window": opts["window"]}
+    return {"method": "HAAR", "terms": opts["terms"], "face_size": opts["face_size"], "rule": opts["rule"]}
+
+
+def output_path(path, opts, suffix=".json"):
+    return os.path.join(opts["out"], os.path.splitext(os.path.basename(path))[0] + suffix)
+
+
+def recorded(path, opts):
+    """The JSON an earlier run wrote for this input, or {} when there is none (or it is unreadable)."""
+    try:
+        with open(output_path(path, opts)) as f:
+            return json.load(f)
+    except (OSError, ValueError):
+        return {}
+
+
+def up_to_date(path, opts):
+    """True when the JSON was made from this exact content with these parameters (and, since
+    the JSON is written last, every export beside it is complete)."""
+    record = recorded(path, opts)
+    return (record.get("input_sha256") == files.sha256(path) and record.get("parameters") == parameters(opts)
+            and record.get("exports") == sorted(opts["exports"]))
+
+
+def write_exports(record, rgb, layout, path, opts, image_from_world=None, strength=1.0):
+    """The requested exports beside the JSON, each atomically; the EXR error map compares with
+    `rgb` seen through image_from_world and strength, as the projection saw it."""
+    for kind in opts["exports"]:
+        if kind in exports.WRITERS:
+            write, suffix = exports.WRITERS[kind]
+            files.write_atomic(output_path(path, opts, suffix), write(record))
+    if "exr" in opts["exports"]:
+        header = {k: record[k] for k in ("method", "bands", "sh", "face_size", "haar_index", "haar_rgb", "layout",
+                                         "parameters", "input_sha256", "error_rel_rms") if k in record}
+        pictures = maps.pictures(record, rgb, layout, opts["map_height"], image_from_world, strength)
+        for name, image in pictures.items():
+            image_io.write_exr(output_path(path, opts, f".{name}.exr"), image, dict(header, map=name))
+
+
+def convert_image(path, opts):
+    """Projects one image file, writes its outputs (the JSON last) and returns the record."""
+    t0 = time.perf_counter()
+    image = image_io.read(path, opts.get("part"))
+    height, width = image.rgb.shape[:2]
+    layout = layouts.detect(width, height, opts.get("layout"))
+    t1 = time.perf_counter()
+    params = parameters(opts)
+    result, _ = choose.project(params, image.rgb, layout, name=os.path.basename(path))
+    group = storage.group(result, source=os.path.basename(path))
+    t2 = time.perf_counter()
+    record = dict(group, input=os.path.abspath(path), input_sha256=files.sha256(path), image_size=[width, height],
+                  layout=layout, part=image.part, encoding=image.encoding, parameters=params,
+                  exports=sorted(opts["exports"]), notes=list(dict.fromkeys(image.notes + result.notes)))
+    write_exports(record, image.rgb, layout, path, opts)
+    record["timings"] = {"read_s": t1 - t0, "project_s": t2 - t1, "total_s": time.perf_counter() - t0}
+    files.write_atomic(output_path(path, opts), json.dumps(record, indent=1) + "\n")
+    return record
+
+
+def summary(record):
+    """The progress line's words for a converted input."""
+    return storage.summary(record, record["timings"]["total_s"])
+
+
+def reason(err):
+    """An exception as the one-line reason a batch prints for a failed input."""
+    text = str(err).strip().removeprefix("Error: ") or type(err).__name__  # bpy.ops prefixes operator errors
+    return "out of memory" if isinstance(err, MemoryError) else text.splitlines()[0]
+
+
+PROVENANCE = ("input", "input_sha256", "image_size", "layout", "part", "encoding", "parameters", "exports", "notes",
+              "timings")
+
+
+def stored_group(record):
+    """The property-group fields of a record (what a World stores), without the provenance."""
+    return {k: v for k, v in record.items() if k not in PROVENANCE}

@@ -1,0 +1,132 @@
+"""The World's `basis_lighting` property group: every custom-property key the extension writes,
+the group's fields, the flat coefficient layout and the one-line summary of a stored model.
+
+The same plain dict is stored as an ID-property group on the World and written as JSON by batch
+conversion. `sh` is coefficient-major RGB: [c0.r, c0.g, c0.b, c1.r, ...].
+"""
+import hashlib
+
+import numpy as np
+
+from ..basis import sh
+from ..model.metrics import NEGATIVE
+
+__all__ = ["KEY", "MAPPING_ROTATION", "TABLE_KEY", "MATERIALS_KEY", "MODEL_TAG", "PICTURE_TAG", "HASH_KEY",
+           "FORMAT_VERSION", "StorageError", "group", "sh_group", "haar_group", "haar_terms", "sh_coefficients",
+           "validate", "model_digest", "describe", "accuracy", "summary"]
+
+KEY = "basis_lighting"  # World: the stored model (this module's groups), the contract
+MAPPING_ROTATION = "mapping_rotation"  # field of KEY: the Mapping rotation it was projected under
+TABLE_KEY = "basis_lighting_table"  # World: the error table, a JSON list of candidates (derived)
+MATERIALS_KEY = "basis_lighting_materials"  # Object: {"count": n, "<slot>": its own material}
+MODEL_TAG = "basis_lighting_model"  # node groups, Haar maps and preview materials: the world they serve
+PICTURE_TAG = "basis_lighting_picture"  # pictures: {"world": World, "kind": maps.KINDS item}
+HASH_KEY = "basis_lighting_hash"  # maps and pictures: model_digest() of what they show
+FORMAT_VERSION = 1
+
+
+class StorageError(ValueError):
+    """A stored group that does not follow the contract."""
+
+
+def group(result, source=""):
+    """Plain dict for a result of either method (model.results)."""
+    return haar_group(result, source) if result.method == "HAAR" else sh_group(result, source)
+
+
+def sh_group(result, source=""):
+    """Plain dict for an SH result (model.results.SHResult)."""
+    return {
+        "format_version": FORMAT_VERSION,
+        "method": "SH",
+        "bands": int(result.bands),
+        "sh": [float(v) for v in np.asarray(result.coeffs).reshape(-1)],
+        "window": result.window,
+        "window_weights": [float(v) for v in result.window_weights],
+        "error_rel_rms": result.errors["rel_rms"],
+        "error_max_rel": result.errors["max_rel"],
+        "error_min_rel": result.errors["min_rel"],
+        "project_time_s": result.timings["total_s"],
+        "source": source,
+    }
+
+
+def haar_group(result, source=""):
+    """Plain dict for a Haar result (model.results.HaarResult)."""
+    return {
+        "format_version": FORMAT_VERSION,
+        "method": "HAAR",
+        "face_size": int(result.face_size),
+        "haar_index": [int(i) for i in result.index],
+        "haar_rgb": [float(v) for v in np.asarray(result.rgb).reshape(-1)],
+        "rule": result.rule,
+        "error_rel_rms": result.errors["rel_rms"],
+        "error_max_rel": result.errors["max_rel"],
+        "error_min_rel": result.errors["min_rel"],
+        "project_time_s": result.timings["total_s"],
+        "source": source,
+    }
+
+
+def haar_terms(group):
+    """(face_size, index (k,), rgb (k, 3)) from a stored group, checked for consistency."""
+    if group is None or group.get("method") != "HAAR":
+        raise StorageError("no Haar coefficients stored")
+    n = int(group.get("face_size", 0))
+    index = np.asarray(list(group.get("haar_index", [])), dtype=np.int64)
+    rgb = np.asarray(list(group.get("haar_rgb", [])), dtype=np.float64)
+    if n < 1 or n & (n - 1) or rgb.size != 3 * index.size or ((index < 0) | (index >= 6 * n * n)).any():
+        raise StorageError(f"stored Haar terms are inconsistent: face_size {n}, {index.size} indices, "
+                           f"{rgb.size} values")
+    return n, index, rgb.reshape(-1, 3)
+
+
+def sh_coefficients(group):
+    """(n*n, 3) float64 coefficients from a stored group, checked against its band count."""
+    if group is None or group.get("method") != "SH":
+        raise StorageError("no SH coefficients stored")
+    bands, flat = int(group.get("bands", 0)), np.asarray(list(group.get("sh", [])), dtype=np.float64)
+    if bands < 1 or flat.size != 3 * sh.count(bands):
+        raise StorageError(f"stored 'sh' has {flat.size} values; {bands} bands need {3 * sh.count(bands)}")
+    return flat.reshape(-1, 3)
+
+
+def validate(group):
+    """Raises a StorageError unless `group` holds a usable model of either method."""
+    if group is not None and group.get("method") == "HAAR":
+        haar_terms(group)
+    else:
+        sh_coefficients(group)
+
+
+def model_digest(group):
+    """A digest of the stored model alone (method and coefficients): derived data (maps,
+    pictures) records it to tell whether it is still current."""
+    h = hashlib.sha1(str(group.get("method")).encode())
+    if group.get("method") == "HAAR":
+        n, index, rgb = haar_terms(group)
+        for part in (np.int64(n), index, rgb):
+            h.update(np.ascontiguousarray(part).tobytes())
+    else:
+        h.update(np.ascontiguousarray(sh_coefficients(group)).tobytes())
+    return h.hexdigest()
+
+
+def describe(group):
+    """The stored model in words, e.g. "SH, 3 bands (9 coefficients), window None"."""
+    if group.get("method") == "HAAR":
+        n = group["face_size"]
+        return f"Haar, {len(group['haar_index'])} terms on 6x{n}x{n}, rule {group.get('rule', '').title()}"
+    return f"SH, {group['bands']} bands ({group['bands'] ** 2} coefficients), window {group.get('window', 'NONE').title()}"
+
+
+def accuracy(group):
+    """Its estimated irradiance error, e.g. "2.49 % RMS, max 43.0 %" (and the lowest value if negative)."""
+    text = f"{100 * group['error_rel_rms']:.2f} % RMS, max {100 * group['error_max_rel']:.1f} %"
+    return text + (f", lowest {100 * group['error_min_rel']:.1f} %" if group["error_min_rel"] < NEGATIVE else "")
+
+
+def summary(group, seconds=None):
+    """The one-line summary the operator, the panel and the batch print."""
+    seconds = group["project_time_s"] if seconds is None else seconds
+    return f"{describe(group)}; irradiance error {accuracy(group)}; {seconds:.2f} s"

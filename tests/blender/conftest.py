@@ -1,0 +1,10 @@
+import pytest
+
+
+@pytest.fixture(scope="session")
+def extension(tmp_path_factory):
+    """Builds the zip with Blender's extension tool, then installs and enables it."""
+    from tests.blender import scene
+    yield scene.install_extension(str(tmp_path_factory.mktemp("build")))
+    # Blender 4.2 and 4.5 crash or hang on exit while Python classes or handlers are registered.
+    scene.disable_extension()

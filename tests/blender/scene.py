@@ -1,0 +1,185 @@
+"""Helpers for tests under bpy: the built extension, worlds, a preview sphere, renders and what
+they can be compared with."""
+import contextlib
+import os
+import subprocess
+import sys
+
+import bpy
+import numpy as np
+import OpenImageIO as oiio
+
+from basis_lighting.addon.blender import stage, versions
+from basis_lighting.addon.core.record import storage
+from tests.data import ROOT
+
+MODULE = "bl_ext.user_default.basis_lighting"
+BLENDER_EXT = os.path.join(bpy.utils.system_resource("SCRIPTS", path="addons_core/bl_pkg/cli"),
+                           "blender_ext.py")
+
+
+def unit(v):
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def fp16_normal_budget(model, normals):
+    """How far model(normals) can move when each normal component is off by half a float16 step.
+
+    EEVEE stores its Normal pass as half floats (spacing 2^-12 near 0.5, seen in the pass), so
+    the normals we reconstruct at are only that exact; the shader itself saw exact normals.
+    """
+    e0 = model(unit(normals))
+    half_ulp = np.spacing(np.abs(normals).astype(np.float16)).astype(np.float64) / 2
+    h = 1e-4
+    return sum(np.abs(model(unit(normals + h * np.eye(3)[k])) - e0) / h * half_ulp[:, k : k + 1]
+               for k in range(3))
+
+
+PLATFORM = "linux_x64"  # the machines the suite runs on
+
+
+def build_zips(out_dir):
+    """{platform: zip path}: one zip per platform, as Blender's own tool builds them."""
+    os.makedirs(out_dir, exist_ok=True)
+    subprocess.run([sys.executable, BLENDER_EXT, "validate", ROOT], check=True)
+    subprocess.run([sys.executable, BLENDER_EXT, "build", "--split-platforms", "--source-dir", ROOT,
+                    "--output-dir", out_dir], check=True, stdout=subprocess.DEVNULL)
+    return {f[:-4].rsplit("-", 1)[1]: os.path.join(out_dir, f) for f in os.listdir(out_dir) if f.endswith(".zip")}
+
+
+def install_extension(out_dir):
+    zip_path = build_zips(out_dir)[PLATFORM]
+    result = bpy.ops.extensions.package_install_files(filepath=zip_path, repo="user_default",
+                                                      enable_on_install=True)
+    assert result == {"FINISHED"}
+    return zip_path
+
+
+def with_nodes(data):
+    """A new World or Material with its node tree, as the UI makes them on every line."""
+    versions.node_tree(data)
+    return data
+
+
+def disable_extension():
+    if MODULE in bpy.context.preferences.addons:
+        bpy.ops.preferences.addon_disable(module=MODULE)
+
+
+def environment_world(image, name="Test World", strength=1.0, projection="EQUIRECTANGULAR",
+                      rotation=None):
+    """A World with image -> Environment Texture [-> Mapping] -> Background, as a user builds it."""
+    world = with_nodes(bpy.data.worlds.new(name))
+    tree = world.node_tree
+    background = tree.nodes["Background"]
+    background.inputs["Strength"].default_value = strength
+    env = tree.nodes.new("ShaderNodeTexEnvironment")
+    env.image, env.projection = image, projection
+    reroute = tree.nodes.new("NodeReroute")
+    tree.links.new(env.outputs["Color"], reroute.inputs[0])
+    tree.links.new(reroute.outputs[0], background.inputs["Color"])
+    if rotation is not None:
+        coords, mapping = tree.nodes.new("ShaderNodeTexCoord"), tree.nodes.new("ShaderNodeMapping")
+        mapping.inputs["Rotation"].default_value = rotation
+        tree.links.new(coords.outputs["Generated"], mapping.inputs["Vector"])
+        tree.links.new(mapping.outputs["Vector"], env.inputs["Vector"])
+    bpy.context.scene.world = world
+    return world
+
+
+@contextlib.contextmanager
+def reopened_without_auto_run(path):
+    """Saves the session to path and reopens it with Auto Run Python Scripts disabled."""
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    prefs = bpy.context.preferences.filepaths
+    prefs.use_scripts_auto_execute = False
+    try:
+        bpy.ops.wm.open_mainfile(filepath=path)
+        yield
+    finally:
+        prefs.use_scripts_auto_execute = True
+
+
+def load_bundled(name):
+    folder = bpy.utils.system_resource("DATAFILES", path="studiolights/world")
+    return bpy.data.images.load(os.path.join(folder, name + ".exr"), check_existing=True)
+
+
+def preview_scene(size=96):
+    """The extension's preview stage, set up to render exact linear values and normals."""
+    scene = bpy.context.scene
+    sphere = stage.build(scene, size)
+    r = scene.render
+    r.filter_size = 0.0
+    scene.view_settings.view_transform = "Standard"
+    scene.view_settings.look = "None"
+    scene.view_settings.exposure, scene.view_settings.gamma = 0.0, 1.0
+    if hasattr(r.image_settings, "media_type"):  # 5.0 and later
+        r.image_settings.media_type = "MULTI_LAYER_IMAGE"
+    r.image_settings.file_format = "OPEN_EXR_MULTILAYER"
+    r.image_settings.color_depth = "32"
+    scene.view_layers[0].use_pass_normal = True
+    return sphere
+
+
+def read_parts(path):
+    """{channel name: (H, W) array} over every part of a multilayer EXR."""
+    inp = oiio.ImageInput.open(path)
+    assert inp, oiio.geterror()
+    out, i = {}, 0
+    while inp.seek_subimage(i, 0):
+        spec = inp.spec()
+        pixels = np.asarray(inp.read_image(i, 0, 0, spec.nchannels, oiio.FLOAT))
+        for c, name in enumerate(spec.channelnames):
+            out[name] = pixels[..., c]
+        i += 1
+    inp.close()
+    return out
+
+
+SHORT_PASS_NAMES = {"Diffuse Direct": "DiffDir"}  # as multilayer EXRs name passes before 5.0
+
+
+def render(path, engine="EEVEE", passes=("Combined",)):
+    """Renders the scene with EEVEE or CYCLES; returns {pass: (H, W, C)} and the covered-pixel mask."""
+    scene = bpy.context.scene
+    scene.render.engine = versions.EEVEE if engine == "EEVEE" else engine
+    scene.render.filepath = path
+    bpy.ops.render.render(write_still=True)
+    parts = read_parts(path)
+    out = {}
+    for name in passes + ("Normal",):
+        names = {name, SHORT_PASS_NAMES.get(name)}
+        keys = sorted((k for k in parts if k.split(".")[-2] in names), key=lambda k: "RGBXYZ".find(k[-1]))
+        out[name] = np.stack([parts[k] for k in keys if k[-1] != "A"], -1)
+    alpha = parts["ViewLayer.Combined.A"]
+    length = np.linalg.norm(out["Normal"], axis=-1)
+    return out, (alpha > 0.999) & (length > 0.5)
+
+
+def coefficients(world):
+    return storage.sh_coefficients(world["basis_lighting"].to_dict())
+
+
+def write_image(path, pixels, fmt=oiio.FLOAT):
+    """Writes (H, W, C) pixels, top row first, with OpenImageIO."""
+    pixels = np.ascontiguousarray(pixels)
+    out = oiio.ImageOutput.create(path)
+    assert out, oiio.geterror()
+    out.open(path, oiio.ImageSpec(pixels.shape[1], pixels.shape[0], pixels.shape[2], fmt))
+    out.write_image(pixels)
+    out.close()
+
+
+def extension_module(name):
+    """A module of the installed extension, e.g. "addon.blender.nodes"."""
+    import importlib
+    return importlib.import_module(f"{MODULE}.{name}")
+
+
+def model_group(world, method="SH"):
+    return extension_module("addon.blender.nodes").common.model_group(world, method)
+
+
+def preview_material(world):
+    return extension_module("addon.blender.nodes").preview.material(world)

@@ -1,0 +1,102 @@
+""".blend inputs to the batch: every world converted and saved back safely (under bpy)."""
+import hashlib
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+
+import bpy
+import numpy as np
+
+from basis_lighting.addon.core.basis import projection
+from basis_lighting.addon.core.image import pixels
+from tests.blender.scene import environment_world, load_bundled, with_nodes
+from tests.data import ROOT, read_exr
+from tests.tolerances import SAME_SH
+
+CONVERT = os.path.join(ROOT, "convert.py")
+
+
+def two_world_blend(path):
+    """A .blend holding a scene, two worlds with environment textures and one plain world;
+    returns the names the session gave them (Blender adds .001 when a name is taken)."""
+    forest = environment_world(load_bundled("forest"), name="Forest")
+    sunset = environment_world(load_bundled("sunset"), name="Sunset", strength=2.0)
+    plain = with_nodes(bpy.data.worlds.new("Plain"))
+    scene = bpy.data.scenes.new("Batch Scene")
+    scene.world = forest
+    bpy.data.libraries.write(path, {scene, forest, sunset, plain}, fake_user=True)
+    names = scene.name, forest.name, sunset.name, plain.name
+    for world in (forest, sunset, plain):
+        bpy.data.worlds.remove(world)
+    bpy.data.scenes.remove(scene)
+    return names
+
+
+def sha(path):
+    return hashlib.sha256(open(path, "rb").read()).hexdigest()
+
+
+def expected_sh(hdris, name, strength):
+    img, _ = pixels.sanitize(read_exr(hdris[name]))
+    return projection.project_equirect(img, 3) * strength
+
+
+def test_two_world_blend_is_converted_and_reopens_with_both(extension, hdris, tmp_path):
+    path = str(tmp_path / "two.blend")
+    scene, forest, sunset, plain = two_world_blend(path)
+    original = sha(path)
+    result = subprocess.run([sys.executable, CONVERT, "--backup", "--out", str(tmp_path), path],
+                            capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    assert "2 world(s) stored and saved" in result.stdout
+    assert sha(path + "1") == original  # the backup is the untouched original
+    record = json.loads((tmp_path / "two.json").read_text())
+    assert [w["world"] for w in record["worlds"]] == [forest, sunset] and record["output_sha256"] == sha(path)
+    assert [(w["image"], w["image_size"], w["layout"]) for w in record["worlds"]] == [
+        ("forest.exr", [1024, 512], "EQUIRECTANGULAR"), ("sunset.exr", [1024, 512], "EQUIRECTANGULAR")]
+    bpy.ops.wm.open_mainfile(filepath=path)
+    assert bpy.data.scenes[scene].world.name == forest  # the scene keeps its own world
+    assert "basis_lighting" not in bpy.data.worlds[plain]
+    for name, world, strength in (("forest", forest, 1.0), ("sunset", sunset, 2.0)):
+        stored = np.reshape(bpy.data.worlds[world]["basis_lighting"]["sh"], (9, 3))
+        # The operator reads Blender's buffer, the test OpenImageIO: same float pixels; the
+        # tolerance is float32 row sums (test_projection.py).
+        np.testing.assert_allclose(stored, expected_sh(hdris, name, strength), **SAME_SH)
+    again = subprocess.run([sys.executable, CONVERT, "--skip-existing", "--out", str(tmp_path), path],
+                           capture_output=True, text=True, timeout=300)
+    assert "up to date, skipped" in again.stdout
+
+
+def test_killing_a_conversion_leaves_no_partial_output(extension, tmp_path):
+    path = str(tmp_path / "victim.blend")
+    _, forest, sunset, _ = two_world_blend(path)
+    original = sha(path)
+    out = tmp_path / "out"
+    rng = random.Random(5)
+    for delay in [rng.uniform(0.5, 4.0) for _ in range(4)]:
+        proc = subprocess.Popen([sys.executable, CONVERT, "--bands", "9", "--export", "all", "--out", str(out), path],
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        time.sleep(delay)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+        # The .blend is the original or the fully converted file, never a mix or a fragment.
+        bpy.ops.wm.open_mainfile(filepath=path)
+        groups = [bpy.data.worlds[w].get("basis_lighting") for w in (forest, sunset)]
+        assert len(groups) == 2
+        if sha(path) == original:
+            assert all(g is None for g in groups)
+        else:
+            assert all(g is not None and len(g["sh"]) == 3 * 81 for g in groups)  # 9 bands
+        for leftover in os.listdir(tmp_path) + (os.listdir(out) if out.exists() else []):
+            assert leftover.startswith(".tmp-") or leftover in {"victim.blend", "out", "victim.json"}, leftover
+        if (out / "victim.json").exists():
+            json.loads((out / "victim.json").read_text())  # complete, or it would not parse
+    # The next run finishes the job and clears what killed runs left behind.
+    done = subprocess.run([sys.executable, CONVERT, "--out", str(out), path], capture_output=True, text=True,
+                          timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert not [f for f in os.listdir(out) if f.startswith(".tmp-")]
