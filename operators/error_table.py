@@ -4,7 +4,7 @@ import json
 import bpy
 
 from ..addon.blender import world as world_io
-from ..addon.blender.settings import to_core
+from ..addon.blender.settings import rna_property, to_core
 from ..addon.core.model import choose
 from ..addon.core.record.storage import TABLE_KEY
 from .common import ERRORS, world_poll
@@ -17,16 +17,17 @@ class BASISLIGHT_OT_error_table(bpy.types.Operator):
     bl_label = "Compute Error Table"
     bl_options = {"REGISTER", "UNDO"}
 
+    face_size: rna_property("face_size")
+
     poll = classmethod(world_poll)
 
     def execute(self, context):
         world = context.scene.world
-        settings = context.scene.basis_lighting_settings
         try:
             light = world_io.read_world(world)
             choice = choose.choose(light.pixels, light.layout, "AUTO", tolerance=0.0,
                                    image_from_world=light.image_from_world, name=light.image_name,
-                                   face_size=to_core("face_size", settings.face_size))
+                                   face_size=to_core("face_size", self.face_size))
         except ERRORS as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}

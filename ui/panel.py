@@ -3,6 +3,7 @@ sub-panels in the order an artist works (Model, Preview, Pictures, Error Table, 
 import bpy
 
 from ..addon.core.model.settings import SETTINGS
+from .settings import own, preferences, value
 from .status import picture_lines, picture_thumbnails, preview_lines, status_lines, table_lines
 
 
@@ -29,11 +30,25 @@ class BASISLIGHT_PT_world(WorldPanel, bpy.types.Panel):
 
 def _shown(settings):
     """The settings that matter for the chosen method and sizing."""
-    if settings.method == "AUTO":
+    method, auto = value(settings, "method"), value(settings, "auto")
+    if method == "AUTO":
         return ("tolerance", "face_size", "rule")
-    if settings.method == "SH":
-        return ("auto", "tolerance") if settings.auto else ("auto", "bands", "window")
-    return ("auto", "tolerance", "face_size", "rule") if settings.auto else ("auto", "terms", "face_size", "rule")
+    if method == "SH":
+        return ("auto", "tolerance") if auto else ("auto", "bands", "window")
+    return ("auto", "tolerance", "face_size", "rule") if auto else ("auto", "terms", "face_size", "rule")
+
+
+def _setting(layout, settings, name):
+    """A setting's row: the scene's own value, or the preferences' greyed out (it follows them),
+    with the button that switches between the two."""
+    row = layout.row(align=True)
+    mine = own(settings, name)
+    field = row.row(align=True)
+    field.enabled = mine
+    field.prop(settings if mine else preferences(), name)
+    if preferences() is not None:
+        op = row.operator("basis_lighting.scene_setting", text="", icon="UNLINKED" if mine else "LINKED")
+        op.name, op.follow = name, mine
 
 
 class BASISLIGHT_PT_model(SubPanel, bpy.types.Panel):
@@ -43,12 +58,11 @@ class BASISLIGHT_PT_model(SubPanel, bpy.types.Panel):
         layout = self.layout
         layout.use_property_split, layout.use_property_decorate = True, False
         settings = context.scene.basis_lighting_settings
-        names = ("method",) + _shown(settings)
-        for name in names:
-            layout.prop(settings, name)
+        for name in ("method",) + _shown(settings):
+            _setting(layout, settings, name)
         op = layout.operator("basis_lighting.project_world", icon="WORLD")
         for name in SETTINGS:
-            setattr(op, name, getattr(settings, name))
+            setattr(op, name, value(settings, name))
 
 
 class BASISLIGHT_PT_preview(SubPanel, bpy.types.Panel):
@@ -88,7 +102,8 @@ class BASISLIGHT_PT_error_table(SubPanel, bpy.types.Panel):
 
     def draw(self, context):
         layout = self.layout
-        layout.operator("basis_lighting.error_table", icon="SORTSIZE")
+        op = layout.operator("basis_lighting.error_table", icon="SORTSIZE")
+        op.face_size = value(context.scene.basis_lighting_settings, "face_size")
         table = table_lines(context.scene.world)
         if table:
             col = layout.box().column(align=True)

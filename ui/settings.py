@@ -1,8 +1,10 @@
 """The panel's settings: each Scene its own values, the add-on preferences the defaults.
 
-Both classes are static. A scene setting the artist never set follows the preferences, read
-whenever the panel draws or the operator runs (get/set below), so changing a preference needs no
-re-registration. Scripts calling the operator directly keep its documented defaults
+Both classes are static. A scene setting the artist never set (RNA's is_property_set) follows
+the preferences: value() reads them whenever the panel draws or hands its values to an
+operator, so changing a preference needs no re-registration. (Python get/set callbacks would
+hide this behind the property itself, but a PropertyGroup holding them makes bpy 4.2 crash at
+exit.) Scripts calling the operators directly keep their documented defaults
 (core.model.settings).
 """
 import bpy
@@ -21,25 +23,14 @@ def preferences():
     return getattr(addon, "preferences", None)
 
 
-def _raw(name, value):
-    """An RNA value as a getter returns it: an enum item's index, other types as they are."""
-    s = SETTINGS[name]
-    return [str(v) for v in s.values].index(str(value)) if s.items else value
+def own(settings, name):
+    """Whether the scene holds its own value of setting `name` (else it follows the preferences)."""
+    return settings.is_property_set(name) or preferences() is None
 
 
-def _following(name):
-    """A scene setting that holds the artist's value once set, else reads the preferences'."""
-    def get(self):
-        if name in self:
-            return self[name]
-        prefs = preferences()
-        return _raw(name, getattr(prefs, name) if prefs is not None else SETTINGS[name].default)
-
-    def set(self, value):  # RNA leaves clamping to a custom setter
-        s = SETTINGS[name]
-        self[name] = value if s.low is None else type(s.default)(min(max(value, s.low), s.high))
-
-    return rna_property(name, get=get, set=set)
+def value(settings, name):
+    """The value a scene's setting has now: its own, else the preferences'."""
+    return getattr(settings if own(settings, name) else preferences(), name)
 
 
 class BASISLIGHT_AP_preferences(bpy.types.AddonPreferences):
@@ -55,7 +46,7 @@ class BASISLIGHT_AP_preferences(bpy.types.AddonPreferences):
 
 
 class BASISLIGHT_PG_settings(bpy.types.PropertyGroup):
-    __annotations__ = {name: _following(name) for name in SETTINGS}
+    __annotations__ = {name: rna_property(name) for name in SETTINGS}
 
 
 classes = (BASISLIGHT_AP_preferences, BASISLIGHT_PG_settings)

@@ -15,7 +15,7 @@ def enum_items(s):
 def rna_property(name, **extra):
     """The bpy property of setting `name`: label, default, limits or items and description."""
     s = SETTINGS[name]
-    kw = dict(name=s.label, description=s.description, **extra)
+    kw = {"name": s.label, "description": s.description, **extra}
     if s.items:
         return EnumProperty(items=enum_items(s), default=str(s.default), **kw)
     if isinstance(s.default, bool):

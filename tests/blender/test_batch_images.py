@@ -162,7 +162,8 @@ def test_mixed_batch_converts_the_good_and_names_the_bad(hdris, tmp_path):
     records = {n: json.loads((tmp_path / "out" / f"{n}.json").read_text()) for n in ("nan", "one", "png")}
     assert "201 pixels had NaN/Inf values; treated as black" in records["nan"]["notes"][0]
     # a 1x1 world is constant: all its light is in L00 = radiance * sqrt(4 pi)
-    np.testing.assert_allclose(records["one"]["sh"][:3], np.array([2.0, 1.0, 0.5]) * np.sqrt(4 * np.pi), rtol=FLOAT32_VALUE)
+    np.testing.assert_allclose(records["one"]["sh"][:3], np.array([2.0, 1.0, 0.5]) * np.sqrt(4 * np.pi),
+                               rtol=FLOAT32_VALUE)
     assert np.abs(records["one"]["sh"][3:]).max() < 1e-7  # the row integrals' quadrature error
     assert records["png"]["encoding"] == "uint8 sRGB" and "highlights clip" in records["png"]["notes"][0]
     srgb = ((128 / 255 + 0.055) / 1.055) ** 2.4  # code 128 decoded from sRGB

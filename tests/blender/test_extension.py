@@ -7,13 +7,13 @@ import bpy
 import numpy as np
 import pytest
 
-from tests.blender.scene import MODULE
+from tests.blender.scene import MODULE, extension_module
 from tests.tolerances import SAME_SH
 
 EXPECTED = {bpy.types.Operator: ["BASIS_LIGHTING_OT_project_world", "BASIS_LIGHTING_OT_add_preview",
                                   "BASIS_LIGHTING_OT_remove_preview", "BASIS_LIGHTING_OT_toggle_preview",
                                   "BASIS_LIGHTING_OT_error_table", "BASIS_LIGHTING_OT_make_pictures",
-                                  "BASIS_LIGHTING_OT_export"],
+                                  "BASIS_LIGHTING_OT_export", "BASIS_LIGHTING_OT_scene_setting"],
             bpy.types.Panel: ["BASISLIGHT_PT_world", "BASISLIGHT_PT_model", "BASISLIGHT_PT_preview",
                               "BASISLIGHT_PT_pictures", "BASISLIGHT_PT_error_table", "BASISLIGHT_PT_export"],
             bpy.types.PropertyGroup: ["BASISLIGHT_PG_settings"],
@@ -53,18 +53,28 @@ def test_unregister_leaves_nothing_and_register_again(extension):
 
 
 def test_preferences_hold_the_panel_defaults(extension):
+    settings_ui = extension_module("ui.settings")
     prefs = bpy.context.preferences.addons[MODULE].preferences
     artist = bpy.data.scenes.new("Artist scene")
     artist.basis_lighting_settings.bands = 9  # set by the artist: kept
     untouched = bpy.data.scenes.new("Untouched scene")
-    assert untouched.basis_lighting_settings.bands == 3 and untouched.basis_lighting_settings.method == "SH"
+    value = lambda scene, name: settings_ui.value(scene.basis_lighting_settings, name)
+    assert (value(untouched, "bands"), value(untouched, "method")) == (3, "SH")
     try:
         prefs.bands, prefs.method, prefs.tolerance = 7, "AUTO", 0.02
         fresh = bpy.data.scenes.new("Fresh scene")
-        for scene in (untouched, fresh):  # never set: the new defaults
-            s = scene.basis_lighting_settings
-            assert (s.bands, s.method, round(s.tolerance, 6)) == (7, "AUTO", 0.02)
-        assert artist.basis_lighting_settings.bands == 9
+        for scene in (untouched, fresh):  # never set: the new defaults, with nothing re-registered
+            got = value(scene, "bands"), value(scene, "method"), round(value(scene, "tolerance"), 6)
+            assert got == (7, "AUTO", 0.02)
+        assert value(artist, "bands") == 9
+        # The button beside a setting: own value (starting from the preference), or follow again.
+        with bpy.context.temp_override(scene=untouched):
+            assert bpy.ops.basis_lighting.scene_setting(name="bands", follow=False) == {"FINISHED"}
+            untouched.basis_lighting_settings.bands = 5
+            prefs.bands = 11
+            assert value(untouched, "bands") == 5
+            assert bpy.ops.basis_lighting.scene_setting(name="bands", follow=True) == {"FINISHED"}
+            assert value(untouched, "bands") == 11
         # The operator's own defaults stay as documented for scripts.
         assert bpy.ops.basis_lighting.project_world.get_rna_type().properties["bands"].default == 3
     finally:

@@ -15,6 +15,10 @@ from tests.data import read_exr
 
 # An edited coefficient's change against the model: EEVEE's half-float normals and shading, 0.2 % of the peak.
 EDIT_STEP = 2e-3
+# EEVEE's emission equals the shader's value to 0.03 % (DESIGN.md): the median pixel stays under 0.05 %.
+EEVEE_MEDIAN = 5e-4
+# A green-only edit leaves red and blue: their change is render noise, under 0.1 % of the peak.
+EEVEE_OTHER_CHANNELS = 1e-3
 # The median of Cycles over numpy: noise averages out, so a bias (axes, rotation, scale) shows above 0.5 %.
 CYCLES_BIAS = 0.005
 
@@ -39,7 +43,7 @@ def check_render(passes, mask, c):
     budget = fp16_normal_budget(lambda v: irradiance.evaluate(c, v) / math.pi, n)
     excess = diff - 1e-3 * np.abs(predicted) - budget
     assert (excess <= 0).all()
-    assert np.median(diff / predicted) < 5e-4
+    assert np.median(diff / predicted) < EEVEE_MEDIAN
 
 
 def test_eevee_preview_matches_numpy(eevee_preview):
@@ -63,7 +67,7 @@ def test_editing_a_coefficient_changes_the_next_render(eevee_preview):
     change = after["Combined"][mask & mask2] - before["Combined"][mask & mask2]
     expected = (2 * math.pi / 3) * delta * 0.488603 * n[:, 2] / math.pi
     np.testing.assert_allclose(change[:, 1], expected, atol=EDIT_STEP * before["Combined"][mask].max())
-    assert np.abs(change[:, [0, 2]]).max() < 1e-3 * before["Combined"][mask].max()
+    assert np.abs(change[:, [0, 2]]).max() < EEVEE_OTHER_CHANNELS * before["Combined"][mask].max()
 
 
 def test_cycles_white_diffuse_sphere_agrees_with_9_bands(extension, hdris, tmp_path):

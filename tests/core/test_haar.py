@@ -47,7 +47,7 @@ def test_against_pywt_free_two_by_two_formula():
 
 def test_texel_solid_angles_sum_to_4pi_and_directions_land_in_their_texels():
     for n in (1, 16, 64, 256):
-        assert abs(6 * cubemap.solid_angles(n).sum() - 4 * math.pi) < 1e-12
+        assert abs(6 * cubemap.solid_angles(n).sum() - 4 * math.pi) < FLOAT64
     n = 16
     face, row, col = cubemap.texel_of(cubemap.directions(n), n)
     grid = np.indices((6, n, n))
@@ -99,7 +99,7 @@ def test_other_layouts_resample_smoothly_at_any_size(layout, shape):
     error = np.abs(cube / smooth(cubemap.directions(64)) - 1.0)
     assert np.median(error) < 0.005 and np.percentile(error, 99) < 0.03
     energy = (img * weights[..., None]).sum()
-    assert abs((cube * cubemap.solid_angles(64)[None, ..., None]).sum() - energy) < 1e-12 * energy
+    assert abs((cube * cubemap.solid_angles(64)[None, ..., None]).sum() - energy) < FLOAT64 * energy
 
 
 def test_all_terms_reproduce_brute_force_irradiance(forest):

@@ -17,6 +17,8 @@ FLOAT32_ROW_SUMS = 1e-6
 FLOAT32_16K = 1e-5
 # rotate() integrates by a quadrature in float64: 1e-10 of the coefficients' sum even at 17 bands.
 ROTATION_ROUNDING = 1e-10
+# float64 pixels against a 24-point rule per pixel: only the rule's own error (~1e-10) remains.
+FLOAT64_PIXELS = 1e-9
 
 
 def relative(a, ref):
@@ -75,7 +77,7 @@ def test_fast_path_equals_pixel_integrals(bands):
     # so what remains is the float32 rounding of the row sums.
     img = np.random.default_rng(1).random((40, 80, 4)).astype(np.float32) ** 4 * 50
     reference = pixel_integral_reference(img, bands, q=6)
-    assert relative(projection.project_equirect(img, bands), reference) < 1e-6
+    assert relative(projection.project_equirect(img, bands), reference) < FLOAT32_ROW_SUMS
 
 
 def test_odd_width_small_and_half_float_inputs():
@@ -83,9 +85,9 @@ def test_odd_width_small_and_half_float_inputs():
         img = np.random.default_rng(2).random(shape + (3,))
         # 24 points per pixel: a 1x2 image's pixels span 9 oscillations of the top band.
         reference = pixel_integral_reference(img, 9, q=24)
-        assert relative(projection.project_equirect(img, 9), reference) < 1e-9, shape
+        assert relative(projection.project_equirect(img, 9), reference) < FLOAT64_PIXELS, shape
     half = np.random.default_rng(3).random((16, 32, 3)).astype(np.float16)
-    assert relative(projection.project_equirect(half, 9), pixel_integral_reference(half, 9)) < 1e-6
+    assert relative(projection.project_equirect(half, 9), pixel_integral_reference(half, 9)) < FLOAT32_ROW_SUMS
 
 
 def test_bundled_hdris_match_brute_force(hdris):
@@ -94,7 +96,7 @@ def test_bundled_hdris_match_brute_force(hdris):
         img = read_exr(path)
         # q = 2 is exact to ~1e-12 at 3 bands on 512-row images (4th-order rule, tiny rows).
         reference = pixel_integral_reference(img, 3, q=2)
-        assert relative(projection.project_equirect(img, 3), reference) < 1e-6, name
+        assert relative(projection.project_equirect(img, 3), reference) < FLOAT32_ROW_SUMS, name
 
 
 @pytest.mark.parametrize("bands", [3, 9, 17])
@@ -102,7 +104,7 @@ def test_float32_4k_matches_float64(forest, bands):
     # google/spherical-harmonics drifts 5 % here by accumulating in float32 (DESIGN.md).
     img = np.repeat(np.repeat(forest, 4, axis=0), 4, axis=1)  # 4096 x 2048
     reference = projection.project_equirect(img.astype(np.float64), bands)
-    assert relative(projection.project_equirect(img, bands), reference) < 1e-6
+    assert relative(projection.project_equirect(img, bands), reference) < FLOAT32_ROW_SUMS
 
 
 def test_16k_image_bounded_memory():

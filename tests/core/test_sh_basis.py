@@ -36,7 +36,7 @@ def test_orthonormal(bands):
     if bands > 17:  # a full 4096^2 Gram matrix costs 140 GFLOP; 400 rows incl. the top band do
         rows = np.union1d(np.random.default_rng(0).choice(rows, 400, replace=False), rows[-2 * bands + 1 :])
     gram = (y[:, rows] * w[:, None]).T @ y
-    assert np.abs(gram - np.eye(bands * bands)[rows]).max() < 1e-9
+    assert np.abs(gram - np.eye(bands * bands)[rows]).max() < RECURRENCE_128
 
 
 def test_matches_closed_forms_of_documented_convention():

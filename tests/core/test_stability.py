@@ -10,6 +10,12 @@ from basis_lighting.addon.core.model import fit, metrics
 from tests.samples import random_directions, sun_world
 
 
+# 12 decades of radiance in float32 rows, summed in float64 across rows: 1e-6 relative.
+HDR_FLOAT32_ROWS = 1e-6
+# A whole-pixel shift rotates exactly; float64 rows leave 1e-10 relative from the rotation's quadrature.
+SHIFT_ROUNDING = 1e-10
+
+
 def test_sh_ringing_with_a_sun_and_the_auto_window_cost():
     img = sun_world(height=256, radius_deg=1.0)
     dense = random_directions(50000, seed=3)  # for the minima
@@ -73,7 +79,7 @@ def test_hdr_extremes_keep_float32_precision():
     img = (10.0 ** rng.uniform(-6, 6, size=(512, 1024, 3))).astype(np.float32)
     for bands in (3, 9):
         ref = projection.project_equirect(img.astype(np.float64), bands)
-        assert np.linalg.norm(projection.project_equirect(img, bands) - ref) < 1e-6 * np.linalg.norm(ref)
+        assert np.linalg.norm(projection.project_equirect(img, bands) - ref) < HDR_FLOAT32_ROWS * np.linalg.norm(ref)
 
 
 def test_black_world():
@@ -95,7 +101,7 @@ def test_sh_rotation_equals_reprojecting_the_rotated_image(forest):
     for bands in (3, 9):
         rotated = rotation.rotate(projection.project_equirect(img, bands), m)
         reprojected = projection.project_equirect(np.roll(img, shift, axis=1), bands)
-        assert np.linalg.norm(rotated - reprojected) < 1e-10 * np.linalg.norm(reprojected)
+        assert np.linalg.norm(rotated - reprojected) < SHIFT_ROUNDING * np.linalg.norm(reprojected)
 
 
 def test_sh_error_stays_flat_as_the_world_turns(forest):
