@@ -27,8 +27,8 @@ wheels/.fetched: requirements/wheels.txt | $(VENV)/.installed
 test: $(VENV)/.installed wheels/.fetched  ## the whole suite on one Blender line (BLENDER=5.3 by default)
 	$(PY) -m pytest -q tests
 
-test-core: $(VENV)/.installed  ## the bpy-free core alone (tests/core): no Blender imported, no zip built
-	$(PY) -m pytest -q tests/core
+test-core: $(VENV)/.installed  ## the core's tests alone, with `import bpy` blocked: they must not need Blender
+	$(PY) -c "import sys; sys.modules['bpy'] = sys.modules['bmesh'] = None; import pytest; sys.exit(pytest.main(['-q', 'tests/core']))"
 
 test-all:  ## the whole suite on every tested line, each in its own venv; all run, then any failure fails
 	@failed=""; for line in $(LINES); do echo "=== Blender $$line"; \

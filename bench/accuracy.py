@@ -8,7 +8,9 @@ import sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
-import tests  # noqa: E402,F401  (makes the repository importable as basis_lighting)
+from tests.data import extension_package  # noqa: E402
+
+extension_package()  # the repository as the package basis_lighting
 
 from basis_lighting.addon.core.model import fit  # noqa: E402
 from tests.data import bundled_hdris, read_exr  # noqa: E402

@@ -16,7 +16,9 @@ os.environ.setdefault("HOME", tempfile.mkdtemp(prefix="basis-lighting-bench-"))
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 sys.path.insert(0, ROOT)
-import tests  # noqa: E402,F401  (makes the repository importable as basis_lighting)
+from tests.data import extension_package  # noqa: E402
+
+extension_package()  # the repository as the package basis_lighting
 
 import bpy  # noqa: E402
 import numpy as np  # noqa: E402

@@ -1,13 +1,22 @@
+"""The suite's set-up: a fresh HOME for bpy, and the repository importable as `basis_lighting`.
+
+tests/ has no __init__.py on purpose: pytest would otherwise walk up to the repository's own
+__init__.py (the extension's Blender entry point, which imports bpy) and import it as a package."""
 import os
+import sys
 import tempfile
 
 import pytest
 
-from tests.data import bundled_hdris, read_exr
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)  # `tests` is then a namespace package: tests.data, tests.blender.scene, ...
+
+from tests.data import bundled_hdris, extension_package, read_exr  # noqa: E402
 
 # bpy reads its user folders (extensions, config) from HOME when first imported: use a fresh one
 # so tests install the extension as a user would, without touching the real user's Blender.
 os.environ["HOME"] = tempfile.mkdtemp(prefix="basis-lighting-home-")
+extension_package()
 
 
 @pytest.fixture(scope="session")

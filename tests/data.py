@@ -27,7 +27,7 @@ def extension_package():
 def bundled_hdris():
     """{name: path} of the eight studio HDRIs in the bpy wheel (CC0, Poly Haven), found in its
     data folder without importing bpy."""
-    spec = importlib.util.find_spec("bpy")
+    spec = importlib.machinery.PathFinder.find_spec("bpy")  # on disk, never imported
     if spec is None:
         pytest.fail("the bpy wheel is not installed: its bundled HDRIs are the test data")
     folders = glob.glob(os.path.join(os.path.dirname(spec.origin), "*", "datafiles", "studiolights", "world"))

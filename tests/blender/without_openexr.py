@@ -4,7 +4,10 @@ import sys
 
 import bpy
 
-from tests.blender.scene import disable_extension, environment_world, load_bundled
+from tests.data import extension_package
+
+extension_package()
+from tests.blender.scene import disable_extension, environment_world, load_bundled  # noqa: E402
 
 zip_path, base = sys.argv[1:]
 try:

@@ -21,7 +21,8 @@ def core_modules():
 def test_every_core_module_imports_without_bpy():
     # A fresh interpreter where `import bpy` (and so the Blender layer) raises ImportError.
     names = [name for _, name in core_modules()]
-    script = ("import sys; sys.modules['bpy'] = sys.modules['bmesh'] = None; from tests import data; "
+    script = ("import sys; sys.modules['bpy'] = sys.modules['bmesh'] = None; "
+              "from tests.data import extension_package; extension_package(); "
               f"import importlib; [importlib.import_module(n) for n in {names!r}]; "
               "assert not any(m.startswith('basis_lighting.addon.blender') for m in sys.modules)")
     result = subprocess.run([sys.executable, "-c", script], cwd=ROOT, capture_output=True, text=True, timeout=120)

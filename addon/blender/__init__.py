@@ -1,0 +1,11 @@
+"""The thin bpy layer: it imports the core, never the reverse.
+
+    world       the world's lighting read from its node tree (Environment Texture, Mapping, strength)
+    properties  the stored group read and written whole on the World
+    settings    the core's projection settings as bpy properties
+    nodes/      the node groups and preview materials that rebuild the lighting in EEVEE
+    pictures    the model's maps as Blender images
+    live        handlers that keep derived data in step with the stored coefficients
+    stage, batch  the preview stage and headless conversion
+    versions    what differs between the Blender lines
+"""
