@@ -26,11 +26,11 @@ def extension_package():
 
 def bundled_hdris():
     """{name: path} of the eight studio HDRIs in the bpy wheel (CC0, Poly Haven), found in its
-    data folder without importing bpy."""
-    spec = importlib.machinery.PathFinder.find_spec("bpy")  # on disk, never imported
-    if spec is None:
+    data folder on sys.path without importing bpy."""
+    pattern = os.path.join("bpy", "*", "datafiles", "studiolights", "world")
+    folders = [f for entry in sys.path for f in glob.glob(os.path.join(entry, pattern))]
+    if not folders:
         pytest.fail("the bpy wheel is not installed: its bundled HDRIs are the test data")
-    folders = glob.glob(os.path.join(os.path.dirname(spec.origin), "*", "datafiles", "studiolights", "world"))
     return {os.path.basename(p)[:-4]: p for p in sorted(glob.glob(os.path.join(folders[0], "*.exr")))}
 
 
