@@ -10,16 +10,10 @@ from ..addon.core.record.storage import TABLE_KEY
 
 def status_lines(world):
     """Lines describing the world's source and its stored model."""
-    colour = world_io.plain_colour(world)
-    if colour is not None:
-        lines = ["Source: the World colour (%.3g, %.3g, %.3g), nodes off" % colour]
-    else:
-        try:
-            env, background = world_io.find_environment(world)
-        except world_io.WorldError as err:
-            return [str(err)]
-        lines = [f"Source: {env.image.name} ({env.projection.replace('_', ' ').title()}, "
-                 f"strength {background.inputs['Strength'].default_value:g})"]
+    try:
+        lines = [f"Source: {world_io.source(world)}"]
+    except world_io.WorldError as err:
+        return [str(err)]
     group = properties.read(world)
     try:
         storage.validate(group)

@@ -82,33 +82,41 @@ def _operator_kwargs(opts):
     return params
 
 
-def _environment_worlds():
-    """(world, its Environment Texture node) for every world that has one."""
+def _readable_worlds():
+    """Every world whose lighting can be read: a plain colour or an Environment Texture."""
     found = []
     for world in bpy.data.worlds:
         try:
-            found.append((world, world_io.find_environment(world)[0]))
+            world_io.source(world)
+            found.append(world)
         except world_io.WorldError:
             pass
     return found
 
 
+def _source_record(world):
+    """Where a world's lighting came from, for the batch's JSON."""
+    if world_io.constant_colour(world) is not None:
+        return {"image": None, "colour": list(world_io.constant_colour(world))}
+    env = world_io.find_environment(world)[0]
+    return {"image": env.image.name, "image_size": list(env.image.size), "layout": env.projection}
+
+
 def convert_blend(path, opts):
-    """Projects every world with an environment texture and saves the .blend back atomically."""
+    """Projects every world whose lighting can be read and saves the .blend back atomically."""
     t0 = time.perf_counter()
     source_hash = files.sha256(path)
     bpy.ops.wm.open_mainfile(filepath=os.path.abspath(path), load_ui=False)
     scene = bpy.context.scene
-    worlds, original = _environment_worlds(), scene.world
+    worlds, original = _readable_worlds(), scene.world
     if not worlds:
-        raise ValueError("no world with an Environment Texture -> Background -> World Output")
+        raise ValueError("no world lit by a plain colour or an Environment Texture (Background -> World Output)")
     records = []
     try:
-        for world, env in worlds:
+        for world in worlds:
             scene.world = world
             bpy.ops.basis_lighting.project_world(**_operator_kwargs(opts))
-            records.append(dict(world[storage.KEY].to_dict(), world=world.name, image=env.image.name,
-                                image_size=list(env.image.size), layout=env.projection))
+            records.append(dict(world[storage.KEY].to_dict(), world=world.name, **_source_record(world)))
     finally:
         scene.world = original
     files.remove_stale(os.path.dirname(os.path.abspath(path)))  # what a killed run left

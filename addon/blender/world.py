@@ -1,10 +1,11 @@
-"""Reads the world's lighting from Blender: Environment Texture -> Background -> World Output.
+"""Reads the world's lighting from Blender: a Background (or Emission) of a plain colour or of an
+Environment Texture, feeding the World Output.
 
 Follows links through reroutes, honours the Mapping node's rotation (as a matrix, so the
 coefficients can be rotated instead of the image resampled) and the Background strength, and
 reads pixels as linear float from Blender's own image buffer (packed, generated and file images
-alike, with Blender's colour management). Before 5.0 a World may have nodes off: its plain colour
-is then a constant world.
+alike, with Blender's colour management). A plain colour, or before 5.0 a World with nodes off,
+is a constant world.
 """
 from dataclasses import dataclass, field
 import os
@@ -52,8 +53,12 @@ def _output_node(tree):
     return (active or outputs or [None])[0]
 
 
-def find_environment(world):
-    """(environment texture node, background node) or a WorldError naming what is missing."""
+SHADERS = {"BACKGROUND": "Background", "EMISSION": "Emission"}  # what a world's Surface can light with
+
+
+def surface_shader(world):
+    """The Background or Emission node on the World Output's Surface, or a WorldError naming
+    what is there instead."""
     if world is None:
         raise WorldError("The scene has no World")
     if not versions.uses_nodes(world):
@@ -62,18 +67,58 @@ def find_environment(world):
     out = _output_node(tree) if tree else None
     if out is None:
         raise WorldError(f"World '{world.name}' has no World Output node")
-    background = _upstream(out.inputs["Surface"])
-    if background is None or background.type != "BACKGROUND":
-        what = "nothing" if background is None else f"a '{background.name}' node"
-        raise WorldError(f"World '{world.name}': the World Output's Surface is fed by {what}; "
-                         "Basis Lighting needs Environment Texture -> Background -> World Output")
-    env = _upstream(background.inputs["Color"])
+    shader = _upstream(out.inputs["Surface"])
+    if shader is None or shader.type not in SHADERS:
+        what = "nothing" if shader is None else f"a '{shader.name}' node"
+        raise WorldError(f"World '{world.name}': the World Output's Surface is fed by {what}; Basis Lighting "
+                         "needs a Background (or Emission) of a colour or an Environment Texture")
+    return shader
+
+
+def constant_colour(world):
+    """The (r, g, b) of a world lit by one colour, before strength: nodes off (before 5.0), or a
+    Background or Emission whose Color is unlinked. None when anything else lights it."""
+    if world is not None and not versions.uses_nodes(world):
+        return tuple(world.color)
+    try:
+        shader = surface_shader(world)
+    except WorldError:
+        return None
+    return tuple(shader.inputs["Color"].default_value)[:3] if _upstream(shader.inputs["Color"]) is None else None
+
+
+def find_environment(world):
+    """(environment texture node, its Background or Emission node) or a WorldError naming what is missing."""
+    shader = surface_shader(world)
+    env = _upstream(shader.inputs["Color"])
     if env is None or env.type != "TEX_ENVIRONMENT":
         what = "a plain colour" if env is None else f"a '{env.name}' node"
-        raise WorldError(f"World '{world.name}': the Background's Color is {what}, not an Environment Texture")
+        raise WorldError(f"World '{world.name}': the {SHADERS[shader.type]}'s Color is {what}, "
+                         "not an Environment Texture")
     if env.image is None:
         raise WorldError(f"World '{world.name}': the Environment Texture '{env.name}' has no image")
-    return env, background
+    return env, shader
+
+
+def source(world):
+    """What lights the world, in words for the panel; a WorldError when it cannot be read."""
+    colour = constant_colour(world)
+    if colour is not None and not versions.uses_nodes(world):
+        return "the World colour (%.3g, %.3g, %.3g), nodes off" % colour
+    if colour is not None:
+        shader = surface_shader(world)
+        return (f"the {SHADERS[shader.type]} colour (%.3g, %.3g, %.3g), strength {_strength(world, shader):g}"
+                % colour)
+    env, shader = find_environment(world)
+    return f"{env.image.name} ({env.projection.replace('_', ' ').title()}, strength {_strength(world, shader):g})"
+
+
+def _strength(world, shader):
+    socket = shader.inputs["Strength"]
+    if socket.is_linked:
+        raise WorldError(f"World '{world.name}': the {SHADERS[shader.type]} Strength is linked; "
+                         "only a value can be read")
+    return float(socket.default_value)
 
 
 def mapping_node(env):
@@ -131,25 +176,18 @@ def _image_pixels(image, notes):
     return rgb
 
 
-def plain_colour(world):
-    """The colour lighting a world with nodes off (before 5.0), or None when nodes light it."""
-    return None if world is None or versions.uses_nodes(world) else tuple(world.color)
-
-
 def read_world(world):
     """The world's environment lighting as a WorldLight, or a WorldError."""
-    colour = plain_colour(world)
-    if colour is not None:  # a constant world: a 2x1 lat-long of it is exact
-        return WorldLight(np.full((1, 2, 3), colour, np.float32), "EQUIRECTANGULAR", 1.0, np.eye(3),
+    colour = constant_colour(world)
+    if colour is not None:  # a constant world: a 2x1 lat-long of it is exact, with no render
+        strength = 1.0 if not versions.uses_nodes(world) else _strength(world, surface_shader(world))
+        return WorldLight(np.full((1, 2, 3), colour, np.float32), "EQUIRECTANGULAR", strength, np.eye(3),
                           f"World colour ({world.name})")
-    env, background = find_environment(world)
-    strength_socket = background.inputs["Strength"]
-    if strength_socket.is_linked:
-        raise WorldError(f"World '{world.name}': the Background Strength is linked; only a value can be read")
+    env, shader = find_environment(world)
+    strength = _strength(world, shader)
     notes = []
     mapping = mapping_node(env)
     matrix = _mapping_matrix(mapping, notes)
     pixels = _image_pixels(env.image, notes)
     euler = tuple(mapping.inputs["Rotation"].default_value) if mapping else (0.0, 0.0, 0.0)
-    return WorldLight(pixels, env.projection, float(strength_socket.default_value), matrix,
-                      env.image.name, euler, notes)
+    return WorldLight(pixels, env.projection, strength, matrix, env.image.name, euler, notes)

@@ -15,13 +15,13 @@ from basis_lighting.addon.core.basis import projection
 from basis_lighting.addon.core.image import pixels
 from tests.blender.scene import environment_world, load_bundled, with_nodes
 from tests.data import ROOT, read_exr
-from tests.tolerances import SAME_SH
+from tests.tolerances import FLOAT32_VALUE, SAME_SH
 
 CONVERT = os.path.join(ROOT, "convert.py")
 
 
 def two_world_blend(path):
-    """A .blend holding a scene, two worlds with environment textures and one plain world;
+    """A .blend holding a scene, two worlds with environment textures and one of a plain colour;
     returns the names the session gave them (Blender adds .001 when a name is taken)."""
     forest = environment_world(load_bundled("forest"), name="Forest")
     sunset = environment_world(load_bundled("sunset"), name="Sunset", strength=2.0)
@@ -52,15 +52,22 @@ def test_two_world_blend_is_converted_and_reopens_with_both(extension, hdris, tm
     result = subprocess.run([sys.executable, CONVERT, "--backup", "--out", str(tmp_path), path],
                             capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr
-    assert "2 world(s) stored and saved" in result.stdout
+    assert "3 world(s) stored and saved" in result.stdout
     assert sha(path + "1") == original  # the backup is the untouched original
     record = json.loads((tmp_path / "two.json").read_text())
-    assert [w["world"] for w in record["worlds"]] == [forest, sunset] and record["output_sha256"] == sha(path)
-    assert [(w["image"], w["image_size"], w["layout"]) for w in record["worlds"]] == [
+    assert sorted(w["world"] for w in record["worlds"]) == sorted([forest, sunset, plain])
+    assert record["output_sha256"] == sha(path)
+    sources = {w["world"]: w for w in record["worlds"]}
+    assert [(sources[w]["image"], sources[w]["image_size"], sources[w]["layout"]) for w in (forest, sunset)] == [
         ("forest.exr", [1024, 512], "EQUIRECTANGULAR"), ("sunset.exr", [1024, 512], "EQUIRECTANGULAR")]
+    assert sources[plain]["image"] is None and len(sources[plain]["colour"]) == 3
     bpy.ops.wm.open_mainfile(filepath=path)
     assert bpy.data.scenes[scene].world.name == forest  # the scene keeps its own world
-    assert "basis_lighting" not in bpy.data.worlds[plain]
+    # The plain world (Blender's default grey) is a constant world: L sqrt(4 pi) in Y_00 alone.
+    colour = np.array(bpy.data.worlds[plain].node_tree.nodes["Background"].inputs["Color"].default_value[:3])
+    stored = np.reshape(bpy.data.worlds[plain]["basis_lighting"]["sh"], (9, 3))
+    np.testing.assert_allclose(stored[0], np.sqrt(4 * np.pi) * colour, rtol=FLOAT32_VALUE)
+    np.testing.assert_allclose(stored[1:], 0, atol=FLOAT32_VALUE)
     for name, world, strength in (("forest", forest, 1.0), ("sunset", sunset, 2.0)):
         stored = np.reshape(bpy.data.worlds[world]["basis_lighting"]["sh"], (9, 3))
         # The operator reads Blender's buffer, the test OpenImageIO: same float pixels; the

@@ -137,5 +137,5 @@ def test_panel_lines_for_each_method(extension):
     assert float(lines[2].split(":")[1].split("%")[0]) <= 2.0  # the tolerance it met
     no_env = with_nodes(bpy.data.worlds.new("No texture"))
     no_env.node_tree.nodes["Background"].inputs["Color"].default_value = (0.2, 0.3, 0.4, 1)
-    assert status.status_lines(no_env) == [
-        "World 'No texture': the Background's Color is a plain colour, not an Environment Texture"]
+    assert status.status_lines(no_env) == ["Source: the Background colour (0.2, 0.3, 0.4), strength 1",
+                                           "Not projected yet"]

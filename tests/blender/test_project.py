@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from basis_lighting.addon.core.basis import projection, rotation
-from basis_lighting.addon.core.image import pixels
+from basis_lighting.addon.core.image import pixels, sphere
+from basis_lighting.addon.core.record import maps
 from tests.blender.scene import (coefficients, environment_world, extension_module, load_bundled, model_group,
                                  preview_material, with_nodes, write_image)
 from tests.data import read_exr
@@ -103,6 +104,11 @@ def test_mirror_ball(extension, hdris):
     np.testing.assert_allclose(coefficients(world), expected, atol=MIRROR_BALL_RESAMPLING * expected[0].max())
 
 
+# Energy-exact resampling into a 6x16x16 cube: the irradiance of all its terms is within 0.1 % of
+# a constant world's (measured 0.05 %).
+CUBE_RESAMPLING = 1e-3
+
+
 def stored_or_none(world):
     return world["basis_lighting"].to_dict() if "basis_lighting" in world else None
 
@@ -127,16 +133,47 @@ def test_no_world(extension):
         project()
 
 
-def test_no_environment_texture(projected_world):
+def test_worlds_that_cannot_be_read_keep_their_coefficients(projected_world):
     tree = projected_world.node_tree
-    for link in list(tree.links):
-        if link.to_node.type == "BACKGROUND" or link.to_node.type == "REROUTE":
-            tree.links.remove(link)
-    fails_and_keeps(projected_world, "Background's Color is a plain colour, not an Environment Texture")
-    tree.nodes.remove(tree.nodes["Background"])
+    background = tree.nodes["Background"]
     sky = tree.nodes.new("ShaderNodeTexSky")
+    tree.links.new(sky.outputs[0], background.inputs["Color"])
+    fails_and_keeps(projected_world, "the Background's Color is a 'Sky Texture' node, not an Environment Texture")
+    tree.nodes.remove(background)
     tree.links.new(sky.outputs[0], tree.nodes["World Output"].inputs["Surface"])
     fails_and_keeps(projected_world, "Surface is fed by a 'Sky Texture' node")
+
+
+@pytest.mark.parametrize("kind, colour, strength", [("BACKGROUND", None, 1.0), ("BACKGROUND", (0.2, 0.3, 0.4), 2.5),
+                                                    ("EMISSION", (1.0, 0.5, 0.25), 3.0)],
+                         ids=["default world", "background colour", "emission"])
+def test_plain_colour_world_is_a_constant_world(extension, kind, colour, strength):
+    # Blender's default world is a Background of a plain grey: a constant radiance L = colour *
+    # strength, which projects onto Y_00 alone as L sqrt(4 pi), with no image and no render.
+    world = with_nodes(bpy.data.worlds.new("Plain"))
+    tree = world.node_tree
+    shader = tree.nodes["Background"]
+    if kind == "EMISSION":
+        tree.nodes.remove(shader)
+        shader = tree.nodes.new("ShaderNodeEmission")
+        tree.links.new(shader.outputs[0], tree.nodes["World Output"].inputs["Surface"])
+    if colour is not None:
+        shader.inputs["Color"].default_value = colour + (1.0,)
+    shader.inputs["Strength"].default_value = strength
+    bpy.context.scene.world = world
+    colour = tuple(shader.inputs["Color"].default_value)[:3]
+    label = "Emission" if kind == "EMISSION" else "Background"
+    assert extension_module("ui.status").status_lines(world) == [
+        f"Source: the {label} colour (%.3g, %.3g, %.3g), strength {strength:g}" % colour, "Not projected yet"]
+    assert project(bands=3) == {"FINISHED"}
+    c = coefficients(world)
+    np.testing.assert_allclose(c[0], np.sqrt(4 * math.pi) * strength * np.array(colour), rtol=FLOAT32_VALUE)
+    np.testing.assert_allclose(c[1:], 0, atol=FLOAT32_VALUE)
+    assert world["basis_lighting"]["error_rel_rms"] < 1e-3  # the estimate knows it is exact (6e-5 measured)
+    # Haar with every term kept is the resampled cube: its irradiance is the analytic pi L.
+    assert project(method="HAAR", terms=6 * 16 * 16, face_size="16") == {"FINISHED"}
+    e = maps.irradiance_at(world["basis_lighting"].to_dict(), sphere.fibonacci(256))
+    np.testing.assert_allclose(e, np.tile(math.pi * strength * np.array(colour), (256, 1)), rtol=CUBE_RESAMPLING)
 
 
 def test_missing_image_file(projected_world, tmp_path):
@@ -249,8 +286,10 @@ def test_panel_status_lines(extension):
     group = world["basis_lighting"]
     assert lines[2] == (f"Irradiance error: {100 * group['error_rel_rms']:.2f} % RMS, "
                         f"max {100 * group['error_max_rel']:.1f} %")
-    plain = with_nodes(bpy.data.worlds.new("Plain colour"))
-    assert "not an Environment Texture" in status.status_lines(plain)[0]
+    textured = with_nodes(bpy.data.worlds.new("Sky"))
+    textured.node_tree.links.new(textured.node_tree.nodes.new("ShaderNodeTexSky").outputs[0],
+                                 textured.node_tree.nodes["Background"].inputs["Color"])
+    assert "not an Environment Texture" in status.status_lines(textured)[0]
 
 
 def test_node_group_has_only_what_the_model_needs(extension):

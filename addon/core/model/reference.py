@@ -10,10 +10,11 @@ from ..image import layouts, sphere
 from ..image.pixels import LUMINANCE
 from . import metrics
 
-__all__ = ["ESTIMATE_PIXELS", "ESTIMATE_NORMALS", "coarsen", "coarse", "reference", "estimate_errors"]
+__all__ = ["ESTIMATE_PIXELS", "ESTIMATE_NORMALS", "MIN_ROWS", "coarsen", "coarse", "reference", "estimate_errors"]
 
 ESTIMATE_PIXELS = 1 << 14  # the image is coarsened to about this many pixels for the estimate
 ESTIMATE_NORMALS = 512
+MIN_ROWS = 64  # at least this many rows are integrated: a constant world then estimates to 6e-5 RMS
 
 
 # Added to each pixel's luminance when weighting directions, so a black block still gets its
@@ -41,8 +42,14 @@ def coarsen(directions, values, weights, factor):
 
 
 def coarse(rgb, layout, budget=ESTIMATE_PIXELS, progress=None):
-    """(directions, radiance, solid angles) of the image merged into about `budget` pixels."""
+    """(directions, radiance, solid angles) of the image merged into about `budget` pixels. A
+    lat-long of fewer than MIN_ROWS rows is split into smaller pixels of the same radiance first:
+    a plain-colour world is a 2x1 image, and two pixel-centre samples cannot integrate it."""
     height, width = rgb.shape[:2]
+    if layout == "EQUIRECTANGULAR" and height < MIN_ROWS:
+        k = -(-MIN_ROWS // height)
+        rgb = np.repeat(np.repeat(rgb, k, axis=0), k, axis=1)
+        height, width = rgb.shape[:2]
     factor = math.ceil(math.sqrt(height * width / budget))
     if layout != "EQUIRECTANGULAR":
         dirs, weights = layouts.grid(layout, height, width)
