@@ -45,7 +45,7 @@ def preview_lines(scene):
         shown = {s.material: nodes.preview.world_of(s.material) for s in obj.material_slots}
         others = {mat for mat, world in shown.items() if world not in (None, scene.world)}
         for mat in sorted(others, key=lambda m: m.name):
-            world = nodes.preview.world_of(mat)
+            world = shown[mat]
             try:
                 storage.validate(properties.read(world))
                 why = f"not this scene's world '{getattr(scene.world, 'name', 'none')}'"

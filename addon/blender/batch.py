@@ -96,8 +96,9 @@ def _readable_worlds():
 
 def _source_record(world):
     """Where a world's lighting came from, for the batch's JSON."""
-    if world_io.constant_colour(world) is not None:
-        return {"image": None, "colour": list(world_io.constant_colour(world))}
+    colour = world_io.constant_colour(world)
+    if colour is not None:
+        return {"image": None, "colour": list(colour)}
     env = world_io.find_environment(world)[0]
     return {"image": env.image.name, "image_size": list(env.image.size), "layout": env.projection}
 

@@ -4,10 +4,10 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty
 
 from ..core.model.settings import SETTINGS
 
-__all__ = ["rna_property", "enum_items", "to_core"]
+__all__ = ["rna_property", "to_core"]
 
 
-def enum_items(s):
+def _enum_items(s):
     """EnumProperty items of a choice: identifiers are strings, so numbers become their text."""
     return [(str(value), label, description) for value, label, description in s.items]
 
@@ -17,7 +17,7 @@ def rna_property(name, **extra):
     s = SETTINGS[name]
     kw = {"name": s.label, "description": s.description, **extra}
     if s.items:
-        return EnumProperty(items=enum_items(s), default=str(s.default), **kw)
+        return EnumProperty(items=_enum_items(s), default=str(s.default), **kw)
     if isinstance(s.default, bool):
         return BoolProperty(default=s.default, **kw)
     make = IntProperty if isinstance(s.default, int) else FloatProperty

@@ -48,7 +48,6 @@ def test_mapping_rotation_and_strength(extension, hdris):
     assert project(bands=5) == {"FINISHED"}
     # Independent route: a pixel at image direction w lights world direction M^T w.
     img, _ = pixels.sanitize(read_exr(hdris["forest"]))
-    from basis_lighting.addon.core.image import sphere
     dirs, weights = sphere.equirect_grid(*img.shape[:2])
     m = rotation.euler_xyz(angles)
     direct = 2.5 * projection.project_samples(dirs.reshape(-1, 3) @ m, img, weights, 5)

@@ -9,7 +9,6 @@ Every layout maps into Blender's world axes (Z up):
                 theta = pi r), placed like the mirror ball: probe (x, y, z) = world (x, -z, y).
     hcross      4x3 cube-map cross, vcross 3x4: faces as in cubemap.py's table.
 """
-import numpy as np
 
 from . import cubemap, sphere
 
