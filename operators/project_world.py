@@ -12,7 +12,7 @@ from .common import ERRORS, world_poll
 
 
 class BASISLIGHT_OT_project_world(bpy.types.Operator):
-    """Project the world's HDRI onto a basis and store the coefficients on the World"""
+    """Project the world's lighting onto a basis and store the coefficients on the World"""
 
     bl_idname = "basis_lighting.project_world"
     bl_label = "Project World Lighting"
@@ -52,6 +52,8 @@ class BASISLIGHT_OT_project_world(bpy.types.Operator):
         tree, rebuilt = nodes.store(world, group)
         for note in light.notes + result.notes:
             self.report({"WARNING"}, note)
+        if light.render_s:
+            self.report({"INFO"}, f"The world's node tree was rendered by Cycles in {light.render_s:.1f} s")
         action = "built" if rebuilt else "kept"
         self.report({"INFO"}, storage.summary(group) + f"; node group '{tree.name}' {action} ({len(tree.nodes)} nodes)")
         return {"FINISHED"}

@@ -22,7 +22,7 @@ from ..core import files
 from ..core.image import layouts, sphere
 from ..core.model.settings import SETTINGS
 from ..core.record import conversion, maps, storage
-from . import nodes, stage, versions
+from . import evaluate, nodes, stage, versions
 from . import world as world_io
 
 WORKER = os.path.join(os.path.dirname(os.path.abspath(conversion.__file__)), "worker.py")
@@ -83,7 +83,7 @@ def _operator_kwargs(opts):
 
 
 def _readable_worlds():
-    """Every world whose lighting can be read: a plain colour or an Environment Texture."""
+    """Every world whose lighting can be read."""
     found = []
     for world in bpy.data.worlds:
         try:
@@ -99,7 +99,11 @@ def _source_record(world):
     colour = world_io.constant_colour(world)
     if colour is not None:
         return {"image": None, "colour": list(colour)}
-    env = world_io.find_environment(world)[0]
+    found = world_io.direct(world)
+    if found is None:
+        return {"image": None, "rendered": {"engine": "CYCLES", "width": evaluate.WIDTH, "height": evaluate.WIDTH // 2,
+                                            "samples": evaluate.SAMPLES}}
+    env = found[0]
     return {"image": env.image.name, "image_size": list(env.image.size), "layout": env.projection}
 
 
@@ -111,7 +115,7 @@ def convert_blend(path, opts):
     scene = bpy.context.scene
     worlds, original = _readable_worlds(), scene.world
     if not worlds:
-        raise ValueError("no world lit by a plain colour or an Environment Texture (Background -> World Output)")
+        raise ValueError("no world whose lighting can be read (Background or Emission shaders -> World Output)")
     records = []
     try:
         for world in worlds:

@@ -1,11 +1,17 @@
-"""Reads the world's lighting from Blender: a Background (or Emission) of a plain colour or of an
-Environment Texture, feeding the World Output.
+"""Reads the world's lighting from Blender, along the cheapest exact path:
 
-Follows links through reroutes, honours the Mapping node's rotation (as a matrix, so the
-coefficients can be rotated instead of the image resampled) and the Background strength, and
-reads pixels as linear float from Blender's own image buffer (packed, generated and file images
-alike, with Blender's colour management). A plain colour, or before 5.0 a World with nodes off,
-is a constant world.
+- a plain colour (a Background or Emission with an unlinked Color, or before 5.0 a World with
+  nodes off) is a constant world, with no image and no render;
+- the chain Environment Texture [-> Mapping (rotation)] -> Background -> World Output is read
+  directly: pixels as linear float from Blender's own image buffer (packed, generated and file
+  images alike, with Blender's colour management), the rotation as a matrix, so the coefficients
+  can be rotated instead of the image resampled, and the strength as a factor;
+- any other tree of Background and Emission shaders, mixed or added, over any textures, is
+  rendered by Cycles into a lat-long image (evaluate.py).
+
+Links are followed through reroutes. What cannot be represented (a BSDF on the Surface, a
+volume-only world, Light Path tricks beyond camera-ray masking, a missing image) is a WorldError
+that names the node.
 """
 from dataclasses import dataclass, field
 import os
@@ -16,7 +22,7 @@ import numpy as np
 from ..core.basis import rotation
 from ..core.image import image_io
 from ..core.image import pixels as px
-from . import versions
+from . import evaluate, versions
 
 
 class WorldError(ValueError):
@@ -32,19 +38,25 @@ class WorldLight:
     image_name: str
     mapping_euler: tuple = (0.0, 0.0, 0.0)  # the Mapping node's rotation, radians
     notes: list = field(default_factory=list)
+    render_s: float = 0.0  # the Cycles render's time, for a world that needed one
 
 
-def _upstream(socket):
-    """The node feeding `socket`, skipping reroutes; None when unlinked."""
+def _source(socket):
+    """The output socket feeding `socket`, skipping reroutes; None when unlinked or muted."""
     while socket.is_linked:
         link = socket.links[0]
         if link.is_muted:
             return None
-        node = link.from_node
-        if node.type != "REROUTE":
-            return node
-        socket = node.inputs[0]
+        if link.from_node.type != "REROUTE":
+            return link.from_socket
+        socket = link.from_node.inputs[0]
     return None
+
+
+def _upstream(socket):
+    """The node feeding `socket`, skipping reroutes; None when unlinked."""
+    source = _source(socket)
+    return None if source is None else source.node
 
 
 def _output_node(tree):
@@ -54,11 +66,12 @@ def _output_node(tree):
 
 
 SHADERS = {"BACKGROUND": "Background", "EMISSION": "Emission"}  # what a world's Surface can light with
+COMBINERS = {"MIX_SHADER", "ADD_SHADER"}
 
 
 def surface_shader(world):
-    """The Background or Emission node on the World Output's Surface, or a WorldError naming
-    what is there instead."""
+    """The node on the World Output's Surface, checked to light with Background or Emission
+    shaders (mixed or added); a WorldError names what is there instead."""
     if world is None:
         raise WorldError("The scene has no World")
     if not versions.uses_nodes(world):
@@ -68,36 +81,163 @@ def surface_shader(world):
     if out is None:
         raise WorldError(f"World '{world.name}' has no World Output node")
     shader = _upstream(out.inputs["Surface"])
-    if shader is None or shader.type not in SHADERS:
-        what = "nothing" if shader is None else f"a '{shader.name}' node"
-        raise WorldError(f"World '{world.name}': the World Output's Surface is fed by {what}; Basis Lighting "
-                         "needs a Background (or Emission) of a colour or an Environment Texture")
+    if shader is None and _upstream(out.inputs["Volume"]) is not None:
+        raise WorldError(f"World '{world.name}' has only a Volume: Basis Lighting projects the distant light of "
+                         "the World Output's Surface, and a world volume is a medium in the scene, not distant light")
+    if shader is None:
+        raise WorldError(f"World '{world.name}': the World Output's Surface is fed by nothing; Basis Lighting "
+                         "needs a Background (or Emission) of a colour, an image or any texture")
+    _check_shaders(world, shader)
     return shader
+
+
+def _check_shaders(world, node):
+    if node.type in COMBINERS:
+        for socket in node.inputs:
+            upstream = _upstream(socket) if socket.type == "SHADER" else None
+            if upstream is not None:
+                _check_shaders(world, upstream)
+    elif node.type not in SHADERS and node.type != "GROUP":
+        raise WorldError(f"World '{world.name}': the '{node.name}' node lights the Surface; a world lights with "
+                         "Background or Emission shaders (mixed or added), and a surface shader has no meaning there")
+
+
+def _feeding(node, seen=None):
+    """Every node whose output reaches `node`, itself included, and every node inside the node
+    groups among them."""
+    seen = set() if seen is None else seen
+    if node in seen:
+        return seen
+    seen.add(node)
+    for socket in node.inputs:
+        upstream = _upstream(socket)
+        if upstream is not None:
+            _feeding(upstream, seen)
+    if node.type == "GROUP" and node.node_tree is not None:
+        for inner in node.node_tree.nodes:
+            _feeding(inner, seen)
+    return seen
+
+
+def _check_light_paths(world, nodes):
+    """Only a top-level Light Path's Is Camera Ray can be masked in the rendered copy (node
+    groups are shared, not copied), and only camera rays differ from what lights a scene."""
+    top = set(world.node_tree.nodes)
+    for node in nodes:
+        used = [o.name for o in node.outputs if o.is_linked] if node.type == "LIGHT_PATH" else []
+        other = [name for name in used if name != "Is Camera Ray" or node not in top]
+        if other:
+            where = "" if node in top else " inside a node group"
+            raise WorldError(f"World '{world.name}': the Light Path node '{node.name}'{where} uses '{other[0]}'; "
+                             "only a top-level 'Is Camera Ray' (a backplate for the camera) can be evaluated, since "
+                             "other rays see different worlds")
+
+
+def _check_images(world, nodes, notes):
+    for node in nodes:
+        if node.type in {"TEX_ENVIRONMENT", "TEX_IMAGE"}:
+            if node.image is None:
+                raise WorldError(f"World '{world.name}': the '{node.name}' node has no image")
+            _check_image(node.image, notes)
 
 
 def constant_colour(world):
     """The (r, g, b) of a world lit by one colour, before strength: nodes off (before 5.0), or a
-    Background or Emission whose Color is unlinked. None when anything else lights it."""
+    Background or Emission whose Color and Strength are unlinked. None when anything else lights it."""
     if world is not None and not versions.uses_nodes(world):
         return tuple(world.color)
     try:
         shader = surface_shader(world)
     except WorldError:
         return None
-    return tuple(shader.inputs["Color"].default_value)[:3] if _upstream(shader.inputs["Color"]) is None else None
+    if shader.type not in SHADERS or any(_upstream(shader.inputs[n]) for n in ("Color", "Strength")):
+        return None
+    return tuple(shader.inputs["Color"].default_value)[:3]
 
 
-def find_environment(world):
-    """(environment texture node, its Background or Emission node) or a WorldError naming what is missing."""
+def direct(world):
+    """(Environment Texture, its Background or Emission, its Mapping or None) when the world is
+    exactly that chain, whose pixels and rotation can be read directly; None for any other tree."""
     shader = surface_shader(world)
+    if shader.type not in SHADERS or _upstream(shader.inputs["Strength"]) is not None:
+        return None
     env = _upstream(shader.inputs["Color"])
-    if env is None or env.type != "TEX_ENVIRONMENT":
-        what = "a plain colour" if env is None else f"a '{env.name}' node"
-        raise WorldError(f"World '{world.name}': the {SHADERS[shader.type]}'s Color is {what}, "
-                         "not an Environment Texture")
+    if env is None or env.type != "TEX_ENVIRONMENT" or env.mute:
+        return None
     if env.image is None:
         raise WorldError(f"World '{world.name}': the Environment Texture '{env.name}' has no image")
-    return env, shader
+    vector, mapping = _source(env.inputs["Vector"]), None
+    if vector is not None and vector.node.type == "MAPPING" and _rotation_only(vector.node):
+        mapping, vector = vector.node, _source(vector.node.inputs["Vector"])
+        if vector is None:  # an unlinked Mapping input is the zero vector, not the view direction
+            return None
+    if vector is not None and (vector.node.type, vector.name) != ("TEX_COORD", "Generated"):
+        return None
+    return env, shader, mapping
+
+
+def _rotation_only(node):
+    """Whether a Mapping node only turns directions; any other mapping is left to the Cycles render."""
+    inputs = node.inputs
+    if node.mute or any(_source(s) is not None for s in list(inputs)[1:]):
+        return False
+    if "Location" in inputs and node.vector_type in {"POINT", "TEXTURE"} and any(inputs["Location"].default_value):
+        return False
+    scale = np.array(inputs["Scale"].default_value) if "Scale" in inputs else np.ones(3)
+    return bool(np.allclose(scale, scale[0]) and scale[0] > 0)
+
+
+def _mapping_matrix(node):
+    """image direction = M @ world direction, from the Mapping node."""
+    if node is None:
+        return np.eye(3)
+    m = rotation.euler_xyz(np.array(node.inputs["Rotation"].default_value, dtype=np.float64))
+    return m.T if node.vector_type == "TEXTURE" else m
+
+
+def _strength(shader):
+    return float(shader.inputs["Strength"].default_value)
+
+
+def _check_image(image, notes):
+    """A WorldError when Blender cannot have decoded the image; a note when it is 8-bit."""
+    if image.source == "FILE" and not image.packed_file:
+        path = bpy.path.abspath(image.filepath, library=image.library)
+        if not os.path.isfile(path):
+            raise WorldError(f"Image '{image.name}': file not found: {path}")
+        try:
+            image_io.verify(path)  # before Blender decodes it: its loader can hang on a truncated file
+        except px.ImageError as err:
+            raise WorldError(f"Image '{image.name}' could not be loaded: {err}") from None
+    if 0 in tuple(image.size):  # Blender could not decode it
+        raise WorldError(f"Image '{image.name}' could not be loaded (unreadable or truncated file?)")
+    if not image.is_float:
+        notes.append(f"Image '{image.name}' is 8-bit: its highlights are clipped at 1.0, so suns are far too dim")
+
+
+def _image_pixels(image, notes):
+    """Linear float32 (H, W, C) pixels, top row first."""
+    _check_image(image, notes)
+    width, height = image.size
+    buf = np.empty(width * height * image.channels, np.float32)
+    image.pixels.foreach_get(buf)
+    rgb = buf.reshape(height, width, image.channels)[::-1]
+    if not image.is_float:
+        space = image.colorspace_settings.name
+        if space == "sRGB":
+            rgb = px.srgb_to_linear(rgb[..., :3])
+        elif space not in {"Non-Color", "Linear Rec.709", "Linear CIE-XYZ E", "Raw"}:
+            raise WorldError(f"Image '{image.name}': 8-bit images in colour space '{space}' are not supported")
+    return rgb
+
+
+def _evaluated(world):
+    """What a Cycles render would need to read correctly: the nodes feeding the world's Surface."""
+    nodes = _feeding(surface_shader(world))
+    notes = []
+    _check_light_paths(world, nodes)
+    _check_images(world, nodes, notes)
+    return nodes, notes
 
 
 def source(world):
@@ -107,87 +247,33 @@ def source(world):
         return "the World colour (%.3g, %.3g, %.3g), nodes off" % colour
     if colour is not None:
         shader = surface_shader(world)
-        return (f"the {SHADERS[shader.type]} colour (%.3g, %.3g, %.3g), strength {_strength(world, shader):g}"
-                % colour)
-    env, shader = find_environment(world)
-    return f"{env.image.name} ({env.projection.replace('_', ' ').title()}, strength {_strength(world, shader):g})"
-
-
-def _strength(world, shader):
-    socket = shader.inputs["Strength"]
-    if socket.is_linked:
-        raise WorldError(f"World '{world.name}': the {SHADERS[shader.type]} Strength is linked; "
-                         "only a value can be read")
-    return float(socket.default_value)
-
-
-def mapping_node(env):
-    """The Mapping node on the Environment Texture's Vector input, or None."""
-    node = _upstream(env.inputs["Vector"])
-    if node is None or node.type == "TEX_COORD":
-        return None
-    if node.type != "MAPPING":
-        raise WorldError(f"the Environment Texture's Vector comes from '{node.name}'; "
-                         "only a Mapping node (rotation) is supported there")
-    return node
-
-
-def _mapping_matrix(node, notes):
-    """image direction = M @ world direction, from the Mapping node."""
-    if node is None:
-        return np.eye(3)
-    inputs = node.inputs
-    if inputs["Rotation"].is_linked:
-        raise WorldError(f"Mapping node '{node.name}': a linked Rotation cannot be read")
-    m = rotation.euler_xyz(np.array(inputs["Rotation"].default_value, dtype=np.float64))
-    if node.vector_type == "TEXTURE":
-        m = m.T
-    if "Location" in inputs and node.vector_type in {"POINT", "TEXTURE"} and any(inputs["Location"].default_value):
-        notes.append(f"Mapping node '{node.name}': Location is ignored (directions only rotate)")
-    scale = np.array(inputs["Scale"].default_value) if "Scale" in inputs else np.ones(3)
-    if not np.allclose(scale, scale[0]) or scale[0] <= 0:
-        notes.append(f"Mapping node '{node.name}': non-uniform or negative Scale is ignored")
-    return m
-
-
-def _image_pixels(image, notes):
-    """Linear float32 (H, W, C) pixels, top row first."""
-    if image.source == "FILE" and not image.packed_file:
-        path = bpy.path.abspath(image.filepath, library=image.library)
-        if not os.path.isfile(path):
-            raise WorldError(f"Image '{image.name}': file not found: {path}")
-        try:
-            image_io.verify(path)  # before Blender decodes it: its loader can hang on a truncated file
-        except px.ImageError as err:
-            raise WorldError(f"Image '{image.name}' could not be loaded: {err}") from None
-    width, height = image.size
-    if width == 0 or height == 0:  # Blender could not decode it
-        raise WorldError(f"Image '{image.name}' could not be loaded (unreadable or truncated file?)")
-    buf = np.empty(width * height * image.channels, np.float32)
-    image.pixels.foreach_get(buf)
-    rgb = buf.reshape(height, width, image.channels)[::-1]
-    if not image.is_float:
-        space = image.colorspace_settings.name
-        notes.append(f"Image '{image.name}' is 8-bit: its highlights are clipped at 1.0, so suns are far too dim")
-        if space == "sRGB":
-            rgb = px.srgb_to_linear(rgb[..., :3])
-        elif space not in {"Non-Color", "Linear Rec.709", "Linear CIE-XYZ E", "Raw"}:
-            raise WorldError(f"Image '{image.name}': 8-bit images in colour space '{space}' are not supported")
-    return rgb
+        return f"the {SHADERS[shader.type]} colour (%.3g, %.3g, %.3g), strength {_strength(shader):g}" % colour
+    found = direct(world)
+    if found is not None:
+        env, shader, _ = found
+        return f"{env.image.name} ({env.projection.replace('_', ' ').title()}, strength {_strength(shader):g})"
+    nodes, _ = _evaluated(world)
+    kinds = sorted({n.bl_label for n in nodes if n.type not in SHADERS})
+    shown = ", ".join(kinds[:3]) + (", ..." if len(kinds) > 3 else "")
+    return f"the node tree ({shown or 'shaders'}), rendered by Cycles"
 
 
 def read_world(world):
     """The world's environment lighting as a WorldLight, or a WorldError."""
     colour = constant_colour(world)
     if colour is not None:  # a constant world: a 2x1 lat-long of it is exact, with no render
-        strength = 1.0 if not versions.uses_nodes(world) else _strength(world, surface_shader(world))
+        strength = _strength(surface_shader(world)) if versions.uses_nodes(world) else 1.0
         return WorldLight(np.full((1, 2, 3), colour, np.float32), "EQUIRECTANGULAR", strength, np.eye(3),
                           f"World colour ({world.name})")
-    env, shader = find_environment(world)
-    strength = _strength(world, shader)
-    notes = []
-    mapping = mapping_node(env)
-    matrix = _mapping_matrix(mapping, notes)
-    pixels = _image_pixels(env.image, notes)
-    euler = tuple(mapping.inputs["Rotation"].default_value) if mapping else (0.0, 0.0, 0.0)
-    return WorldLight(pixels, env.projection, strength, matrix, env.image.name, euler, notes)
+    found = direct(world)
+    if found is not None:
+        env, shader, mapping = found
+        notes = []
+        pixels = _image_pixels(env.image, notes)
+        euler = tuple(mapping.inputs["Rotation"].default_value) if mapping else (0.0, 0.0, 0.0)
+        return WorldLight(pixels, env.projection, _strength(shader), _mapping_matrix(mapping), env.image.name, euler,
+                          notes)
+    _, notes = _evaluated(world)
+    pixels, seconds = evaluate.radiance(world)
+    return WorldLight(pixels, "EQUIRECTANGULAR", 1.0, np.eye(3), f"World '{world.name}' (rendered)", notes=notes,
+                      render_s=seconds)

@@ -122,6 +122,24 @@ def preview_scene(size=96):
     return sphere
 
 
+def white_diffuse_sphere():
+    """The preview stage with a white Lambert sphere, set for a Cycles Diffuse Direct pass: the
+    irradiance / pi at each pixel, ground truth for the world's lighting."""
+    ball = preview_scene()
+    mat = with_nodes(bpy.data.materials.new("White diffuse"))
+    tree = mat.node_tree
+    tree.nodes.remove(tree.nodes["Principled BSDF"])
+    bsdf = tree.nodes.new("ShaderNodeBsdfDiffuse")  # Lambert: roughness 0
+    bsdf.inputs["Color"].default_value = (1, 1, 1, 1)
+    tree.links.new(bsdf.outputs[0], tree.nodes["Material Output"].inputs["Surface"])
+    ball.data.materials.clear()
+    ball.data.materials.append(mat)
+    scene = bpy.context.scene
+    scene.cycles.device, scene.cycles.samples, scene.cycles.seed = "CPU", 256, 1
+    scene.cycles.use_denoising = False
+    scene.view_layers[0].use_pass_diffuse_direct = True
+
+
 def read_parts(path):
     """{channel name: (H, W) array} over every part of a multilayer EXR."""
     inp = oiio.ImageInput.open(path)

@@ -13,7 +13,7 @@ import numpy as np
 
 from basis_lighting.addon.core.basis import projection
 from basis_lighting.addon.core.image import pixels
-from tests.blender.scene import environment_world, load_bundled, with_nodes
+from tests.blender.scene import environment_world, extension_module, load_bundled, with_nodes
 from tests.data import ROOT, read_exr
 from tests.tolerances import FLOAT32_VALUE, SAME_SH
 
@@ -21,16 +21,20 @@ CONVERT = os.path.join(ROOT, "convert.py")
 
 
 def two_world_blend(path):
-    """A .blend holding a scene, two worlds with environment textures and one of a plain colour;
-    returns the names the session gave them (Blender adds .001 when a name is taken)."""
+    """A .blend holding a scene, two worlds with environment textures, one of a plain colour and
+    a Sky Texture; returns the names the session gave them (Blender adds .001 when a name is taken)."""
     forest = environment_world(load_bundled("forest"), name="Forest")
     sunset = environment_world(load_bundled("sunset"), name="Sunset", strength=2.0)
     plain = with_nodes(bpy.data.worlds.new("Plain"))
+    sky = with_nodes(bpy.data.worlds.new("Sky"))
+    sky.node_tree.links.new(sky.node_tree.nodes.new("ShaderNodeTexSky").outputs[0],
+                            sky.node_tree.nodes["Background"].inputs["Color"])
+    sky.node_tree.nodes["Background"].inputs["Strength"].default_value = 0.1
     scene = bpy.data.scenes.new("Batch Scene")
     scene.world = forest
-    bpy.data.libraries.write(path, {scene, forest, sunset, plain}, fake_user=True)
-    names = scene.name, forest.name, sunset.name, plain.name
-    for world in (forest, sunset, plain):
+    bpy.data.libraries.write(path, {scene, forest, sunset, plain, sky}, fake_user=True)
+    names = scene.name, forest.name, sunset.name, plain.name, sky.name
+    for world in (forest, sunset, plain, sky):
         bpy.data.worlds.remove(world)
     bpy.data.scenes.remove(scene)
     return names
@@ -47,20 +51,21 @@ def expected_sh(hdris, name, strength):
 
 def test_two_world_blend_is_converted_and_reopens_with_both(extension, hdris, tmp_path):
     path = str(tmp_path / "two.blend")
-    scene, forest, sunset, plain = two_world_blend(path)
+    scene, forest, sunset, plain, sky = two_world_blend(path)
     original = sha(path)
     result = subprocess.run([sys.executable, CONVERT, "--backup", "--out", str(tmp_path), path],
                             capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr
-    assert "3 world(s) stored and saved" in result.stdout
+    assert "4 world(s) stored and saved" in result.stdout
     assert sha(path + "1") == original  # the backup is the untouched original
     record = json.loads((tmp_path / "two.json").read_text())
-    assert sorted(w["world"] for w in record["worlds"]) == sorted([forest, sunset, plain])
+    assert sorted(w["world"] for w in record["worlds"]) == sorted([forest, sunset, plain, sky])
     assert record["output_sha256"] == sha(path)
     sources = {w["world"]: w for w in record["worlds"]}
     assert [(sources[w]["image"], sources[w]["image_size"], sources[w]["layout"]) for w in (forest, sunset)] == [
         ("forest.exr", [1024, 512], "EQUIRECTANGULAR"), ("sunset.exr", [1024, 512], "EQUIRECTANGULAR")]
     assert sources[plain]["image"] is None and len(sources[plain]["colour"]) == 3
+    assert sources[sky]["image"] is None and sources[sky]["rendered"]["engine"] == "CYCLES"
     bpy.ops.wm.open_mainfile(filepath=path)
     assert bpy.data.scenes[scene].world.name == forest  # the scene keeps its own world
     # The plain world (Blender's default grey) is a constant world: L sqrt(4 pi) in Y_00 alone.
@@ -73,6 +78,11 @@ def test_two_world_blend_is_converted_and_reopens_with_both(extension, hdris, tm
         # The operator reads Blender's buffer, the test OpenImageIO: same float pixels; the
         # tolerance is float32 row sums (test_projection.py).
         np.testing.assert_allclose(stored, expected_sh(hdris, name, strength), **SAME_SH)
+    # The sky was rendered by Cycles in the batch; rendering it again here gives the same pixels,
+    # so the same coefficients up to float32 sums.
+    light = extension_module("addon.blender.world").read_world(bpy.data.worlds[sky])
+    stored = np.reshape(bpy.data.worlds[sky]["basis_lighting"]["sh"], (9, 3))
+    np.testing.assert_allclose(stored, projection.project_equirect(light.pixels, 3) * light.strength, **SAME_SH)
     again = subprocess.run([sys.executable, CONVERT, "--skip-existing", "--out", str(tmp_path), path],
                            capture_output=True, text=True, timeout=300)
     assert "up to date, skipped" in again.stdout
@@ -80,7 +90,7 @@ def test_two_world_blend_is_converted_and_reopens_with_both(extension, hdris, tm
 
 def test_killing_a_conversion_leaves_no_partial_output(extension, tmp_path):
     path = str(tmp_path / "victim.blend")
-    _, forest, sunset, _ = two_world_blend(path)
+    _, forest, sunset, _, _ = two_world_blend(path)
     original = sha(path)
     out = tmp_path / "out"
     rng = random.Random(5)

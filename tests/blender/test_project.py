@@ -132,17 +132,6 @@ def test_no_world(extension):
         project()
 
 
-def test_worlds_that_cannot_be_read_keep_their_coefficients(projected_world):
-    tree = projected_world.node_tree
-    background = tree.nodes["Background"]
-    sky = tree.nodes.new("ShaderNodeTexSky")
-    tree.links.new(sky.outputs[0], background.inputs["Color"])
-    fails_and_keeps(projected_world, "the Background's Color is a 'Sky Texture' node, not an Environment Texture")
-    tree.nodes.remove(background)
-    tree.links.new(sky.outputs[0], tree.nodes["World Output"].inputs["Surface"])
-    fails_and_keeps(projected_world, "Surface is fed by a 'Sky Texture' node")
-
-
 @pytest.mark.parametrize("kind, colour, strength", [("BACKGROUND", None, 1.0), ("BACKGROUND", (0.2, 0.3, 0.4), 2.5),
                                                     ("EMISSION", (1.0, 0.5, 0.25), 3.0)],
                          ids=["default world", "background colour", "emission"])
@@ -288,7 +277,7 @@ def test_panel_status_lines(extension):
     textured = with_nodes(bpy.data.worlds.new("Sky"))
     textured.node_tree.links.new(textured.node_tree.nodes.new("ShaderNodeTexSky").outputs[0],
                                  textured.node_tree.nodes["Background"].inputs["Color"])
-    assert "not an Environment Texture" in status.status_lines(textured)[0]
+    assert status.status_lines(textured)[0] == "Source: the node tree (Sky Texture), rendered by Cycles"
 
 
 def test_node_group_has_only_what_the_model_needs(extension):

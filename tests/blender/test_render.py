@@ -9,7 +9,7 @@ from basis_lighting.addon.core.basis import irradiance
 from basis_lighting.addon.core.image import sphere
 from basis_lighting.addon.core.model import metrics
 from tests.blender.scene import (coefficients, environment_world, fp16_normal_budget, load_bundled, preview_scene,
-                                 render, reopened_without_auto_run, unit, with_nodes)
+                                 render, reopened_without_auto_run, unit, white_diffuse_sphere)
 from tests.data import read_exr
 
 
@@ -75,19 +75,8 @@ def test_cycles_white_diffuse_sphere_agrees_with_9_bands(extension, hdris, tmp_p
     angles = (math.radians(20), 0.0, math.radians(120))
     world = environment_world(load_bundled("forest"), rotation=angles)
     assert bpy.ops.basis_lighting.project_world(bands=9) == {"FINISHED"}
-    ball = preview_scene()
-    mat = with_nodes(bpy.data.materials.new("White diffuse"))
-    tree = mat.node_tree
-    tree.nodes.remove(tree.nodes["Principled BSDF"])
-    bsdf = tree.nodes.new("ShaderNodeBsdfDiffuse")  # Lambert: roughness 0
-    bsdf.inputs["Color"].default_value = (1, 1, 1, 1)
-    tree.links.new(bsdf.outputs[0], tree.nodes["Material Output"].inputs["Surface"])
-    ball.data.materials.clear()
-    ball.data.materials.append(mat)
+    white_diffuse_sphere()
     scene = bpy.context.scene
-    scene.cycles.device, scene.cycles.samples, scene.cycles.seed = "CPU", 256, 1
-    scene.cycles.use_denoising = False
-    scene.view_layers[0].use_pass_diffuse_direct = True
     passes, mask = render(str(tmp_path / "cycles.exr"), engine="CYCLES", passes=("Diffuse Direct",))
     n = unit(passes["Normal"][mask].astype(np.float64))
     cycles = passes["Diffuse Direct"][mask]

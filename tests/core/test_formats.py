@@ -204,6 +204,19 @@ def test_layout_solid_angles_cover_the_sphere():
         np.testing.assert_allclose(np.linalg.norm(dirs, axis=-1), 1.0, atol=FLOAT64)
 
 
+def test_equirect_pixel_finds_the_pixel_of_a_direction():
+    # Each pixel's centre direction, and directions a hair inside its four edges, land in it.
+    h, w = 32, 64
+    dirs, _ = sphere.equirect_grid(h, w)
+    rows, cols = np.indices((h, w))
+    np.testing.assert_array_equal(np.stack(sphere.equirect_pixel(dirs, h, w)), np.stack([rows, cols]))
+    el = math.pi / 2 - math.pi * (rows + np.array([[[0.01]], [[0.99]]])) / h  # near the top and bottom edge
+    az = math.pi - 2 * math.pi * (cols + np.array([[[0.01]], [[0.99]]])) / w  # near the left and right edge
+    edges = np.stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)], axis=-1)
+    for d in edges:
+        np.testing.assert_array_equal(np.stack(sphere.equirect_pixel(d, h, w)), np.stack([rows, cols]))
+
+
 def test_layout_detection_and_overrides():
     assert layouts.detect(1024, 512) == "EQUIRECTANGULAR"
     assert layouts.detect(512, 512) == "MIRROR_BALL"  # Blender's square layout

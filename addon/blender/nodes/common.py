@@ -112,9 +112,10 @@ def _mapping(world):
     """The Mapping node turning the world's texture, or None (also when the setup is broken:
     the stored model still previews, only without live rotation)."""
     try:
-        return world_io.mapping_node(world_io.find_environment(world)[0])
+        found = world_io.direct(world)
     except world_io.WorldError:
         return None
+    return found[2] if found else None
 
 
 def mapping_key(world):

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-__all__ = ["equirect_rows", "equirect_phi", "equirect_grid", "mirrorball_direction", "angular_direction",
+__all__ = ["equirect_rows", "equirect_phi", "equirect_grid", "equirect_pixel", "mirrorball_direction", "angular_direction",
            "mirrorball_grid", "angular_grid", "fibonacci"]
 
 def equirect_rows(height):
@@ -34,6 +34,14 @@ def equirect_grid(height, width):
     s = np.sqrt(1.0 - z * z)[:, None]
     dirs = np.stack(np.broadcast_arrays(s * np.cos(phi), s * np.sin(phi), z[:, None]), axis=-1)
     return dirs, np.repeat(band[:, None] * (2.0 * math.pi / width), width, axis=1)
+
+
+def equirect_pixel(d, height, width):
+    """(row, column) of the pixel holding unit direction d (..., 3), rows top first."""
+    d = np.asarray(d, dtype=np.float64)
+    u = 0.5 - np.arctan2(d[..., 1], d[..., 0]) / (2.0 * math.pi)
+    v = 0.5 + np.arcsin(np.clip(d[..., 2], -1.0, 1.0)) / math.pi
+    return (np.minimum(((1.0 - v) * height).astype(int), height - 1), (u * width).astype(int) % width)
 
 
 def mirrorball_direction(x, z):
