@@ -136,7 +136,8 @@ def main():
     note = (f"\nBlender {bpy.app.version_string}, Cycles on the CPU; {platform.machine()}, {os.cpu_count()} cores. "
             f"A rendered world is {evaluate.WIDTH} x {evaluate.WIDTH // 2} at {evaluate.SAMPLES} box-filtered samples "
             f"per pixel, with the pixels holding over {evaluate.HOT_SHARE:g} of the energy (and any Sky Texture's "
-            f"sun disc) rendered again {evaluate.REFINE}x finer at {evaluate.REFINE_SAMPLES} samples; the check render is {FINER * evaluate.WIDTH} wide, refined the same way. "
+            f"sun disc) rendered again {evaluate.REFINE}x finer at {evaluate.REFINE_SAMPLES} samples; "
+            f"the check render is {FINER * evaluate.WIDTH} wide, refined the same way. "
             "Irradiance at 400 Fibonacci normals.\n")
     with open(os.path.join(args.out, "worlds.md"), "w") as f:
         f.write(header + table + note)

@@ -12,8 +12,8 @@ import math
 
 import numpy as np
 
-__all__ = ["equirect_rows", "equirect_phi", "equirect_grid", "equirect_pixel", "mirrorball_direction", "angular_direction",
-           "mirrorball_grid", "angular_grid", "fibonacci"]
+__all__ = ["equirect_rows", "equirect_phi", "equirect_grid", "equirect_pixel", "mirrorball_direction",
+           "angular_direction", "mirrorball_grid", "angular_grid", "fibonacci"]
 
 def equirect_rows(height):
     """Per row: z of the row centre and the exact solid angle of one pixel divided by 2pi/W."""
