@@ -9,6 +9,7 @@ import pytest
 from basis_lighting.addon.core.basis import irradiance, projection
 from basis_lighting.addon.core.image import pixels, sphere
 from basis_lighting.addon.core.model import metrics, reference
+from basis_lighting.addon.core.record import maps
 from tests.blender.scene import (coefficients, environment_world, extension_module, load_bundled,
                                  render, unit, white_diffuse_sphere, with_nodes)
 from tests.data import read_exr
@@ -22,6 +23,9 @@ CYCLES_BIAS = 5e-3
 # Cycles' own noise at 256 samples on the 96 x 96 sphere: 0.8-3.4 % RMS measured over the sky types,
 # with and without a sun; a sun lost by the evaluation shows as 28 %.
 CYCLES_NOISE = 0.05
+# A Haar model with all its terms is the image resampled into its cube: energy-exact, with the
+# irradiance map's own sampling on top: 0.04 % measured here.
+HAAR_CUBE = 2e-3
 
 
 def project(**kw):
@@ -81,6 +85,12 @@ def test_two_mixed_hdris(extension, hdris):
     assert project(bands=9) == {"FINISHED"}
     truth = 0.75 * read_exr(hdris["forest"]) + 0.25 * 2.0 * read_exr(hdris["sunset"])
     check_model(world, truth, 9)
+    # Haar reads the same rendered image: with every term of a 6 x 32 x 32 cube kept, its map's
+    # irradiance is the cube's, within HAAR_CUBE of the true image's.
+    assert project(method="HAAR", terms=6 * 32 * 32, face_size="32") == {"FINISHED"}
+    normals = sphere.fibonacci(400)
+    got = maps.irradiance_at(world["basis_lighting"].to_dict(), normals)
+    assert metrics.errors(got, irradiance_of(truth, normals))["rel_rms"] < HAAR_CUBE
 
 
 def check_model(world, truth_rgb, bands):
