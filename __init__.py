@@ -2,7 +2,7 @@
 import bpy
 
 from . import operators, ui
-from .addon.blender import batch, live
+from .addon.blender import auto_update, batch, live
 
 _register_classes, _unregister_classes = bpy.utils.register_classes_factory(ui.classes + operators.classes)
 _cli = None
@@ -13,6 +13,7 @@ def register():
     _register_classes()
     ui.register()
     live.register()
+    auto_update.register()
     _cli = bpy.utils.register_cli_command("basis_lighting", batch.command)
 
 
@@ -21,6 +22,7 @@ def unregister():
     if _cli is not None:
         bpy.utils.unregister_cli_command(_cli)
         _cli = None
+    auto_update.unregister()
     live.unregister()
     ui.unregister()
     _unregister_classes()

@@ -1,11 +1,9 @@
 """Project World Lighting: the world's lighting onto a basis, stored on the World."""
 import bpy
 
-from ..addon.blender import nodes
-from ..addon.blender import world as world_io
+from ..addon.blender import projecting
 from ..addon.blender.settings import rna_property, to_core
-from ..addon.core import progress
-from ..addon.core.model import choose
+from ..addon.core.image.pixels import Minor
 from ..addon.core.model.settings import SETTINGS
 from ..addon.core.record import storage
 from .common import ERRORS, world_poll
@@ -37,10 +35,10 @@ class BASISLIGHT_OT_project_world(bpy.types.Operator):
     def _params(self):
         return {name: to_core(name, getattr(self, name)) for name in SETTINGS}
 
-    def _finish(self, world, light, outcome):
+    def _finish(self, world, reading, outcome):
         """Stores a finished projection on the world and reports it."""
         result, choice = outcome
-        group = storage.group(result, source=light.image_name)
+        light = reading.light
         if choice is not None:
             c = choice.chosen
             verdict = "meets" if choice.met else "nothing met; most accurate found:"
@@ -48,10 +46,9 @@ class BASISLIGHT_OT_project_world(bpy.types.Operator):
                         f"Auto ({100 * self.tolerance:g} % tolerance, {len(choice.candidates)} candidates): {verdict} "
                         f"{c.method} {c.size} {'bands' if c.method == 'SH' else 'terms'}, "
                         f"{100 * c.errors['rel_rms']:.2f} % RMS")
-        group[storage.MAPPING_ROTATION] = [float(a) for a in light.mapping_euler]  # drives live rotation
-        tree, rebuilt = nodes.store(world, group)
+        group, tree, rebuilt = projecting.store(world, reading, outcome)
         for note in light.notes + result.notes:
-            self.report({"WARNING"}, note)
+            self.report({"INFO"} if isinstance(note, Minor) else {"WARNING"}, note)
         if light.render_s:
             self.report({"INFO"}, f"The world's node tree was rendered by Cycles in {light.render_s:.1f} s")
         action = "built" if rebuilt else "kept"
@@ -61,13 +58,12 @@ class BASISLIGHT_OT_project_world(bpy.types.Operator):
     def execute(self, context):
         world = context.scene.world
         try:
-            light = world_io.read_world(world)
-            outcome = choose.project(self._params(), light.pixels, light.layout, light.strength,
-                                     light.image_from_world, light.image_name)
+            reading = projecting.read(world)
+            outcome = projecting.run(reading, self._params())
         except ERRORS as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
-        return self._finish(world, light, outcome)
+        return self._finish(world, reading, outcome)
 
     def invoke(self, context, event):
         """From the UI: project in a background job with progress; Esc cancels."""
@@ -75,11 +71,11 @@ class BASISLIGHT_OT_project_world(bpy.types.Operator):
             return self.execute(context)
         self._world = context.scene.world
         try:
-            self._light = world_io.read_world(self._world)
+            self._reading = projecting.read(self._world)
         except ERRORS as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
-        self._job = start_job(self._light, self._params())
+        self._job = projecting.start(self._reading, self._params())
         _running.append(self._job)
         wm = context.window_manager
         self._timer = wm.event_timer_add(0.1, window=context.window)
@@ -111,11 +107,11 @@ class BASISLIGHT_OT_project_world(bpy.types.Operator):
         except ReferenceError:
             self.report({"ERROR"}, "The World was removed while it was being projected")
             return {"CANCELLED"}
-        return self._finish(self._world, self._light, job.result)
+        return self._finish(self._world, self._reading, job.result)
 
     def _show(self, context):
         if context.workspace is not None:
-            context.workspace.status_text_set(f"Basis Lighting: projecting {self._light.image_name}, "
+            context.workspace.status_text_set(f"Basis Lighting: projecting {self._reading.light.image_name}, "
                                               f"{100 * self._job.fraction:.0f} % (Esc to cancel)")
 
     def _end(self, context):
@@ -128,10 +124,3 @@ class BASISLIGHT_OT_project_world(bpy.types.Operator):
 
 
 _running = []  # the job a modal projection polls: one at a time, so results cannot cross
-
-
-def start_job(light, params):
-    """The projection of a read world as a background progress.Job; its result is
-    (result, choice) as choose.project returns it."""
-    return progress.Job(lambda report: choose.project(params, light.pixels, light.layout, light.strength,
-                                                      light.image_from_world, light.image_name, report))

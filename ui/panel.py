@@ -2,7 +2,9 @@
 sub-panels in the order an artist works (Model, Preview, Pictures, Error Table, Export)."""
 import bpy
 
+from ..addon.blender import auto_update, properties
 from ..addon.core.model.settings import SETTINGS
+from ..addon.core.record import storage
 from .settings import own, preferences, value
 from .status import picture_lines, picture_thumbnails, preview_lines, status_lines, table_lines
 
@@ -23,9 +25,19 @@ class BASISLIGHT_PT_world(WorldPanel, bpy.types.Panel):
     bl_label = "Basis Lighting"
 
     def draw(self, context):
+        world = context.scene.world
         col = self.layout.box().column(align=True)
-        for line in status_lines(context.scene.world):
+        for line in status_lines(world):
             col.label(text=line)
+        if world is None:
+            return
+        row = self.layout.row(align=True)
+        row.prop(world, auto_update.PROPERTY)
+        group = properties.read(world)
+        if group is not None and auto_update.stale(world):
+            op = row.operator("basis_lighting.project_world", text="Update", icon="FILE_REFRESH")
+            for name, v in storage.params_of(group).items():
+                setattr(op, name, str(v) if name == "face_size" else v)
 
 
 def _shown(settings):

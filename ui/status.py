@@ -1,7 +1,7 @@
 """What the World panel shows, as plain functions of the World (tests call them directly)."""
 import json
 
-from ..addon.blender import nodes, pictures, properties
+from ..addon.blender import auto_update, nodes, pictures, properties
 from ..addon.blender import world as world_io
 from ..addon.core.model.metrics import NEGATIVE
 from ..addon.core.record import maps, storage
@@ -20,7 +20,26 @@ def status_lines(world):
     except storage.StorageError as err:
         return lines + ["Not projected yet" if group is None else f"Stored coefficients unusable: {err}"]
     return lines + [f"Model: {storage.describe(group)}", f"Irradiance error: {storage.accuracy(group)}",
-                    f"Projected in {group['project_time_s']:.2f} s"]
+                    f"Projected in {group['project_time_s']:.2f} s"] + stale_lines(world)
+
+
+def stale_lines(world):
+    """What the panel says when the stored model no longer matches the world; [] when it does."""
+    changed = auto_update.stale(world)
+    if not changed:
+        return []
+    state = auto_update.state(world)
+    if state == "updating":
+        how = "Auto Update is projecting it again"
+    elif state == "pending":
+        how = "Auto Update projects it again when the edits pause"
+    elif state is not None:
+        how = f"Auto Update failed: {state}"
+    elif not auto_update.enabled(world):
+        how = "Auto Update is off: Update projects it again"
+    else:
+        how = "Auto Update projects it again"
+    return [f"Stale: the {', '.join(changed)} changed since the projection", how]
 
 
 def table_lines(world):

@@ -119,6 +119,11 @@ def _feeding(node, seen=None):
     return seen
 
 
+def feeding(world):
+    """Every node that reaches the world's Surface, those inside its node groups included."""
+    return _feeding(surface_shader(world))
+
+
 def _check_light_paths(world, nodes):
     """Only a top-level Light Path's Is Camera Ray can be masked in the rendered copy (node
     groups are shared, not copied), and only camera rays differ from what lights a scene."""
@@ -233,7 +238,7 @@ def _image_pixels(image, notes):
 
 def _evaluated(world):
     """What a Cycles render would need to read correctly: the nodes feeding the world's Surface."""
-    nodes = _feeding(surface_shader(world))
+    nodes = feeding(world)
     notes = []
     _check_light_paths(world, nodes)
     _check_images(world, nodes, notes)

@@ -86,6 +86,21 @@ def test_two_world_blend_is_converted_and_reopens_with_both(extension, hdris, tm
     again = subprocess.run([sys.executable, CONVERT, "--skip-existing", "--out", str(tmp_path), path],
                            capture_output=True, text=True, timeout=300)
     assert "up to date, skipped" in again.stdout
+    # Edited after its projection and saved stale (Auto Update off): the batch projects it again.
+    world = bpy.data.worlds[sunset]
+    world.basis_lighting_auto_update = False
+    world.node_tree.nodes["Background"].inputs["Strength"].default_value = 3.0
+    auto_update = extension_module("addon.blender.auto_update")
+    assert auto_update.stale(world) == ["strength"]
+    bpy.ops.wm.save_mainfile()
+    third = subprocess.run([sys.executable, CONVERT, "--skip-existing", "--out", str(tmp_path), path],
+                           capture_output=True, text=True, timeout=300)
+    assert third.returncode == 0 and "skipped" not in third.stdout, third.stdout + third.stderr
+    bpy.ops.wm.open_mainfile(filepath=path)
+    world = bpy.data.worlds[sunset]
+    assert auto_update.stale(world) == []
+    np.testing.assert_allclose(np.reshape(world["basis_lighting"]["sh"], (9, 3)), expected_sh(hdris, "sunset", 3.0),
+                               **SAME_SH)
 
 
 def test_killing_a_conversion_leaves_no_partial_output(extension, tmp_path):

@@ -41,10 +41,13 @@ def test_installed_and_enabled(extension):
 
 def test_unregister_leaves_nothing_and_register_again(extension):
     handlers = our_handlers()
-    assert sorted(h for h, _ in handlers) == ["depsgraph_update_post", "render_pre"]  # Haar map sync
+    # Haar map sync (both), Auto Update (depsgraph)
+    assert sorted(h for h, _ in handlers) == ["depsgraph_update_post", "depsgraph_update_post", "render_pre"]
+    assert hasattr(bpy.types.World, "basis_lighting_auto_update")
     bpy.ops.preferences.addon_disable(module=MODULE)
     assert registered_names() == set()
     assert not hasattr(bpy.types.Scene, "basis_lighting_settings")
+    assert not hasattr(bpy.types.World, "basis_lighting_auto_update")
     assert "project_world" not in dir(bpy.ops.basis_lighting)
     assert our_handlers() == []
     bpy.ops.preferences.addon_enable(module=MODULE)

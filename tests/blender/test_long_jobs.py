@@ -14,18 +14,22 @@ from tests.blender.scene import environment_world, extension_module, load_bundle
 PARAMS = {"method": "SH", "bands": 17, "window": "NONE"}
 
 
-def big_light(world, factor=4):
+def big_reading(world, factor=4):
     """The world as the operator reads it, its image upscaled to 4k so the job takes a while."""
-    light = extension_module("addon.blender.world").read_world(world)
-    light.pixels = np.repeat(np.repeat(light.pixels, factor, axis=0), factor, axis=1)
-    return light
+    reading = projecting().read(world)
+    reading.light.pixels = np.repeat(np.repeat(reading.light.pixels, factor, axis=0), factor, axis=1)
+    return reading
+
+
+def projecting():
+    return extension_module("addon.blender.projecting")
 
 
 def test_cancelling_a_long_projection_keeps_the_old_coefficients(extension):
     world = environment_world(load_bundled("forest"), name="Cancel world")
     assert bpy.ops.basis_lighting.project_world(bands=3) == {"FINISHED"}
     before = world["basis_lighting"].to_dict()
-    job = extension_module("operators.project_world").start_job(big_light(world), PARAMS)
+    job = projecting().start(big_reading(world), PARAMS)
     while job.fraction == 0.0 and not job.done:
         time.sleep(0.005)
     job.cancel()
@@ -37,7 +41,7 @@ def test_cancelling_a_long_projection_keeps_the_old_coefficients(extension):
 
 def test_a_job_reports_progress_and_gives_what_execute_gives(extension):
     world = environment_world(load_bundled("city"), name="Job world")
-    job = extension_module("operators.project_world").start_job(big_light(world), PARAMS)
+    job = projecting().start(big_reading(world), PARAMS)
     seen = []
     while not job.done:
         seen.append(job.fraction)
@@ -45,7 +49,7 @@ def test_a_job_reports_progress_and_gives_what_execute_gives(extension):
     assert job.error is None and not job.cancelled and job.fraction == 1.0
     assert seen == sorted(seen) and len(set(seen)) > 3  # several steps, never backwards
     result, choice = job.result
-    light = big_light(world)
+    light = big_reading(world).light
     expected = fit.project_sh(light.pixels, light.layout, 17)
     np.testing.assert_array_equal(result.coeffs, expected.coeffs)
     assert result.bands == 17 and choice is None

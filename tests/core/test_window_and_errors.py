@@ -7,6 +7,7 @@ import pytest
 from basis_lighting.addon.core.basis import irradiance, window
 from basis_lighting.addon.core.image import pixels, sphere
 from basis_lighting.addon.core.model import fit, metrics
+from tests.data import read_exr
 from tests.samples import random_directions, sun_world
 from tests.tolerances import FLOAT32_VALUE
 
@@ -86,11 +87,22 @@ def test_sanitize_reports_and_repairs():
     rgb, notes = pixels.sanitize(img, "bad.exr")
     assert rgb.shape == (4, 8, 3) and np.isfinite(rgb).all() and rgb.min() >= 0
     assert any("2 pixels had NaN/Inf" in n for n in notes)
-    assert any("1 pixels were negative" in n for n in notes)
+    negative = next(n for n in notes if "1 pixels were negative" in n)
+    assert not isinstance(negative, pixels.Minor)  # 3 of 93: 3 % of the energy is a real change
     with pytest.raises(pixels.ImageError, match="linear float"):
         pixels.sanitize(np.zeros((4, 8, 3), np.uint8))
     _, notes = pixels.sanitize(np.ones((1, 1, 3), np.float32))
     assert any("1x1" in n for n in notes)
+
+
+def test_a_clamp_below_a_thousandth_of_the_energy_is_minor():
+    # Compression noise: slightly negative pixels. 0.05 of 96 is 0.05 % of the energy; 0.2 is 0.21 %.
+    for value, minor in ((-0.05, True), (-0.2, False)):
+        img = np.ones((4, 8, 3), np.float32)
+        img[0, 0, 0] = value
+        (note,) = pixels.sanitize(img, "noisy.exr")[1]
+        assert isinstance(note, pixels.Minor) is minor, note
+        assert f"({100 * -value / (95 - value):.2g} % of the energy)" in note
 
 
 def test_one_pixel_world_is_constant():
@@ -118,3 +130,10 @@ def test_error_estimates_match_design_measurements(hdris, name, bands):
     assert errors["rel_rms"] == pytest.approx(measured_on(hdris[name], DESIGN_ERRORS)[bands], abs=3e-4)
     if (name, bands) == ("sunrise", 3):
         assert errors["min_rel"] < 0  # "goes negative"
+
+
+def test_the_bundled_hdris_need_only_minor_repairs(hdris):
+    # Some hold a few hundred slightly negative pixels (forest: 826): Info lines, not Warnings.
+    notes = {name: pixels.sanitize(read_exr(path), name)[1] for name, path in hdris.items()}
+    assert notes["forest"]
+    assert all(isinstance(n, pixels.Minor) for found in notes.values() for n in found), notes

@@ -1,13 +1,20 @@
 """Radiance images as the core takes them: float32 (H, W, 3), finite and non-negative.
 
 Bad pixels are repaired rather than fatal, and every repair is described in a note so the user
-hears about it: NaN/Inf become 0 (black), negative values are clamped to 0.
+hears about it: NaN/Inf become 0 (black), negative values are clamped to 0. A clamp that changes
+less than MINOR of the image's energy (the compression noise of most real HDRIs) is a Minor
+note: worth an Info line, not a Warning.
 """
 import numpy as np
 
-__all__ = ["LUMINANCE", "ImageError", "srgb_to_linear", "as_rgb", "sanitize"]
+__all__ = ["LUMINANCE", "MINOR", "ImageError", "Minor", "srgb_to_linear", "as_rgb", "sanitize"]
 
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])  # Rec. 709 weights of linear RGB
+MINOR = 1e-3  # of the image's energy (sum of its values): a smaller repair is a Minor note
+
+
+class Minor(str):
+    """A note about a repair too small to change the lighting."""
 
 
 class ImageError(ValueError):
@@ -47,6 +54,7 @@ def sanitize(pixels, name="image", in_place=False):
     rgb = as_rgb(pixels, name)
     owned = in_place or not np.may_share_memory(rgb, pixels)
     nonfinite = negative = 0
+    removed = 0.0  # the sum of the negative values clamped
     step = max(1, (4 << 20) // (rgb.shape[1] * 3))
     for start in range(0, rgb.shape[0], step):
         block = rgb[start : start + step]
@@ -59,12 +67,15 @@ def sanitize(pixels, name="image", in_place=False):
         nonfinite += _pixels_with(bad)
         negative += _pixels_with(below)
         block[bad] = 0.0
+        removed -= float(block[below].sum(dtype=np.float64))
         np.maximum(block, 0.0, out=block)
     notes = []
     if nonfinite:
         notes.append(f"{name}: {nonfinite} pixels had NaN/Inf values; treated as black")
     if negative:
-        notes.append(f"{name}: {negative} pixels were negative; clamped to 0")
+        share = removed / max(removed + float(rgb.sum(dtype=np.float64)), 1e-30)
+        note = f"{name}: {negative} pixels were negative; clamped to 0 ({100 * share:.2g} % of the energy)"
+        notes.append(Minor(note) if share < MINOR else note)
     if rgb.shape[0] * rgb.shape[1] == 1:
         notes.append(f"{name}: a 1x1 image is a constant world; only its mean is meaningful")
     return rgb, notes

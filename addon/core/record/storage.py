@@ -11,12 +11,13 @@ import numpy as np
 from ..basis import sh
 from ..model.metrics import NEGATIVE
 
-__all__ = ["KEY", "MAPPING_ROTATION", "TABLE_KEY", "MATERIALS_KEY", "MODEL_TAG", "PICTURE_TAG", "HASH_KEY",
+__all__ = ["KEY", "MAPPING_ROTATION", "INPUTS", "TABLE_KEY", "MATERIALS_KEY", "MODEL_TAG", "PICTURE_TAG", "HASH_KEY",
            "FORMAT_VERSION", "StorageError", "group", "sh_group", "haar_group", "haar_terms", "sh_coefficients",
-           "validate", "model_digest", "describe", "accuracy", "summary"]
+           "validate", "model_digest", "params_of", "describe", "accuracy", "summary"]
 
 KEY = "basis_lighting"  # World: the stored model (this module's groups), the contract
 MAPPING_ROTATION = "mapping_rotation"  # field of KEY: the Mapping rotation it was projected under
+INPUTS = "inputs"  # field of KEY: {aspect: digest} of the world inputs it was projected from
 TABLE_KEY = "basis_lighting_table"  # World: the error table, a JSON list of candidates (derived)
 MATERIALS_KEY = "basis_lighting_materials"  # Object: {"count": n, "<slot>": its own material}
 MODEL_TAG = "basis_lighting_model"  # node groups, Haar maps and preview materials: the world they serve
@@ -110,6 +111,14 @@ def model_digest(group):
     else:
         h.update(np.ascontiguousarray(sh_coefficients(group)).tobytes())
     return h.hexdigest()
+
+
+def params_of(group):
+    """The settings (model.settings names) that make the same model again from new inputs."""
+    if group.get("method") == "HAAR":
+        return {"method": "HAAR", "auto": False, "terms": len(group["haar_index"]), "face_size": group["face_size"],
+                "rule": group["rule"]}
+    return {"method": "SH", "auto": False, "bands": group["bands"], "window": group.get("window", "NONE")}
 
 
 def describe(group):

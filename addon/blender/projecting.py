@@ -1,0 +1,49 @@
+"""One projection from a world to its stored model, shared by the operator and Auto Update: the
+world read together with the digests of what was read, the background job, and the stored
+group with its provenance (the Mapping rotation and the input digests)."""
+from dataclasses import dataclass
+
+from ..core import progress
+from ..core.model import choose
+from ..core.record import storage
+from . import inputs, nodes
+from . import world as world_io
+
+__all__ = ["Reading", "read", "start", "run", "store"]
+
+
+@dataclass
+class Reading:
+    light: world_io.WorldLight
+    digests: dict  # inputs.digests() when it was read: what the stored model will say it came from
+
+
+def read(world):
+    """The world's lighting and its input digests; a WorldError when it cannot be read."""
+    return Reading(world_io.read_world(world), inputs.digests(world))
+
+
+def _work(reading, params):
+    light = reading.light
+    return lambda report=None: choose.project(params, light.pixels, light.layout, light.strength,
+                                              light.image_from_world, light.image_name, report)
+
+
+def start(reading, params):
+    """The projection as a background progress.Job; its result is (result, choice)."""
+    return progress.Job(_work(reading, params))
+
+
+def run(reading, params):
+    """The projection, here and now: (result, choice)."""
+    return _work(reading, params)()
+
+
+def store(world, reading, outcome):
+    """Stores a finished projection on the world: (group, node tree, whether it was rebuilt)."""
+    result, _ = outcome
+    group = storage.group(result, source=reading.light.image_name)
+    group[storage.MAPPING_ROTATION] = [float(a) for a in reading.light.mapping_euler]  # drives live rotation
+    group[storage.INPUTS] = reading.digests
+    tree, rebuilt = nodes.store(world, group)
+    return group, tree, rebuilt

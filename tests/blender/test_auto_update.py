@@ -1,0 +1,178 @@
+"""The stored model follows its world (Auto Update), or says what changed since (under bpy).
+
+Background mode runs no timers: the tests drive Auto Update's timer function (tick) and its
+flush() themselves, with the depsgraph handler fired by view_layer.update() as in the UI.
+"""
+import math
+import time
+
+import bpy
+import numpy as np
+import pytest
+
+from basis_lighting.addon.core.basis import irradiance
+from tests.blender.scene import (coefficients, environment_world, extension_module, load_bundled, preview_scene,
+                                 render, unit, write_image)
+from tests.tolerances import SAME_SH
+
+
+def auto_update():
+    return extension_module("addon.blender.auto_update")
+
+
+def status(world):
+    return extension_module("ui.status").status_lines(world)
+
+
+def fresh(world):
+    """The coefficients a new projection of the world gives now, leaving the stored ones as they were."""
+    before = world["basis_lighting"].to_dict()
+    assert bpy.ops.basis_lighting.project_world(bands=3) == {"FINISHED"}
+    c = coefficients(world)
+    world["basis_lighting"] = before
+    return c
+
+
+def mapped(world):
+    tree = world.node_tree
+    coords, mapping = tree.nodes.new("ShaderNodeTexCoord"), tree.nodes.new("ShaderNodeMapping")
+    env = next(n for n in tree.nodes if n.type == "TEX_ENVIRONMENT")
+    mapping.inputs["Rotation"].default_value = (0.0, 0.0, math.radians(90))
+    tree.links.new(coords.outputs["Generated"], mapping.inputs["Vector"])
+    tree.links.new(mapping.outputs["Vector"], env.inputs["Vector"])
+
+
+def env_of(world):
+    return next(n for n in world.node_tree.nodes if n.type == "TEX_ENVIRONMENT")
+
+
+def graded(world):
+    tree = world.node_tree
+    gamma = tree.nodes.new("ShaderNodeGamma")
+    tree.links.new(env_of(world).outputs["Color"], gamma.inputs["Color"])
+    tree.links.new(gamma.outputs[0], tree.nodes["Background"].inputs["Color"])
+
+
+EDITS = {  # what the artist does -> the aspects the stored model says changed
+    "strength": (lambda w: setattr(w.node_tree.nodes["Background"].inputs["Strength"], "default_value", 2.0),
+                 ["strength"]),
+    "image swapped": (lambda w: setattr(env_of(w), "image", load_bundled("sunset")), ["image"]),
+    "mapping added": (mapped, ["mapping", "nodes"]),
+    "projection": (lambda w: setattr(env_of(w), "projection", "MIRROR_BALL"), ["projection"]),
+    "colour space": (lambda w: setattr(env_of(w).image.colorspace_settings, "name", "Non-Color"), ["colour space"]),
+    "rewired": (graded, ["nodes"]),
+}
+
+
+@pytest.fixture
+def projected(extension):
+    """A projected world on its own copy of forest.exr (edits change its colour space), removed
+    afterwards: load_bundled() may otherwise hand the copy to later tests."""
+    image = load_bundled("forest").copy()
+    world, image_name = environment_world(image, name="Followed"), image.name
+    assert bpy.ops.basis_lighting.project_world(bands=3) == {"FINISHED"}
+    assert auto_update().stale(world) == []
+    yield world
+    for data, item in ((bpy.data.worlds, "Followed"), (bpy.data.images, image_name)):
+        for found in [d for d in data if d.name.startswith(item)]:
+            data.remove(found)
+
+
+@pytest.mark.parametrize("edit", list(EDITS))
+def test_each_edit_is_named_and_followed(projected, edit):
+    world = projected
+    change, aspects = EDITS[edit]
+    setattr(world, auto_update().PROPERTY, False)
+    before = coefficients(world)
+    change(world)
+    bpy.context.view_layer.update()
+    # Off: the model stays, and the panel and the stored digests say what changed.
+    auto_update().flush()
+    np.testing.assert_array_equal(coefficients(world), before)
+    assert auto_update().stale(world) == aspects
+    assert status(world)[-2:] == [f"Stale: the {', '.join(aspects)} changed since the projection",
+                                  "Auto Update is off: Update projects it again"]
+    # On: one update later the model is what a new projection gives, and nothing is stale.
+    setattr(world, auto_update().PROPERTY, True)
+    auto_update().flush()
+    assert auto_update().stale(world) == []
+    assert not status(world)[-1].startswith("Auto Update")
+    np.testing.assert_allclose(coefficients(world), fresh(world), **SAME_SH)
+
+
+def test_a_reloaded_file_is_an_image_change(extension, tmp_path):
+    path = str(tmp_path / "sky.exr")
+    write_image(path, np.full((32, 64, 3), 0.5, np.float32))
+    world = environment_world(bpy.data.images.load(path), name="Reloaded")
+    assert bpy.ops.basis_lighting.project_world(bands=3) == {"FINISHED"}
+    write_image(path, np.full((32, 64, 3), 2.0, np.float32))
+    env_of(world).image.reload()
+    bpy.context.view_layer.update()
+    assert auto_update().stale(world) == ["image"]
+    auto_update().flush()
+    assert auto_update().stale(world) == []
+    np.testing.assert_allclose(coefficients(world)[0], 2.0 * math.sqrt(4 * math.pi), rtol=1e-6)
+
+
+def test_a_burst_of_strength_changes_starts_one_projection(projected):
+    """A slider drag: 30 changes 20 ms apart, each with its depsgraph update and a timer tick."""
+    world, updater = projected, auto_update()
+    strength = world.node_tree.nodes["Background"].inputs["Strength"]
+    started = updater.started[0]
+    for i in range(30):
+        strength.default_value = 1.0 + 0.1 * (i + 1)
+        bpy.context.view_layer.update()
+        time.sleep(0.02)
+        assert updater.tick() is not None  # waits for the edits to pause
+    assert updater.started[0] == started
+    updater.flush()
+    assert updater.started[0] - started == 1  # the last value's projection, and only that one
+    np.testing.assert_allclose(coefficients(world), fresh(world), **SAME_SH)
+    assert strength.default_value == pytest.approx(4.0)
+
+
+def test_undo_restores_the_world_with_its_coefficients(projected):
+    world = projected
+    bpy.ops.ed.undo_push(message="Project World Lighting")  # background mode pushes none itself
+    first = coefficients(world)
+    world.node_tree.nodes["Background"].inputs["Strength"].default_value = 3.0
+    bpy.ops.ed.undo_push(message="Strength")
+    auto_update().flush()
+    np.testing.assert_allclose(coefficients(world), 3.0 * first, rtol=1e-5)
+    name = world.name
+    bpy.ops.ed.undo()
+    world = bpy.data.worlds[name]
+    assert world.node_tree.nodes["Background"].inputs["Strength"].default_value == 1.0
+    np.testing.assert_array_equal(coefficients(world), first)
+    assert auto_update().stale(world) == []
+
+
+def test_a_file_saved_stale_opens_stale(projected, tmp_path):
+    world = projected
+    setattr(world, auto_update().PROPERTY, False)
+    world.node_tree.nodes["Background"].inputs["Strength"].default_value = 2.0
+    path, name = str(tmp_path / "stale.blend"), world.name
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    bpy.ops.wm.open_mainfile(filepath=path)
+    world = bpy.data.worlds[name]
+    assert auto_update().stale(world) == ["strength"]
+    assert "Stale: the strength changed since the projection" in status(world)
+    world.node_tree.nodes["Background"].inputs["Strength"].default_value = 1.0
+    assert auto_update().stale(world) == []  # back as it was: the saved digests still match
+
+
+def test_the_preview_renders_the_swapped_image(projected, tmp_path):
+    """The issue's worst case (71 % off): after an image swap the EEVEE preview shows the new one."""
+    world = projected
+    preview_scene()
+    bpy.context.scene.eevee.taa_render_samples = 1
+    assert bpy.ops.basis_lighting.add_preview() == {"FINISHED"}
+    env_of(world).image = load_bundled("sunset")
+    bpy.context.view_layer.update()
+    auto_update().flush()
+    passes, mask = render(str(tmp_path / "swapped.exr"))
+    n = unit(passes["Normal"][mask].astype(np.float64))
+    expected = irradiance.evaluate(fresh(world), n) / math.pi
+    ratio = passes["Combined"][mask] / expected
+    # EEVEE against numpy is 0.03 % (DESIGN.md); half-float normals add about 0.1 %.
+    assert abs(np.median(ratio) - 1) < 5e-3 and np.percentile(np.abs(ratio - 1), 99) < 5e-3
