@@ -42,6 +42,7 @@ bench: $(VENV)/.bench  ## speed, accuracy, live update, trade-off, batch and wor
 	$(PY) bench/tradeoff.py --out bench/out
 	$(PY) bench/batch.py --out bench/out
 	$(PY) bench/worlds.py --out bench/out
+	$(PY) bench/haar.py --out bench/out
 
 zip: $(VENV)/.installed wheels/.fetched  ## one zip per platform, built and validated by Blender's own tool
 	$(BLENDER_EXT) validate .

@@ -20,7 +20,13 @@ def status_lines(world):
     except storage.StorageError as err:
         return lines + ["Not projected yet" if group is None else f"Stored coefficients unusable: {err}"]
     return lines + [f"Model: {storage.describe(group)}", f"Irradiance error: {storage.accuracy(group)}",
-                    f"Projected in {group['project_time_s']:.2f} s"] + stale_lines(world)
+                    _timing(group)] + stale_lines(world)
+
+
+def _timing(group):
+    line = f"Projected in {group['project_time_s']:.2f} s"
+    render = group.get(storage.RENDER_TIME)
+    return line if render is None else line + f", after a {render:.2f} s Cycles render of the world"
 
 
 def stale_lines(world):

@@ -25,8 +25,14 @@ def read(world):
 
 def _work(reading, params):
     light = reading.light
-    return lambda report=None: choose.project(params, light.pixels, light.layout, light.strength,
-                                              light.image_from_world, light.image_name, report)
+
+    def work(report=None):
+        outcome = choose.project(params, light.pixels, light.layout, light.strength, light.image_from_world,
+                                 light.image_name, report)
+        if outcome[0].method == "HAAR":  # its irradiance map too, here rather than on Blender's thread
+            nodes.haar_group.prepare(storage.group(outcome[0]))
+        return outcome
+    return work
 
 
 def start(reading, params):
@@ -45,5 +51,7 @@ def store(world, reading, outcome):
     group = storage.group(result, source=reading.light.image_name)
     group[storage.MAPPING_ROTATION] = [float(a) for a in reading.light.mapping_euler]  # drives live rotation
     group[storage.INPUTS] = reading.digests
+    if reading.light.render_s:
+        group[storage.RENDER_TIME] = reading.light.render_s
     tree, rebuilt = nodes.store(world, group)
     return group, tree, rebuilt

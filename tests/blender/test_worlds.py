@@ -173,6 +173,9 @@ def test_sky_texture_against_a_cycles_white_sphere(extension, sky_type, sun_size
     assert rms < CYCLES_NOISE
     assert project(bands=9) == {"FINISHED"}
     assert world["basis_lighting"]["source"] == f"World '{world.name}' (rendered)"
+    render_s = world["basis_lighting"]["render_time_s"]
+    assert extension_module("ui.status").status_lines(world)[-1].endswith(
+        f", after a {render_s:.2f} s Cycles render of the world")
 
 
 def shader_on_surface(tree, background):

@@ -112,6 +112,28 @@ def test_all_terms_reproduce_brute_force_irradiance(forest):
     np.testing.assert_allclose(everything, direct, rtol=FLOAT32_CUBE)
 
 
+@pytest.mark.parametrize("edit", ["scale a fine detail", "zero a face mean", "add a term", "drop half"])
+def test_a_map_changes_by_the_changed_terms_alone(forest, edit):
+    n, (h, w) = 16, (32, 32)
+    index, rgb = haar.select(haar.analyse(cubemap.from_equirect(forest, n)), 64)
+    new_index, new_rgb = index.copy(), rgb.copy()
+    if edit == "scale a fine detail":
+        new_rgb[-1] *= 3.0
+    elif edit == "zero a face mean":
+        new_rgb[0] = 0.0
+    elif edit == "add a term":
+        spare = np.setdiff1d(np.arange(6 * n * n), index)[5]
+        new_index, new_rgb = np.append(index, spare), np.vstack([rgb, [[0.5, 0.2, 0.1]]])
+    else:
+        new_index, new_rgb = index[::2], rgb[::2]
+    before = haar.irradiance_map(index, rgb, n, h, w)
+    after = haar.irradiance_map(new_index, new_rgb, n, h, w)
+    changed = before + haar.map_change((index, rgb), (new_index, new_rgb), n, h, w)
+    # Two float32 brute-force sums, each good to FLOAT32_CUBE of the map's values.
+    np.testing.assert_allclose(changed, after, rtol=FLOAT32_CUBE, atol=FLOAT32_CUBE * np.abs(after).max())
+    assert np.abs(after - before).max() > 100 * FLOAT32_CUBE * np.abs(after).max()  # the edit shows
+
+
 def sunny_sky(n=64, ratio=1e5):
     """A uniform sky with one texel-sized sun ratio times brighter, as a cube map."""
     cube = np.ones((6, n, n, 3))

@@ -1,8 +1,13 @@
 """The Haar node group. A term's irradiance has no closed form, so nodes cannot evaluate it
 cheaply: instead a float lat-long irradiance map is computed from the stored terms (inverse Haar,
 then a brute-force cosine sum: 1.4 s at face size 64) and sampled by normal through an
-Environment Texture node. sync_all() recomputes a map whenever its world's terms change; the
-extension calls it before every render and after depsgraph updates (live.py)."""
+Environment Texture node. sync_all() brings a map up to date whenever its world's terms change;
+the extension calls it before every render and after depsgraph updates (live.py).
+
+Recent maps are kept with their terms, so the common cases cost little on Blender's thread: a
+projection computes its map in the background job (prepare), and an edit of stored terms adds
+only the changed terms' irradiance to the map shown (haar.map_change, in proportion to their
+support: milliseconds for a fine detail, a few hundred for a face's mean)."""
 import bpy
 import numpy as np
 
@@ -12,7 +17,7 @@ from ...core.record.storage import HASH_KEY, KEY, MODEL_TAG
 from .. import properties
 from .common import finish, mapping_key, start, tag_of, tree_for
 
-__all__ = ["MAP_SIZE", "map_image", "sync", "sync_all", "ensure"]
+__all__ = ["MAP_SIZE", "map_image", "prepare", "sync", "sync_all", "ensure"]
 
 # (width, height): twice 2:1's rows, because irradiance bends most with elevation. Bilinear error
 # at k = 128: forest 0.45 %, city 0.95 %, studio 1.7 % at the worst normal (p99 0.14-0.7 %);
@@ -35,16 +40,58 @@ def map_image(world):
     return image
 
 
-def sync(world):
-    """Recomputes the world's irradiance map if its stored terms changed; True if it did."""
-    group = properties.read(world)
+_maps = {}  # model digest: (n, index, rgb, irradiance map (H, W, 3) top row first) of recent models
+_KEPT = 8
+
+
+def _keep(digest, entry):
+    _maps[digest] = entry
+    while len(_maps) > _KEPT:
+        _maps.pop(next(iter(_maps)))
+
+
+def prepare(group, size=MAP_SIZE):
+    """Computes a Haar group's irradiance map for sync() to use; safe off Blender's thread."""
     n, index, rgb = storage.haar_terms(group)
+    width, height = size
+    _keep(storage.model_digest(group), (n, index, rgb, haar.irradiance_map(index, rgb, n, height, width)))
+
+
+def _map_of(group, digest, shown, size):
+    """The group's map: kept, or the map shown plus the change of terms, or computed whole."""
+    kept = _maps.get(digest)
+    width, height = size
+    if kept is not None and kept[3].shape[:2] == (height, width):
+        return kept[3]
+    n, index, rgb = storage.haar_terms(group)
+    old = _maps.get(shown)
+    if old is not None and old[0] == n and old[3].shape[:2] == (height, width):
+        e = old[3] + haar.map_change(old[1:3], (index, rgb), n, height, width)
+    else:
+        e = haar.irradiance_map(index, rgb, n, height, width)
+    _keep(digest, (n, index, rgb, e))
+    return e
+
+
+def _remember_shown(group, digest, image):
+    """Keeps the map an image already shows (after a file load), so the next edit is a change."""
+    if digest not in _maps:
+        n, index, rgb = storage.haar_terms(group)
+        width, height = image.size
+        buf = np.empty(width * height * 4, np.float32)
+        image.pixels.foreach_get(buf)
+        _keep(digest, (n, index, rgb, buf.reshape(height, width, 4)[::-1, :, :3].astype(np.float64)))
+
+
+def sync(world):
+    """Brings the world's irradiance map up to date with its stored terms; True if it changed."""
+    group = properties.read(world)
     image = map_image(world)
     digest = storage.model_digest(group)
     if image.get(HASH_KEY) == digest and image.has_data:
+        _remember_shown(group, digest, image)
         return False
-    width, height = image.size
-    e = haar.irradiance_map(index, rgb, n, height, width)[::-1]  # Blender's rows run bottom first
+    e = _map_of(group, digest, image.get(HASH_KEY), tuple(image.size))[::-1]  # Blender's rows run bottom first
     rgba = np.concatenate([e, np.ones(e.shape[:2] + (1,))], axis=-1).astype(np.float32)
     image.pixels.foreach_set(rgba.ravel())
     image.pack()  # generated pixels are otherwise lost on save

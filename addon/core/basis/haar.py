@@ -16,7 +16,7 @@ from ..image.pixels import LUMINANCE
 from . import irradiance
 
 __all__ = ["RULES", "SQRT_HALF", "step", "forward", "inverse", "analyse", "synthesise", "support_fraction",
-           "scores", "select", "irradiance_of", "irradiance_map"]
+           "scores", "select", "irradiance_of", "irradiance_map", "map_change"]
 
 RULES = ("MAGNITUDE", "AREA", "IRRADIANCE")
 SQRT_HALF = np.sqrt(0.5)
@@ -139,3 +139,20 @@ def irradiance_map(index, rgb, n, height, width):
     the texture the EEVEE node group samples by normal (bilinear, exact at pixel centres)."""
     dirs, _ = sphere.equirect_grid(height, width)
     return irradiance_of(index, rgb, n, dirs.reshape(-1, 3)).reshape(height, width, 3)
+
+
+def map_change(old, new, n, height, width):
+    """What irradiance_map gains going from the terms `old` to `new` ((index, rgb) pairs on
+    faces of size n): the brute-force integral over only the texels the changed terms cover, so
+    an edit costs in proportion to its support (one texel for a fine detail, one face for a
+    face's mean) instead of the whole cube."""
+    coeffs = np.zeros((6 * n * n, 3))
+    np.add.at(coeffs, np.asarray(new[0], dtype=np.int64), np.reshape(new[1], (-1, 3)))
+    np.subtract.at(coeffs, np.asarray(old[0], dtype=np.int64), np.reshape(old[1], (-1, 3)))
+    changed = np.flatnonzero(np.any(coeffs != 0, axis=1))
+    delta = synthesise(changed, coeffs[changed], n)
+    covered = np.any(delta != 0, axis=-1)
+    weights = np.broadcast_to(cubemap.solid_angles(n), (6, n, n))[covered]
+    normals, _ = sphere.equirect_grid(height, width)
+    e = irradiance.brute_force(cubemap.directions(n)[covered], delta[covered], weights, normals.reshape(-1, 3))
+    return e.reshape(height, width, 3)

@@ -11,13 +11,14 @@ import numpy as np
 from ..basis import sh
 from ..model.metrics import NEGATIVE
 
-__all__ = ["KEY", "MAPPING_ROTATION", "INPUTS", "TABLE_KEY", "MATERIALS_KEY", "MODEL_TAG", "PICTURE_TAG", "HASH_KEY",
+__all__ = ["KEY", "MAPPING_ROTATION", "INPUTS", "RENDER_TIME", "TABLE_KEY", "MATERIALS_KEY", "MODEL_TAG", "PICTURE_TAG", "HASH_KEY",
            "FORMAT_VERSION", "StorageError", "group", "sh_group", "haar_group", "haar_terms", "sh_coefficients",
            "validate", "model_digest", "params_of", "describe", "accuracy", "summary"]
 
 KEY = "basis_lighting"  # World: the stored model (this module's groups), the contract
 MAPPING_ROTATION = "mapping_rotation"  # field of KEY: the Mapping rotation it was projected under
 INPUTS = "inputs"  # field of KEY: {aspect: digest} of the world inputs it was projected from
+RENDER_TIME = "render_time_s"  # field of KEY: the Cycles render a node-tree world needed first
 TABLE_KEY = "basis_lighting_table"  # World: the error table, a JSON list of candidates (derived)
 MATERIALS_KEY = "basis_lighting_materials"  # Object: {"count": n, "<slot>": its own material}
 MODEL_TAG = "basis_lighting_model"  # node groups, Haar maps and preview materials: the world they serve
