@@ -3,8 +3,8 @@ sub-panels in the order an artist works (Model, Preview, Pictures, Error Table, 
 import bpy
 
 from ..addon.blender import auto_update, properties
+from ..addon.blender.settings import again
 from ..addon.core.model.settings import SETTINGS
-from ..addon.core.record import storage
 from .settings import own, preferences, value
 from .status import picture_lines, picture_thumbnails, preview_lines, status_lines, table_lines
 
@@ -36,8 +36,8 @@ class BASISLIGHT_PT_world(WorldPanel, bpy.types.Panel):
         group = properties.read(world)
         if group is not None and auto_update.stale(world):
             op = row.operator("basis_lighting.project_world", text="Update", icon="FILE_REFRESH")
-            for name, v in storage.params_of(group).items():
-                setattr(op, name, str(v) if name == "face_size" else v)
+            for name, v in again(group).items():
+                setattr(op, name, v)
 
 
 def _shown(settings):

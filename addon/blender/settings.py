@@ -3,8 +3,9 @@ the scene settings and the preferences declare each one exactly as the batch doe
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty
 
 from ..core.model.settings import SETTINGS
+from ..core.record import storage
 
-__all__ = ["rna_property", "to_core"]
+__all__ = ["rna_property", "to_core", "again"]
 
 
 def _enum_items(s):
@@ -28,3 +29,8 @@ def to_core(name, value):
     """An RNA value of setting `name` as the core takes it (a face size enum back to its number)."""
     s = SETTINGS[name]
     return type(s.default)(value) if s.items else value
+
+
+def again(group):
+    """The operator's keywords (RNA values) that make a stored model again from the world as it is."""
+    return {name: str(v) if SETTINGS[name].items else v for name, v in storage.params_of(group).items()}

@@ -92,12 +92,28 @@ def test_each_edit_is_named_and_followed(projected, edit):
     assert auto_update().stale(world) == aspects
     assert status(world)[-2:] == [f"Stale: the {', '.join(aspects)} changed since the projection",
                                   "Auto Update is off: Update projects it again"]
+    # The Update button: the same model again, from the world as it is now.
+    again = extension_module("addon.blender.settings").again(world["basis_lighting"].to_dict())
+    assert bpy.ops.basis_lighting.project_world(**again) == {"FINISHED"}
+    assert auto_update().stale(world) == []
+    world.node_tree.nodes["Background"].inputs["Strength"].default_value *= 1.5  # stale again
+    assert auto_update().stale(world) == ["strength"]
     # On: one update later the model is what a new projection gives, and nothing is stale.
     setattr(world, auto_update().PROPERTY, True)
     auto_update().flush()
     assert auto_update().stale(world) == []
     assert not status(world)[-1].startswith("Auto Update")
     np.testing.assert_allclose(coefficients(world), fresh(world), **SAME_SH)
+
+
+def test_auto_update_keeps_a_haar_model_haar(projected):
+    world = projected
+    assert bpy.ops.basis_lighting.project_world(method="HAAR", terms=64, face_size="32", rule="AREA") == {"FINISHED"}
+    world.node_tree.nodes["Background"].inputs["Strength"].default_value = 2.0
+    auto_update().flush()
+    group = world["basis_lighting"].to_dict()
+    assert (group["method"], len(group["haar_index"]), group["face_size"], group["rule"]) == ("HAAR", 64, 32, "AREA")
+    assert auto_update().stale(world) == []
 
 
 def test_a_reloaded_file_is_an_image_change(extension, tmp_path):
