@@ -224,3 +224,23 @@ def test_worlds_that_cannot_be_projected_say_why_and_keep_the_model(extension, b
         project(bands=3)
     assert world["basis_lighting"].to_dict() == before
     assert match in extension_module("ui.status").status_lines(world)[0]
+
+
+def test_a_sky_edit_is_followed(extension):
+    """Auto Update treats a procedural world like any other: the sun moves, the model follows."""
+    def build(tree, background):
+        tree.links.new(tree.nodes.new("ShaderNodeTexSky").outputs[0], background.inputs["Color"])
+        background.inputs["Strength"].default_value = 0.1
+    world = world_of(build, "Moving sun")
+    assert project(bands=3) == {"FINISHED"}
+    before = coefficients(world)
+    sky = next(n for n in world.node_tree.nodes if n.type == "TEX_SKY")
+    sky.sun_rotation += math.radians(90)
+    updater = extension_module("addon.blender.auto_update")
+    assert updater.stale(world) == ["nodes"]
+    updater.flush()
+    assert updater.stale(world) == []
+    # Turning the sun a quarter about Z turns the 3-band model's linear lobe with it.
+    after = coefficients(world)
+    np.testing.assert_allclose(after[[0, 2, 6]], before[[0, 2, 6]], rtol=5e-3)  # the m = 0 terms stay
+    assert np.linalg.norm(after[[1, 3]] - before[[1, 3]]) > 0.1 * np.linalg.norm(before[[1, 3]])
