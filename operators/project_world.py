@@ -71,7 +71,7 @@ class BASISLIGHT_OT_project_world(bpy.types.Operator):
             return self.execute(context)
         self._world = context.scene.world
         try:
-            self._reading = projecting.read(self._world)
+            self._reading = projecting.read(self._world, background=True)
         except ERRORS as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}

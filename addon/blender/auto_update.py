@@ -69,7 +69,7 @@ def _start(world):
     started[0] += 1
     _failed.pop(world.session_uid, None)
     try:
-        reading = projecting.read(world)  # on this thread: Blender's image buffer, or a Cycles render
+        reading = projecting.read(world, background=True)  # here: Blender's image buffer; a render waits
     except world_io.WorldError as err:
         _failed[world.session_uid] = (_digests(world), str(err))
         return

@@ -11,16 +11,22 @@ world, with every Light Path "Is Camera Ray" output set to 0, is the one rendere
 """
 import math
 import os
+import shutil
+import subprocess
+import sys
 import tempfile
 import time
 
 import bpy
 import numpy as np
 
+from ..core import progress as pg
 from ..core.image import image_io, sphere
 from ..core.image.pixels import LUMINANCE
 
-__all__ = ["WIDTH", "SAMPLES", "radiance"]
+__all__ = ["WIDTH", "SAMPLES", "radiance", "Render"]
+
+WORKER = os.path.join(os.path.dirname(os.path.abspath(__file__)), "evaluate_worker.py")
 
 WIDTH = 512  # lat-long columns (rows: half); the irradiance of a sky converges long before this
 SAMPLES = 4  # per pixel, stratified: the box-filtered mean of a smooth sky
@@ -134,3 +140,39 @@ def radiance(world, width=WIDTH):
         bpy.data.scenes.remove(scene)
         bpy.data.worlds.remove(copy)
     return rgb, time.perf_counter() - t0
+
+
+class Render:
+    """radiance() of a world in a Blender process of its own, for a background job: made on
+    Blender's thread (it saves the world and what it uses to a temporary .blend), then wait()
+    may run on any thread. Unsaved pixel edits of its images do not travel."""
+
+    def __init__(self, world):
+        self.world = world.name
+        self.folder = tempfile.mkdtemp(prefix="basis_lighting_")
+        self.blend = os.path.join(self.folder, "world.blend")
+        bpy.data.libraries.write(self.blend, {world}, path_remap="ABSOLUTE", fake_user=True)
+        worker = [WORKER, self.blend, self.world, os.path.join(self.folder, "world.npy")]
+        blender = bpy.app.binary_path  # empty for the bpy module, whose Python imports bpy itself
+        self.command = ([blender, "--background", "--factory-startup", "--python"] + worker[:1] + ["--"] + worker[1:]
+                        if blender else [sys.executable] + worker)
+
+    def wait(self, progress=None):
+        """The rendered lat-long and the seconds it took; progress can cancel it (the process dies)."""
+        t0, log = time.perf_counter(), os.path.join(self.folder, "log")
+        try:
+            with open(log, "wb") as out, subprocess.Popen(self.command, stdout=out, stderr=out) as proc:
+                try:
+                    while proc.poll() is None:
+                        pg.report(progress, 0.0)
+                        time.sleep(0.05)
+                except pg.Cancelled:
+                    proc.kill()
+                    raise
+            if proc.returncode != 0:
+                with open(log, errors="replace") as f:
+                    tail = [line.strip() for line in f if line.strip()][-3:]
+                raise RuntimeError(f"Cycles could not render World '{self.world}': " + " / ".join(tail))
+            return np.load(os.path.join(self.folder, "world.npy")), time.perf_counter() - t0
+        finally:
+            shutil.rmtree(self.folder, ignore_errors=True)

@@ -18,15 +18,19 @@ class Reading:
     digests: dict  # inputs.digests() when it was read: what the stored model will say it came from
 
 
-def read(world):
-    """The world's lighting and its input digests; a WorldError when it cannot be read."""
-    return Reading(world_io.read_world(world), inputs.digests(world))
+def read(world, background=False):
+    """The world's lighting and its input digests; a WorldError when it cannot be read. With
+    `background`, a world that needs a Cycles render gets it in the job, in another process."""
+    return Reading(world_io.read_world(world, render_here=not background), inputs.digests(world))
 
 
 def _work(reading, params):
     light = reading.light
 
     def work(report=None):
+        if light.pixels is None:
+            light.pixels, light.render_s = light.render.wait(progress.span(report, 0.0, 0.5))
+            report = progress.span(report, 0.5, 1.0)
         outcome = choose.project(params, light.pixels, light.layout, light.strength, light.image_from_world,
                                  light.image_name, report)
         if outcome[0].method == "HAAR":  # its irradiance map too, here rather than on Blender's thread
@@ -36,7 +40,8 @@ def _work(reading, params):
 
 
 def start(reading, params):
-    """The projection as a background progress.Job; its result is (result, choice)."""
+    """The projection (and the render it may need) as a background progress.Job; its result is
+    (result, choice)."""
     return progress.Job(_work(reading, params))
 
 

@@ -39,6 +39,7 @@ class WorldLight:
     mapping_euler: tuple = (0.0, 0.0, 0.0)  # the Mapping node's rotation, radians
     notes: list = field(default_factory=list)
     render_s: float = 0.0  # the Cycles render's time, for a world that needed one
+    render: object = None  # an evaluate.Render still to wait for, when pixels is None
 
 
 def _source(socket):
@@ -263,8 +264,10 @@ def source(world):
     return f"the node tree ({shown or 'shaders'}), rendered by Cycles"
 
 
-def read_world(world):
-    """The world's environment lighting as a WorldLight, or a WorldError."""
+def read_world(world, render_here=True):
+    """The world's environment lighting as a WorldLight, or a WorldError. A node tree that needs
+    a Cycles render is rendered here and now, or with render_here False left to light.render
+    (in another process) and light.pixels None."""
     colour = constant_colour(world)
     if colour is not None:  # a constant world: a 2x1 lat-long of it is exact, with no render
         strength = _strength(surface_shader(world)) if versions.uses_nodes(world) else 1.0
@@ -279,6 +282,9 @@ def read_world(world):
         return WorldLight(pixels, env.projection, _strength(shader), _mapping_matrix(mapping), env.image.name, euler,
                           notes)
     _, notes = _evaluated(world)
-    pixels, seconds = evaluate.radiance(world)
-    return WorldLight(pixels, "EQUIRECTANGULAR", 1.0, np.eye(3), f"World '{world.name}' (rendered)", notes=notes,
-                      render_s=seconds)
+    light = WorldLight(None, "EQUIRECTANGULAR", 1.0, np.eye(3), f"World '{world.name}' (rendered)", notes=notes)
+    if render_here:
+        light.pixels, light.render_s = evaluate.radiance(world)
+    else:
+        light.render = evaluate.Render(world)
+    return light

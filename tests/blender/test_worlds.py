@@ -1,6 +1,8 @@
 """Every world lights the preview: node trees other than one Environment Texture are rendered by
 Cycles into a lat-long image, checked against brute force, analytic values and Cycles itself."""
 import math
+import os
+import time
 
 import bpy
 import numpy as np
@@ -13,7 +15,7 @@ from basis_lighting.addon.core.record import maps
 from tests.blender.scene import (coefficients, environment_world, extension_module, load_bundled,
                                  render, unit, white_diffuse_sphere, with_nodes)
 from tests.data import read_exr
-from tests.tolerances import FLOAT32_VALUE
+from tests.tolerances import FLOAT32_VALUE, SAME_SH
 
 # The issue's bound on the evaluated image: its irradiance within 0.5 % RMS of brute-force truth.
 EVALUATION = 5e-3
@@ -238,9 +240,28 @@ def test_a_sky_edit_is_followed(extension):
     sky.sun_rotation += math.radians(90)
     updater = extension_module("addon.blender.auto_update")
     assert updater.stale(world) == ["nodes"]
-    updater.flush()
+    updater.flush()  # rendered by Cycles in a process of its own, in the background job
     assert updater.stale(world) == []
+    assert world["basis_lighting"]["render_time_s"] > 0
+    # The same pixels as a render in this process: Cycles is deterministic at a fixed seed.
+    here = extension_module("addon.blender.world").read_world(world)
+    np.testing.assert_allclose(coefficients(world), projection.project_equirect(here.pixels, 3), **SAME_SH)
     # Turning the sun a quarter about Z turns the 3-band model's linear lobe with it.
     after = coefficients(world)
     np.testing.assert_allclose(after[[0, 2, 6]], before[[0, 2, 6]], rtol=5e-3)  # the m = 0 terms stay
     assert np.linalg.norm(after[[1, 3]] - before[[1, 3]]) > 0.1 * np.linalg.norm(before[[1, 3]])
+
+
+def test_a_background_render_can_be_cancelled(extension):
+    world = world_of(lambda tree, background: tree.links.new(tree.nodes.new("ShaderNodeTexSky").outputs[0],
+                                                              background.inputs["Color"]), "Cancelled sky")
+    projecting = extension_module("addon.blender.projecting")
+    reading = projecting.read(world, background=True)
+    assert reading.light.pixels is None  # nothing rendered on this thread
+    folder = reading.light.render.folder
+    job = projecting.start(reading, {"method": "SH", "bands": 3})
+    time.sleep(0.5)  # the other process is starting
+    job.cancel()
+    assert job.wait(timeout=30)  # liveness: the process is killed, not waited for
+    assert job.cancelled and job.result is None
+    assert not os.path.exists(folder)  # its temporary .blend and image are gone
