@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from basis_lighting.addon.core.basis import haar, irradiance
+from basis_lighting.addon.core.basis import haar, irradiance, rotation
 from basis_lighting.addon.core.image import cubemap, sphere
 from basis_lighting.addon.core.model import metrics
 from tests.tolerances import FLOAT64
@@ -100,6 +100,18 @@ def test_other_layouts_resample_smoothly_at_any_size(layout, shape):
     assert np.median(error) < 0.005 and np.percentile(error, 99) < 0.03
     energy = (img * weights[..., None]).sum()
     assert abs((cube * cubemap.solid_angles(64)[None, ..., None]).sum() - energy) < FLOAT64 * energy
+
+
+def test_kept_resampling_plans_give_what_row_chunks_give(forest, monkeypatch):
+    # Images up to PLAN_PIECES reuse where their pixels go; larger ones are resampled in row
+    # chunks. The same sums in another order: equal to float64 rounding.
+    turn = rotation.euler_xyz(np.array([0.3, 0.1, 1.0]))
+    planned = [cubemap.from_equirect(forest, 16, m) for m in (None, turn, None)]
+    monkeypatch.setattr(cubemap, "PLAN_PIECES", 0)
+    chunked = [cubemap.from_equirect(forest, 16, m) for m in (None, turn)]
+    for got, want in zip(planned, chunked + chunked[:1]):
+        np.testing.assert_allclose(got, want, rtol=FLOAT64, atol=FLOAT64 * want.max())
+    assert np.abs(planned[0] - planned[1]).max() > 0.01 * planned[0].max()  # the turn is not ignored
 
 
 def test_all_terms_reproduce_brute_force_irradiance(forest):

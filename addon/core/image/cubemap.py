@@ -141,8 +141,8 @@ def _parts(lo, hi):
     return (0.5 * (lo + end), 0.5 * (cut + np.maximum(hi, cut))), np.clip((end - lo) / np.maximum(hi - lo, 1e-12), 0, 1)
 
 
-def _splat_pieces(out, rgb, dirs, step1, step2, weights, n):
-    """Adds each small piece's energy to the texels its footprint overlaps, by area.
+def _splat_plan(dirs, step1, step2, weights, n):
+    """Where each small piece's weight goes: (texel, weight) arrays of shape (4, P).
 
     A piece is the parallelogram dirs +- step1/2 +- step2/2. Its bounding box in face
     coordinates is cut at texel boundaries into at most 2 x 2 parts (pieces are smaller than a
@@ -162,7 +162,8 @@ def _splat_pieces(out, rgb, dirs, step1, step2, weights, n):
     col, row = (a + 1.0) * 0.5 * n, (1.0 - b) * 0.5 * n
     cols, fx = _parts(col - ea, col + ea)
     rows, fy = _parts(row - eb, row + eb)
-    energy = np.reshape(rgb, (-1, 3)).astype(np.float64) * np.reshape(weights, (-1, 1))
+    weights = np.reshape(weights, -1).astype(np.float64)
+    texels, shares = [], []
     for mv, wy in zip(rows, (fy, 1 - fy)):
         for mu, wx in zip(cols, (fx, 1 - fx)):
             flat = (face * n + np.clip(mv, 0, n - 1).astype(np.int64)) * n + np.clip(mu, 0, n - 1).astype(np.int64)
@@ -172,9 +173,64 @@ def _splat_pieces(out, rgb, dirs, step1, step2, weights, n):
                 there = forward[off] + pa[:, None] * right[off] + pb[:, None] * up[off]
                 f2, r2, c2 = texel_of(there, n)
                 flat[off] = (f2 * n + r2) * n + c2
-            share = wx * wy
-            for ch in range(3):
-                out[:, ch] += np.bincount(flat, weights=energy[:, ch] * share, minlength=len(out))
+            texels.append(flat)
+            shares.append(wx * wy * weights)
+    return np.stack(texels), np.stack(shares)
+
+
+def _splat(out, values, texel, weight):
+    """Adds values (P, 3) times weight (k, P) to the texels texel (k, P) of out (6 N^2, 3)."""
+    energy = np.reshape(values, (-1, 3)).astype(np.float64)
+    for ch in range(3):
+        out[:, ch] += np.bincount(texel.ravel(), weights=(weight * energy[:, ch]).ravel(), minlength=len(out))
+
+
+def _splat_pieces(out, rgb, dirs, step1, step2, weights, n):
+    """Adds each small piece's energy to the texels its footprint overlaps, by area (_splat_plan)."""
+    _splat(out, rgb, *_splat_plan(dirs, step1, step2, weights, n))
+
+
+def _equirect_rows(height, width, n, split, image_from_world, rows):
+    """For lat-long rows `rows` of the image split `split` times per axis: the pieces' directions
+    and steps (in world axes, M^T w), their solid angles and their source pixel indices."""
+    z, band = sphere.equirect_rows(height * split)
+    phi = sphere.equirect_phi(width * split)
+    d_theta, d_phi = math.pi / (height * split), 2.0 * math.pi / (width * split)
+    cos_phi, sin_phi = np.cos(phi), np.sin(phi)
+    s, c = np.sqrt(1.0 - z[rows] ** 2)[:, None], z[rows, None]
+    frame = [np.stack(np.broadcast_arrays(*v), -1) for v in (  # direction and its two steps
+        (s * cos_phi, s * sin_phi, c), (c * cos_phi * d_theta, c * sin_phi * d_theta, -s * d_theta),
+        (-s * sin_phi * d_phi, s * cos_phi * d_phi, 0.0 * c))]
+    if image_from_world is not None:
+        frame = [v @ np.asarray(image_from_world) for v in frame]  # world vectors M^T w, as rows
+    weights = np.broadcast_to(band[rows, None] * d_phi, frame[0].shape[:2])
+    pixel = (np.arange(height * split)[rows, None] // split) * width + np.arange(width * split)[None, :] // split
+    return frame, weights, pixel
+
+
+PLAN_PIECES = 1 << 22  # the most pieces whose plan is kept (about 80 MB): a 2k lat-long at 64^2 faces
+_plans = {}  # (height, width, n, split, M) -> (texel, pixel, weight) of every part with a share
+
+
+def _equirect_plan(height, width, n, split, image_from_world, progress):
+    """Where every pixel's energy goes, for images of this size and turn: computed once, then
+    a projection only gathers and sums (the geometry is most of the cost)."""
+    turn = None if image_from_world is None else tuple(np.round(np.asarray(image_from_world, float).ravel(), 12))
+    key = (height, width, n, split, turn)
+    if key not in _plans:
+        parts, step = [], max(1, (1 << 20) // (width * split))
+        for start in range(0, height * split, step):
+            frame, weights, pixel = _equirect_rows(height, width, n, split, image_from_world,
+                                                   slice(start, start + step))
+            texel, weight = _splat_plan(*frame, weights, n)
+            keep = weight > 0  # most pieces lie in one texel: three of their four parts are empty
+            source = np.broadcast_to(pixel.ravel(), texel.shape)
+            parts.append((texel[keep].astype(np.int32), source[keep].astype(np.int32), weight[keep]))
+            pg.report(progress, (start + step) / (height * split))
+        while len(_plans) >= 2:
+            _plans.pop(next(iter(_plans)))
+        _plans[key] = tuple(np.concatenate(column) for column in zip(*parts))
+    return _plans[key]
 
 
 def from_equirect(rgb, n, image_from_world=None, per_texel=4, chunk=1 << 20, progress=None):
@@ -183,29 +239,25 @@ def from_equirect(rgb, n, image_from_world=None, per_texel=4, chunk=1 << 20, pro
 
     image_from_world: M with image direction = M @ world direction (the Mapping rotation).
     Source pixels are split until about `per_texel` pieces span a texel and each piece is
-    shared between the texels it overlaps (_splat_pieces); rows go in chunks to bound memory.
+    shared between the texels it overlaps (_splat_plan). Up to PLAN_PIECES pieces, where they
+    go is kept for the next image of the same size and turn; larger images go in row chunks to
+    bound memory.
     """
     check_face_size(n)
     height, width = rgb.shape[:2]
     split = max(1, math.ceil(per_texel * (math.pi / height) / ((math.pi / 2) / n)))
-    z, band = sphere.equirect_rows(height * split)
-    phi = sphere.equirect_phi(width * split)
-    d_theta, d_phi = math.pi / (height * split), 2.0 * math.pi / (width * split)
-    cos_phi, sin_phi = np.cos(phi), np.sin(phi)
     out = np.zeros((6 * n * n, 3))
-    step = max(1, chunk // (width * split))
-    for start in range(0, height * split, step):
-        rows = slice(start, start + step)
-        s, c = np.sqrt(1.0 - z[rows] ** 2)[:, None], z[rows, None]
-        frame = [np.stack(np.broadcast_arrays(*v), -1) for v in (  # direction and its two steps
-            (s * cos_phi, s * sin_phi, c), (c * cos_phi * d_theta, c * sin_phi * d_theta, -s * d_theta),
-            (-s * sin_phi * d_phi, s * cos_phi * d_phi, 0.0 * c))]
-        if image_from_world is not None:
-            frame = [v @ np.asarray(image_from_world) for v in frame]  # world vectors M^T w, as rows
-        src = np.repeat(rgb[np.arange(height * split)[rows] // split, :, :3], split, axis=1)
-        weights = np.broadcast_to(band[rows, None] * d_phi, frame[0].shape[:2])
-        _splat_pieces(out, src, *frame, weights, n)
-        pg.report(progress, (start + step) / (height * split))
+    values = np.reshape(rgb, (-1, np.shape(rgb)[-1]))[:, :3]
+    if height * width * split * split <= PLAN_PIECES:
+        texel, pixel, weight = _equirect_plan(height, width, n, split, image_from_world, progress)
+        _splat(out, values[pixel], texel, weight)
+    else:
+        step = max(1, chunk // (width * split))
+        for start in range(0, height * split, step):
+            frame, weights, pixel = _equirect_rows(height, width, n, split, image_from_world,
+                                                   slice(start, start + step))
+            _splat_pieces(out, values[pixel.ravel()], *frame, weights, n)
+            pg.report(progress, (start + step) / (height * split))
     return out.reshape(6, n, n, 3) / solid_angles(n)[None, ..., None]
 
 
