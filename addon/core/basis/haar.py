@@ -129,9 +129,7 @@ def select(coeffs, k, rule="IRRADIANCE"):
 
 def irradiance_of(index, rgb, n, normals):
     """Irradiance (N, 3) of the kept terms at unit normals: the brute-force integral of the cube."""
-    radiance = synthesise(index, rgb, n)
-    weights = np.broadcast_to(cubemap.solid_angles(n), (6, n, n))
-    return irradiance.brute_force(cubemap.directions(n), radiance, weights, normals)
+    return irradiance.over_cube(synthesise(index, rgb, n), normals)
 
 
 def irradiance_map(index, rgb, n, height, width):
@@ -143,16 +141,12 @@ def irradiance_map(index, rgb, n, height, width):
 
 def map_change(old, new, n, height, width):
     """What irradiance_map gains going from the terms `old` to `new` ((index, rgb) pairs on
-    faces of size n): the brute-force integral over only the texels the changed terms cover, so
-    an edit costs in proportion to its support (one texel for a fine detail, one face for a
-    face's mean) instead of the whole cube."""
+    faces of size n): the integral of the change alone, whose dark tiles cost nothing, so an
+    edit costs in proportion to its support (one texel for a fine detail, one face for a face's
+    mean) instead of the whole cube."""
     coeffs = np.zeros((6 * n * n, 3))
     np.add.at(coeffs, np.asarray(new[0], dtype=np.int64), np.reshape(new[1], (-1, 3)))
     np.subtract.at(coeffs, np.asarray(old[0], dtype=np.int64), np.reshape(old[1], (-1, 3)))
     changed = np.flatnonzero(np.any(coeffs != 0, axis=1))
-    delta = synthesise(changed, coeffs[changed], n)
-    covered = np.any(delta != 0, axis=-1)
-    weights = np.broadcast_to(cubemap.solid_angles(n), (6, n, n))[covered]
     normals, _ = sphere.equirect_grid(height, width)
-    e = irradiance.brute_force(cubemap.directions(n)[covered], delta[covered], weights, normals.reshape(-1, 3))
-    return e.reshape(height, width, 3)
+    return irradiance.over_cube(synthesise(changed, coeffs[changed], n), normals.reshape(-1, 3)).reshape(height, width, 3)

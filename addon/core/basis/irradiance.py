@@ -1,12 +1,14 @@
-"""Diffuse irradiance from radiance: the SH route (Lambert A_l) and the brute-force integral."""
+"""Diffuse irradiance from radiance: the SH route (Lambert A_l), the brute-force integral, and
+the same integral over a cube map by tiles."""
 import math
 
 import numpy as np
 
 from .. import progress as pg
+from ..image import cubemap
 from . import sh
 
-__all__ = ["lambert", "convolve", "evaluate", "brute_force"]
+__all__ = ["lambert", "convolve", "evaluate", "brute_force", "over_cube"]
 
 
 def lambert(bands):
@@ -55,3 +57,36 @@ def brute_force(directions, values, weights, normals, chunk=4096, progress=None)
         out += np.maximum(cos, 0.0, out=cos) @ lw[s : s + chunk]
         pg.report(progress, (s + chunk) / len(d))
     return out
+
+
+def _tiles(a, t):
+    """(6, N, N, C) -> (6 (N/t)^2, t^2, C): the cube's t x t tiles."""
+    n = a.shape[1]
+    return a.reshape(6, n // t, t, n // t, t, -1).transpose(0, 1, 3, 2, 4, 5).reshape(-1, t * t, a.shape[-1])
+
+
+def over_cube(radiance, normals, tile=8):
+    """E(n) (M, 3) of a cube map (6, N, N, 3) at unit normals: the brute-force sum over its texel
+    centres, exactly, but by tiles. The clamped cosine is linear where it is not clamped, so a
+    tile wholly above a normal's horizon adds n . (its sum of L dOmega d) at once, a tile wholly
+    below adds nothing, and only the tiles that the horizon crosses are summed texel by texel.
+    Dark tiles are skipped, so a change to a few terms costs in proportion to what it covers."""
+    n = radiance.shape[1]
+    t = math.gcd(n, tile)
+    dirs = _tiles(cubemap.directions(n), t)
+    light = _tiles(radiance * cubemap.solid_angles(n)[None, ..., None], t)[..., :3]
+    lit = np.any(light != 0, axis=(1, 2))
+    dirs, light = dirs[lit], light[lit]
+    centre = dirs.sum(1)
+    centre /= np.linalg.norm(centre, axis=-1, keepdims=True)
+    reach = np.sqrt(np.maximum(1.0 - np.min(np.einsum("tkd,td->tk", dirs, centre), axis=1) ** 2, 0.0)) + 1e-12
+    moment = np.einsum("tkd,tkc->tdc", dirs, light)  # per tile: sum of L dOmega d, per channel
+    normals = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
+    c = normals @ centre.T  # (M, tiles): the cosine to each tile's centre
+    above = (c >= reach).astype(np.float64)
+    e = sum(normals[:, d : d + 1] * (above @ moment[:, d, :]) for d in range(3))
+    for i in np.flatnonzero(np.any(np.abs(c) < reach, axis=0)):
+        rows = np.flatnonzero(np.abs(c[:, i]) < reach[i])
+        cos = normals[rows] @ dirs[i].T
+        e[rows] += np.maximum(cos, 0.0, out=cos) @ light[i]
+    return e
