@@ -149,4 +149,5 @@ def map_change(old, new, n, height, width):
     np.subtract.at(coeffs, np.asarray(old[0], dtype=np.int64), np.reshape(old[1], (-1, 3)))
     changed = np.flatnonzero(np.any(coeffs != 0, axis=1))
     normals, _ = sphere.equirect_grid(height, width)
-    return irradiance.over_cube(synthesise(changed, coeffs[changed], n), normals.reshape(-1, 3)).reshape(height, width, 3)
+    e = irradiance.over_cube(synthesise(changed, coeffs[changed], n), normals.reshape(-1, 3))
+    return e.reshape(height, width, 3)
