@@ -1,13 +1,13 @@
 """The Haar node group. A term's irradiance has no closed form, so nodes cannot evaluate it
 cheaply: instead a float lat-long irradiance map is computed from the stored terms (inverse Haar,
-then the cosine sum by tiles, irradiance.over_cube: about 0.8 s at face size 64) and sampled by normal through an
+then the cosine sum by tiles, irradiance.over_cube: 0.44 s at face size 64) and sampled by normal through an
 Environment Texture node. sync_all() brings a map up to date whenever its world's terms change;
 the extension calls it before every render and after depsgraph updates (live.py).
 
 Recent maps are kept with their terms, so the common cases cost little on Blender's thread: a
 projection computes its map in the background job (prepare), and an edit of stored terms adds
 only the changed terms' irradiance to the map shown (haar.map_change, in proportion to their
-support: milliseconds for a fine detail, about 120 for a face's mean)."""
+support: 6 ms for a fine detail, 65 ms for a face's mean)."""
 import bpy
 import numpy as np
 

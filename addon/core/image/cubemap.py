@@ -178,11 +178,13 @@ def _splat_plan(dirs, step1, step2, weights, n):
     return np.stack(texels), np.stack(shares)
 
 
-def _splat(out, values, texel, weight):
-    """Adds values (P, 3) times weight (k, P) to the texels texel (k, P) of out (6 N^2, 3)."""
-    energy = np.reshape(values, (-1, 3)).astype(np.float64)
-    for ch in range(3):
-        out[:, ch] += np.bincount(texel.ravel(), weights=(weight * energy[:, ch]).ravel(), minlength=len(out))
+def _splat(out, values, texel, weight, pixel=None):
+    """Adds values (P, 3) times weight (k, P) to the texels texel (k, P) of out (6 N^2, 3); with
+    `pixel`, values[pixel] (gathered per channel plane, which is several times faster)."""
+    planes = np.ascontiguousarray(np.reshape(values, (-1, 3)).T, dtype=np.float64)
+    for plane, column in zip(planes, out.T):
+        v = plane if pixel is None else plane[pixel]
+        column += np.bincount(texel.ravel(), weights=(weight * v).ravel(), minlength=len(out))
 
 
 def _splat_pieces(out, rgb, dirs, step1, step2, weights, n):
@@ -225,7 +227,7 @@ def _equirect_plan(height, width, n, split, image_from_world, progress):
             texel, weight = _splat_plan(*frame, weights, n)
             keep = weight > 0  # most pieces lie in one texel: three of their four parts are empty
             source = np.broadcast_to(pixel.ravel(), texel.shape)
-            parts.append((texel[keep].astype(np.int32), source[keep].astype(np.int32), weight[keep]))
+            parts.append((texel[keep], source[keep].astype(np.intp), weight[keep]))
             pg.report(progress, (start + step) / (height * split))
         while len(_plans) >= 2:
             _plans.pop(next(iter(_plans)))
@@ -250,7 +252,7 @@ def from_equirect(rgb, n, image_from_world=None, per_texel=4, chunk=1 << 20, pro
     values = np.reshape(rgb, (-1, np.shape(rgb)[-1]))[:, :3]
     if height * width * split * split <= PLAN_PIECES:
         texel, pixel, weight = _equirect_plan(height, width, n, split, image_from_world, progress)
-        _splat(out, values[pixel], texel, weight)
+        _splat(out, values, texel, weight, pixel)
     else:
         step = max(1, chunk // (width * split))
         for start in range(0, height * split, step):
