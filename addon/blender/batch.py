@@ -57,6 +57,8 @@ def parser():
     p.add_argument("--render", metavar="PNG", help="also render an EEVEE preview sphere (one input only)")
     p.add_argument("--skip-existing", action="store_true",
                    help="skip inputs whose JSON already records the same content hash and parameters")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace outputs an earlier run wrote for another input file of the same name")
     p.add_argument("--quiet", action="store_true", help="only errors and the summary")
     return p
 
@@ -72,7 +74,23 @@ def options(args):
         if not low <= value <= high:
             parser().error(f"{name} must be between {low:g} and {high:g}, got {value:g}")
     return {**{name: getattr(args, name) for name in SETTINGS}, "layout": args.layout, "part": args.part,
-            "out": args.out, "exports": sorted(set(kinds)), "map_height": args.map_height, "backup": args.backup}
+            "out": args.out, "exports": sorted(set(kinds)), "map_height": args.map_height, "backup": args.backup,
+            "root": os.path.commonpath([os.path.dirname(os.path.abspath(p)) for p in args.inputs])}
+
+
+def _clashes(inputs, opts, overwrite):
+    """Why some outputs would be lost, before any work: two inputs of this run writing the same
+    JSON, or a JSON of an earlier run for another input file (unless overwrite)."""
+    found, problems = {}, []
+    for path in inputs:
+        out = conversion.output_path(path, opts)
+        if out in found and os.path.abspath(found[out]) != os.path.abspath(path):
+            problems.append(f"{found[out]} and {path} would both write {out}")
+        found.setdefault(out, path)
+        earlier = conversion.recorded(path, opts).get("input")
+        if not overwrite and earlier not in (None, os.path.abspath(path)):
+            problems.append(f"{out} holds the conversion of {earlier}, not {path}; --overwrite replaces it")
+    return problems
 
 
 def _operator_kwargs(opts):
@@ -132,7 +150,9 @@ def convert_blend(path, opts):
     record = {"format_version": storage.FORMAT_VERSION, "input": os.path.abspath(path), "input_sha256": source_hash,
               "output_sha256": files.sha256(path), "parameters": conversion.parameters(opts), "worlds": records,
               "exports": [], "timings": {"total_s": time.perf_counter() - t0}}
-    files.write_atomic(conversion.output_path(path, opts), json.dumps(record, indent=1) + "\n")
+    out = conversion.output_path(path, opts)
+    os.makedirs(os.path.dirname(out), exist_ok=True)
+    files.write_atomic(out, json.dumps(record, indent=1) + "\n")
     return record
 
 
@@ -238,8 +258,14 @@ def main(argv):
     if args.render and (len(args.inputs) != 1 or args.inputs[0].lower().endswith(".blend")):
         parser().error("--render takes exactly one image INPUT")
     opts = options(args)
+    problems = _clashes(args.inputs, opts, args.overwrite)
+    if problems:
+        print("nothing converted, since outputs would be lost:\n  " + "\n  ".join(problems), file=sys.stderr)
+        return 2
     os.makedirs(args.out, exist_ok=True)
-    files.remove_stale(args.out)
+    for folder in {os.path.dirname(conversion.output_path(p, opts)) for p in args.inputs} | {args.out}:
+        if os.path.isdir(folder):
+            files.remove_stale(folder)  # what a killed run left
     total, failures, done = len(args.inputs), [], 0
 
     def report(path, ok, words):

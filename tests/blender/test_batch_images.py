@@ -48,7 +48,10 @@ def test_batch_reports_bad_files_and_fails(hdris, tmp_path):
     assert "converted 1 of 3" in result.stdout
     assert "empty.exr: FAILED: the file is empty" in result.stderr
     assert "nope.hdr: FAILED: file not found" in result.stderr
-    assert (tmp_path / "sunset.json").exists() and not (tmp_path / "empty.json").exists()
+    # The inputs' folders are mirrored below their common folder (here the file system's root).
+    root = os.path.commonpath([os.path.dirname(hdris["sunset"]), str(tmp_path)])
+    mirrored = lambda p: tmp_path / os.path.relpath(os.path.dirname(p), root)  # noqa: E731
+    assert (mirrored(hdris["sunset"]) / "sunset.json").exists() and not (mirrored(empty) / "empty.json").exists()
 
 
 def test_haar_conversion(hdris, tmp_path):
@@ -110,6 +113,35 @@ def test_skip_existing_by_content_hash(hdris, tmp_path):
     assert "skipped" not in content.stdout
 
 
+def test_inputs_of_the_same_name_never_overwrite_each_other(hdris, tmp_path):
+    import shutil
+    for folder, name in (("a", "night"), ("b", "city"), ("c", "forest")):
+        (tmp_path / folder).mkdir()
+        shutil.copy(hdris[name], tmp_path / folder / "sky.exr")
+    out = tmp_path / "out"
+    # Outputs mirror the inputs' folders under --out, from their common folder.
+    done = run_convert("--out", str(out), "a/sky.exr", "b/sky.exr", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    for folder, name in (("a", "night"), ("b", "city")):
+        record = json.loads((out / folder / "sky.json").read_text())
+        assert record["input"] == str(tmp_path / folder / "sky.exr")
+        expected = projection.project_equirect(pixels.sanitize(read_exr(hdris[name]))[0], 3)
+        np.testing.assert_allclose(np.reshape(record["sh"], (9, 3)), expected, **SAME_SH)
+    # Two inputs that would still share a JSON: named before any work, nothing written.
+    shutil.copy(hdris["sunset"], tmp_path / "a" / "sky.hdr")
+    clash = run_convert("--out", str(tmp_path / "clash"), "a/sky.exr", "a/sky.hdr", cwd=tmp_path)
+    assert clash.returncode == 2 and "a/sky.exr and a/sky.hdr would both write" in clash.stderr
+    assert not (tmp_path / "clash").exists()
+    # An earlier run's JSON for another file of the same name is kept unless --overwrite.
+    before = (out / "a" / "sky.json").read_text()
+    other = run_convert("--out", str(out / "a"), "c/sky.exr", cwd=tmp_path)
+    assert other.returncode == 2 and f"holds the conversion of {tmp_path / 'a' / 'sky.exr'}" in other.stderr
+    assert (out / "a" / "sky.json").read_text() == before
+    forced = run_convert("--overwrite", "--out", str(out / "a"), "c/sky.exr", cwd=tmp_path)
+    assert forced.returncode == 0, forced.stderr
+    assert json.loads((out / "a" / "sky.json").read_text())["input"] == str(tmp_path / "c" / "sky.exr")
+
+
 def test_jobs_give_the_same_json(hdris, tmp_path):
     names = ["city", "forest", "studio"]
     one = run_convert("--out", str(tmp_path / "one"), *(hdris[n] for n in names), cwd=tmp_path)
@@ -150,7 +182,8 @@ def test_mixed_batch_converts_the_good_and_names_the_bad(hdris, tmp_path):
     nan[300, 300] = np.inf
     good = {"nan": _write(tmp_path / "nan.exr", nan), "one": _write(tmp_path / "one.exr", [[[2.0, 1.0, 0.5]]]),
             "png": _write(tmp_path / "png.png", np.full((64, 128, 3), 128, np.uint8), "uint8"),
-            "forest": hdris["forest"]}
+            "forest": str(tmp_path / "forest.exr")}
+    (tmp_path / "forest.exr").write_bytes(data)  # beside the others: outputs mirror the inputs' folders
     bad = {"empty": "the file is empty", "cut": "truncated or corrupt", "notes": "not a readable image"}
     inputs = [good["forest"], *(str(tmp_path / f"{n}.exr") for n in bad), good["nan"], good["one"], good["png"]]
     result = run_convert("--out", str(tmp_path / "out"), *inputs, cwd=tmp_path)

@@ -26,7 +26,12 @@ def parameters(opts):
 
 
 def output_path(path, opts, suffix=".json"):
-    return os.path.join(opts["out"], os.path.splitext(os.path.basename(path))[0] + suffix)
+    """Where an input's output goes: under opts["out"], in the input's folder relative to
+    opts["root"] (the inputs' common folder, so inputs of the same name in different folders
+    never meet), named by the input's stem."""
+    folder = os.path.dirname(os.path.abspath(path))
+    sub = os.path.relpath(folder, opts["root"]) if opts.get("root") else os.curdir
+    return os.path.normpath(os.path.join(opts["out"], sub, os.path.splitext(os.path.basename(path))[0] + suffix))
 
 
 def recorded(path, opts):
@@ -64,6 +69,7 @@ def write_exports(record, rgb, layout, path, opts, image_from_world=None, streng
 def convert_image(path, opts):
     """Projects one image file, writes its outputs (the JSON last) and returns the record."""
     t0 = time.perf_counter()
+    os.makedirs(os.path.dirname(output_path(path, opts)), exist_ok=True)
     image = image_io.read(path, opts.get("part"))
     height, width = image.rgb.shape[:2]
     layout = layouts.detect(width, height, opts.get("layout"))
