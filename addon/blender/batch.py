@@ -43,7 +43,9 @@ def _add_setting(p, s):
 
 def parser():
     p = argparse.ArgumentParser(prog="convert", description="Project HDRIs onto spherical harmonics or Haar wavelets.")
-    p.add_argument("inputs", nargs="+", metavar="INPUT", help="image files (.exr .hdr .tif .png .jpg) or .blend files")
+    p.add_argument("inputs", nargs="+", metavar="INPUT",
+                   help="image files (.exr .hdr .tif .png .jpg), .blend files, or folders to search for them")
+    p.add_argument("--blend", action="store_true", help="also take the .blend files found in INPUT folders")
     for s in SETTINGS.values():
         _add_setting(p, s)
     p.add_argument("--layout", choices=list(layouts.NAMES), help="image layout (default: from the aspect ratio)")
@@ -75,7 +77,40 @@ def options(args):
             parser().error(f"{name} must be between {low:g} and {high:g}, got {value:g}")
     return {**{name: getattr(args, name) for name in SETTINGS}, "layout": args.layout, "part": args.part,
             "out": args.out, "exports": sorted(set(kinds)), "map_height": args.map_height, "backup": args.backup,
-            "root": os.path.commonpath([os.path.dirname(os.path.abspath(p)) for p in args.inputs])}
+            "root": os.path.commonpath([_base(p) for p in args.inputs])}
+
+
+def _base(path):
+    """The folder an input's outputs are placed relative to: a folder input itself, else the file's folder."""
+    path = os.path.abspath(path)
+    return path if os.path.isdir(path) else os.path.dirname(path)
+
+
+IMAGE_TYPES = (".exr", ".hdr", ".tif", ".tiff", ".png", ".jpg", ".jpeg")  # what a folder search takes
+
+
+def expand(inputs, out, blend=False):
+    """The inputs with every folder replaced by the files in it that the batch reads, found
+    recursively, sorted by path: hidden files and folders, and the batch's own output folder,
+    are skipped, and a folder reached twice (a symbolic link loop) is walked once."""
+    wanted = IMAGE_TYPES + ((".blend",) if blend else ())
+    skip = os.path.realpath(out)
+    found = []
+    for path in inputs:
+        if not os.path.isdir(path):
+            found.append(path)
+            continue
+        seen, inside = set(), []
+        for folder, dirs, names in os.walk(path, followlinks=True):
+            real = os.path.realpath(folder)
+            if real in seen or real == skip:
+                dirs[:] = []
+                continue
+            seen.add(real)
+            dirs[:] = [d for d in dirs if not d.startswith(".")]
+            inside += [os.path.join(folder, n) for n in names if not n.startswith(".") and n.lower().endswith(wanted)]
+        found += sorted(inside)
+    return found
 
 
 def _clashes(inputs, opts, overwrite):
@@ -255,9 +290,15 @@ def command(argv):
 def main(argv):
     """Runs a batch; returns the process exit code (0 only if every input converted)."""
     args = parser().parse_args(argv)
+    folders = [p for p in args.inputs if os.path.isdir(p)]
+    opts = options(args)  # the common folder comes from the inputs as given
+    args.inputs = expand(args.inputs, args.out, args.blend)
+    if folders and not args.inputs:
+        print(f"nothing to convert: no images{' or .blend files' if args.blend else ''} in {', '.join(folders)}",
+              file=sys.stderr)
+        return 2
     if args.render and (len(args.inputs) != 1 or args.inputs[0].lower().endswith(".blend")):
         parser().error("--render takes exactly one image INPUT")
-    opts = options(args)
     problems = _clashes(args.inputs, opts, args.overwrite)
     if problems:
         print("nothing converted, since outputs would be lost:\n  " + "\n  ".join(problems), file=sys.stderr)

@@ -142,6 +142,35 @@ def test_inputs_of_the_same_name_never_overwrite_each_other(hdris, tmp_path):
     assert json.loads((out / "a" / "sky.json").read_text())["input"] == str(tmp_path / "c" / "sky.exr")
 
 
+def test_a_folder_is_searched_in_order_without_loops_hidden_files_or_its_outputs(hdris, tmp_path):
+    import shutil
+    lib = tmp_path / "lib"
+    for rel, name in (("b/sky.exr", "night"), ("a/z.hdr", "city"), ("a/deep/er/x.exr", "forest"),
+                      (".hidden/h.exr", "city"), ("a/.h.exr", "city")):
+        (lib / rel).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(hdris[name], lib / rel)
+    (lib / "a" / "notes.txt").write_text("not an image")
+    (lib / "a" / "loop").symlink_to(lib)  # a symbolic link back up: walked once
+    shutil.copy(hdris["sunset"], lib / "scene.blend")  # only taken with --blend (and then fails: not a .blend)
+    out = lib / "out"
+    first = run_convert("--export", "exr", "--out", str(out), str(lib), cwd=tmp_path)
+    assert first.returncode == 0, first.stderr
+    order = [line.split(": ")[0].split("] ")[1] for line in first.stdout.splitlines() if line.startswith("[")]
+    assert order == [str(lib / r) for r in ("a/deep/er/x.exr", "a/z.hdr", "b/sky.exr")]  # sorted by path
+    assert sorted(str(p.relative_to(out)) for p in out.rglob("*.json")) == ["a/deep/er/x.json", "a/z.json",
+                                                                            "b/sky.json"]
+    # Again: its own outputs (the .exr maps under lib/out) are not inputs.
+    again = run_convert("--skip-existing", "--export", "exr", "--out", str(out), str(lib), cwd=tmp_path)
+    assert "converted 3 of 3" in again.stdout and again.stdout.count("up to date, skipped") == 3
+    with_blend = run_convert("--blend", "--skip-existing", "--export", "exr", "--out", str(out), str(lib),
+                             cwd=tmp_path)
+    assert "scene.blend" in with_blend.stderr and "converted 3 of 4" in with_blend.stdout
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    nothing = run_convert("--out", str(out), str(empty), cwd=tmp_path)
+    assert nothing.returncode == 2 and f"no images in {empty}" in nothing.stderr
+
+
 def test_jobs_give_the_same_json(hdris, tmp_path):
     names = ["city", "forest", "studio"]
     one = run_convert("--out", str(tmp_path / "one"), *(hdris[n] for n in names), cwd=tmp_path)
