@@ -22,6 +22,8 @@ from ..core import files
 from ..core.image import layouts, sphere
 from ..core.model.settings import SETTINGS
 from ..core.record import conversion, maps, storage
+from ..core.record import index
+from ..core.record.index import Index
 from . import evaluate, nodes, stage, versions
 from . import world as world_io
 
@@ -116,7 +118,7 @@ def expand(inputs, out, blend=False):
 def _clashes(inputs, opts, overwrite):
     """Why some outputs would be lost, before any work: two inputs of this run writing the same
     JSON, or a JSON of an earlier run for another input file (unless overwrite)."""
-    found, problems = {}, []
+    found, problems = {os.path.normpath(os.path.join(opts["out"], index.NAME)): "the run's own index"}, []
     for path in inputs:
         out = conversion.output_path(path, opts)
         if out in found and os.path.abspath(found[out]) != os.path.abspath(path):
@@ -308,10 +310,12 @@ def main(argv):
         if os.path.isdir(folder):
             files.remove_stale(folder)  # what a killed run left
     total, failures, done = len(args.inputs), [], 0
+    run = Index(args.inputs, opts)
 
-    def report(path, ok, words):
+    def report(path, ok, words, skipped=False):
         nonlocal done
         done += 1
+        run.done(path, "skipped" if skipped else "converted" if ok else "failed", None if ok else words)
         if not ok:
             failures.append(path)
             print(f"[{done}/{total}] {path}: FAILED: {words}", file=sys.stderr, flush=True)
@@ -321,7 +325,7 @@ def main(argv):
     todo = []
     for path in args.inputs:
         if args.skip_existing and os.path.isfile(path) and up_to_date(path, opts):
-            report(path, True, "up to date, skipped")
+            report(path, True, "up to date, skipped", skipped=True)
         else:
             todo.append(path)
     images = [p for p in todo if not p.lower().endswith(".blend") and os.path.isfile(p)]
@@ -331,6 +335,7 @@ def main(argv):
         todo = [p for p in todo if p not in images]
     for path in todo:
         report(path, *_convert_here(path, opts))
+    run.close()
     if args.render and not failures:
         with open(conversion.output_path(args.inputs[0], opts)) as f:
             render_preview(args.render, conversion.stored_group(json.load(f)))

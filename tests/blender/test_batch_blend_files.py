@@ -124,7 +124,7 @@ def test_killing_a_conversion_leaves_no_partial_output(extension, tmp_path):
         else:
             assert all(g is not None and len(g["sh"]) == 3 * 81 for g in groups)  # 9 bands
         for leftover in os.listdir(tmp_path) + (os.listdir(out) if out.exists() else []):
-            assert leftover.startswith(".tmp-") or leftover in {"victim.blend", "out", "victim.json"}, leftover
+            assert leftover.startswith(".tmp-") or leftover in {"victim.blend", "out", "victim.json", "index.json"}, leftover
         if (out / "victim.json").exists():
             json.loads((out / "victim.json").read_text())  # complete, or it would not parse
     # The next run finishes the job and clears what killed runs left behind.

@@ -158,7 +158,7 @@ def test_a_folder_is_searched_in_order_without_loops_hidden_files_or_its_outputs
     order = [line.split(": ")[0].split("] ")[1] for line in first.stdout.splitlines() if line.startswith("[")]
     assert order == [str(lib / r) for r in ("a/deep/er/x.exr", "a/z.hdr", "b/sky.exr")]  # sorted by path
     assert sorted(str(p.relative_to(out)) for p in out.rglob("*.json")) == ["a/deep/er/x.json", "a/z.json",
-                                                                            "b/sky.json"]
+                                                                            "b/sky.json", "index.json"]
     # Again: its own outputs (the .exr maps under lib/out) are not inputs.
     again = run_convert("--skip-existing", "--export", "exr", "--out", str(out), str(lib), cwd=tmp_path)
     assert "converted 3 of 3" in again.stdout and again.stdout.count("up to date, skipped") == 3
@@ -169,6 +169,49 @@ def test_a_folder_is_searched_in_order_without_loops_hidden_files_or_its_outputs
     empty.mkdir()
     nothing = run_convert("--out", str(out), str(empty), cwd=tmp_path)
     assert nothing.returncode == 2 and f"no images in {empty}" in nothing.stderr
+
+
+def test_a_run_killed_at_any_moment_leaves_a_valid_index_and_resumes(hdris, tmp_path):
+    import random
+    import shutil
+    import signal
+    import time
+    lib, out = tmp_path / "lib", tmp_path / "out"
+    names = sorted(hdris)
+    for i in range(12):
+        (lib / f"set{i % 3}").mkdir(parents=True, exist_ok=True)
+        shutil.copy(hdris[names[i % len(names)]], lib / f"set{i % 3}" / f"hdri{i}.exr")
+    (lib / "set0" / "broken.exr").write_bytes(b"\x76\x2f\x31\x01" + b"\0" * 50)  # an EXR header, then nothing
+    command = [sys.executable, os.path.join(ROOT, "convert.py"), "--skip-existing", "--out", str(out), str(lib)]
+    rng = random.Random(14)
+    for delay in [rng.uniform(1.0, 4.0) for _ in range(4)]:
+        proc = subprocess.Popen(command, cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        time.sleep(delay)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+        if not (out / "index.json").exists():
+            continue  # killed before the run began
+        index = json.loads((out / "index.json").read_text())  # always whole: it is replaced atomically
+        assert len(index["inputs"]) == 13
+        assert not (index["finished"] and any(e["status"] == "pending" for e in index["inputs"]))
+        for entry in index["inputs"]:
+            assert entry["status"] in {"pending", "converted", "skipped", "failed"}
+            for made in entry.get("outputs", []):
+                json.loads(open(made).read())  # what it lists is complete
+    done = subprocess.run(command, cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 1 and "broken.exr: FAILED" in done.stderr  # the broken file, and only it
+    index = json.loads((out / "index.json").read_text())
+    assert index["finished"]
+    by_path = {e["input"]: e for e in index["inputs"]}
+    assert by_path[str(lib / "set0" / "broken.exr")]["status"] == "failed"
+    assert by_path[str(lib / "set0" / "broken.exr")]["error"]  # the reason, as the console printed it
+    good = [e for p, e in by_path.items() if not p.endswith("broken.exr")]
+    assert {e["status"] for e in good} <= {"converted", "skipped"} and len(good) == 12
+    # The killed runs' work was kept: what they finished is skipped now, and every file is right.
+    assert done.stdout.count("up to date, skipped") == sum(e["status"] == "skipped" for e in good)
+    for entry in good:
+        record = json.loads(open(entry["outputs"][-1]).read())
+        assert record["input"] == entry["input"] and record["input_sha256"] == entry["sha256"]
 
 
 def test_jobs_give_the_same_json(hdris, tmp_path):

@@ -9,8 +9,8 @@ from ..image import image_io, layouts
 from ..model import choose
 from . import exports, maps, storage
 
-__all__ = ["EXPORTS", "parameters", "output_path", "recorded", "up_to_date", "write_exports", "convert_image",
-           "summary", "reason", "PROVENANCE", "stored_group"]
+__all__ = ["EXPORTS", "parameters", "output_path", "outputs", "recorded", "up_to_date", "write_exports",
+           "convert_image", "summary", "reason", "PROVENANCE", "stored_group"]
 
 EXPORTS = exports.KINDS + ("exr",)
 
@@ -32,6 +32,13 @@ def output_path(path, opts, suffix=".json"):
     folder = os.path.dirname(os.path.abspath(path))
     sub = os.path.relpath(folder, opts["root"]) if opts.get("root") else os.curdir
     return os.path.normpath(os.path.join(opts["out"], sub, os.path.splitext(os.path.basename(path))[0] + suffix))
+
+
+def outputs(path, opts):
+    """Every file a converted input has under the output folder, its JSON last."""
+    suffixes = [exports.WRITERS[k][1] for k in opts["exports"] if k in exports.WRITERS]
+    suffixes += [f".{name}.exr" for name in maps.KINDS] if "exr" in opts["exports"] else []
+    return [output_path(path, opts, s) for s in suffixes] + [output_path(path, opts)]
 
 
 def recorded(path, opts):
