@@ -27,14 +27,15 @@ class BASISLIGHT_PT_world(WorldPanel, bpy.types.Panel):
     def draw(self, context):
         world = context.scene.world
         col = self.layout.box().column(align=True)
-        for line in status_lines(world):
+        lines = status_lines(world)
+        for line in lines:
             col.label(text=line)
         if world is None:
             return
         row = self.layout.row(align=True)
         row.prop(world, auto_update.PROPERTY)
         group = properties.read(world)
-        if group is not None and auto_update.stale(world):
+        if group is not None and any(line.startswith("Stale:") for line in lines):  # digested once per draw
             op = row.operator("basis_lighting.project_world", text="Update", icon="FILE_REFRESH")
             for name, v in again(group).items():
                 setattr(op, name, v)

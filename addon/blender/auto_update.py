@@ -28,7 +28,7 @@ POLL = 0.1  # seconds between looks at a running job
 _due = [None]  # time.monotonic() after which the next look may start a job
 _running = []  # at most one (world, reading, job)
 _failed = {}  # world.session_uid: (the digests it failed on, the message)
-started = [0]  # jobs started in this session, for tests and the panel
+started = [0]  # jobs started in this session, for tests and scripts
 
 
 def enabled(world):
@@ -52,10 +52,14 @@ def state(world):
 
 
 def _wants(world):
-    if not enabled(world) or not stale(world):
+    group = properties.read(world)
+    if not enabled(world) or group is None:
+        return False
+    now = _digests(world)  # once: a dirty image's pixels are hashed
+    if not inputs.changed(world, group.get(storage.INPUTS), now):
         return False
     failed = _failed.get(world.session_uid)
-    return failed is None or failed[0] != _digests(world)
+    return failed is None or failed[0] != now
 
 
 def _digests(world):

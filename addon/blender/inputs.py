@@ -86,13 +86,17 @@ def digests(world):
     return out
 
 
-def changed(world, stored):
+def changed(world, stored, now=False):
     """The aspects (in ASPECTS order) whose digest differs from the stored ones; ["world"] when
-    the world can no longer be read, and [] when nothing was recorded to compare with."""
+    the world can no longer be read, and [] when nothing was recorded to compare with. `now`:
+    the world's digests if the caller has them (None: it cannot be read)."""
     if not stored:
         return []
-    try:
-        now = digests(world)
-    except world_io.WorldError:
+    if now is False:
+        try:
+            now = digests(world)
+        except world_io.WorldError:
+            now = None
+    if now is None:
         return ["world"]
     return [a for a in ASPECTS if now.get(a) != stored.get(a)]

@@ -13,7 +13,7 @@ import pytest
 from basis_lighting.addon.core.basis import irradiance
 from tests.blender.scene import (coefficients, environment_world, extension_module, load_bundled, preview_scene,
                                  render, unit, write_image)
-from tests.tolerances import SAME_SH
+from tests.tolerances import FLOAT32_VALUE, SAME_SH
 
 
 def auto_update():
@@ -127,7 +127,7 @@ def test_a_reloaded_file_is_an_image_change(extension, tmp_path):
     assert auto_update().stale(world) == ["image"]
     auto_update().flush()
     assert auto_update().stale(world) == []
-    np.testing.assert_allclose(coefficients(world)[0], 2.0 * math.sqrt(4 * math.pi), rtol=1e-6)
+    np.testing.assert_allclose(coefficients(world)[0], 2.0 * math.sqrt(4 * math.pi), rtol=FLOAT32_VALUE)
 
 
 def test_a_burst_of_strength_changes_starts_one_projection(projected):

@@ -248,7 +248,9 @@ def test_a_sky_edit_is_followed(extension):
     np.testing.assert_allclose(coefficients(world), projection.project_equirect(here.pixels, 3), **SAME_SH)
     # Turning the sun a quarter about Z turns the 3-band model's linear lobe with it.
     after = coefficients(world)
-    np.testing.assert_allclose(after[[0, 2, 6]], before[[0, 2, 6]], rtol=5e-3)  # the m = 0 terms stay
+    # The m = 0 terms stay, to the render's pixel grid (a turned sun lands differently on it: 0.5 %
+    # bounds that, the evaluation's own budget); the m = +-1 lobe must move by far more.
+    np.testing.assert_allclose(after[[0, 2, 6]], before[[0, 2, 6]], rtol=5e-3)
     assert np.linalg.norm(after[[1, 3]] - before[[1, 3]]) > 0.1 * np.linalg.norm(before[[1, 3]])
 
 
