@@ -64,8 +64,9 @@ def legendre(z, bands):
 def trig(phi, bands):
     """cos(m phi) for m >= 0 and sin(|m| phi) for m < 0, per coefficient: shape (len(phi), n*n)."""
     _, m = degrees(bands)
-    angle = np.multiply.outer(np.asarray(phi, dtype=np.float64), np.abs(m))
-    return np.where(m >= 0, np.cos(angle), np.sin(angle))
+    angle = np.multiply.outer(np.asarray(phi, dtype=np.float64), np.arange(bands))
+    column = np.where(m >= 0, m, bands - m)  # into [cos(0..), sin(0..)]: 2 * bands trig calls, not n * n
+    return np.concatenate([np.cos(angle), np.sin(angle)], axis=-1)[..., column]
 
 
 def evaluate(directions, bands):
