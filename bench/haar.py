@@ -7,6 +7,7 @@ import argparse
 import os
 import platform
 import sys
+import tempfile
 
 import numpy as np
 
@@ -27,12 +28,32 @@ N, TERMS, MAP = 64, 128, (128, 128)
 
 def edit_of(index, rgb, support):
     """The kept term with the largest support of at most `support` texels per side, scaled by 2."""
-    level = np.maximum(index % (N * N) // N, index % N)  # row or column within the face
-    side = np.where(level == 0, N, N // 2 ** np.floor(np.log2(np.maximum(level, 1))).astype(int))
+    side = haar.support_side(N)[index]
     which = np.flatnonzero(side <= support)[np.argmax(side[side <= support])]
     edited = rgb.copy()
     edited[which] *= 2.0
     return int(side[which]), edited
+
+
+def blender_edit(repeats):
+    """Seconds from a script's edit of the stored +Z face mean to the irradiance map image holding
+    the change (haar_group.sync: the change, the image's pixels and their packing)."""
+    import bpy
+    from tests.blender import scene
+    scene.install_extension(tempfile.mkdtemp())
+    world = scene.environment_world(scene.load_bundled("forest"))
+    assert bpy.ops.basis_lighting.project_world(method="HAAR", terms=TERMS, face_size=str(N)) == {"FINISHED"}
+    sync = scene.extension_module("addon.blender.nodes.haar_group").sync
+    sync(world)
+    group = world["basis_lighting"]
+    j = 3 * list(group["haar_index"]).index(4 * N * N)
+
+    def edit():
+        values = list(group["haar_rgb"])
+        values[j] *= 1.5
+        group["haar_rgb"] = values
+        assert sync(world)
+    return best_of(edit, repeats)
 
 
 def main():
@@ -50,10 +71,14 @@ def main():
     rows = [("projection (resample, analyse, select)", best_of(project, args.repeats))]
     index, rgb = project()
     rows.append(("whole irradiance map", best_of(lambda: haar.irradiance_map(index, rgb, N, *MAP), 1)))
+    rows.append(("edit table (once per face size, in the projection's job)",
+                 best_of(lambda: haar.edit_table.__wrapped__(N, *MAP), 1)))
     for support in (2, 8, 32, N):
         side, edited = edit_of(index, rgb, support)
         change = lambda: haar.map_change((index, rgb), (index, edited), N, *MAP)  # noqa: E731
         rows.append((f"map after editing a term of {side} x {side} texels", best_of(change, args.repeats)))
+    rows.append(("in Blender: a face's mean edited in the stored array, until the map image holds it",
+                 blender_edit(args.repeats)))
     header = "| step | time | x float32 sum |\n|---|---|---|\n"
     table = "".join(f"| {name} | {1e3 * t:.1f} ms | {t / base:.0f} |\n" for name, t in rows)
     note = (f"\nforest.exr 1024 x 512, float32 sum {1e3 * base:.2f} ms; {N}^2 faces, {TERMS} terms, map "

@@ -124,13 +124,18 @@ def test_all_terms_reproduce_brute_force_irradiance(forest):
     np.testing.assert_allclose(everything, direct, rtol=FLOAT32_CUBE)
 
 
-@pytest.mark.parametrize("edit", ["scale a fine detail", "zero a face mean", "add a term", "drop half"])
-def test_a_map_changes_by_the_changed_terms_alone(forest, edit):
-    n, (h, w) = 16, (32, 32)
+@pytest.mark.parametrize("n", [16, 64])
+@pytest.mark.parametrize("edit", ["scale a fine detail", "scale a 16-texel detail", "zero a face mean", "add a term",
+                                  "drop half"])
+def test_a_map_changes_by_the_changed_terms_alone(forest, edit, n):
+    # Terms of 16 texels and more come from haar.edit_table, the finer ones from over_cube.
+    h, w = 32, 32
     index, rgb = haar.select(haar.analyse(cubemap.from_equirect(forest, n)), 64)
     new_index, new_rgb = index.copy(), rgb.copy()
     if edit == "scale a fine detail":
         new_rgb[-1] *= 3.0
+    elif edit == "scale a 16-texel detail":
+        new_rgb[np.flatnonzero(haar.support_side(n)[index] == 16)[-1]] *= 3.0
     elif edit == "zero a face mean":
         new_rgb[0] = 0.0
     elif edit == "add a term":

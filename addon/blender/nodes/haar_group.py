@@ -6,11 +6,12 @@ the extension calls it before every render and after depsgraph updates (live.py)
 
 Recent maps are kept with their terms, so the common cases cost little on Blender's thread: a
 projection computes its map in the background job (prepare), and an edit of stored terms adds
-only the changed terms' irradiance to the map shown (haar.map_change, in proportion to their
-support: 6 ms for a fine detail, 65 ms for a face's mean)."""
+only the changed terms' irradiance to the map shown (haar.map_change: 7-8 ms at any level, from a
+table built with the map or, after a file load, in a thread of its own)."""
 import bpy
 import numpy as np
 
+from ...core import progress
 from ...core.basis import haar
 from ...core.record import storage
 from ...core.record.storage import HASH_KEY, KEY, MODEL_TAG
@@ -51,10 +52,12 @@ def _keep(digest, entry):
 
 
 def prepare(group, size=MAP_SIZE):
-    """Computes a Haar group's irradiance map for sync() to use; safe off Blender's thread."""
+    """Computes a Haar group's irradiance map, and the table its edits use, for sync(); safe off
+    Blender's thread."""
     n, index, rgb = storage.haar_terms(group)
     width, height = size
     _keep(storage.model_digest(group), (n, index, rgb, haar.irradiance_map(index, rgb, n, height, width)))
+    haar.edit_table(n, height, width)
 
 
 def _map_of(group, digest, shown, size):
@@ -81,6 +84,7 @@ def _remember_shown(group, digest, image):
         buf = np.empty(width * height * 4, np.float32)
         image.pixels.foreach_get(buf)
         _keep(digest, (n, index, rgb, buf.reshape(height, width, 4)[::-1, :, :3].astype(np.float64)))
+        progress.Job(lambda _: haar.edit_table(n, height, width))  # so that the first edit is quick too
 
 
 def sync(world):

@@ -15,11 +15,13 @@ from ..image import cubemap, sphere
 from ..image.pixels import LUMINANCE
 from . import irradiance
 
-__all__ = ["RULES", "SQRT_HALF", "step", "forward", "inverse", "analyse", "synthesise", "support_fraction",
-           "scores", "select", "irradiance_of", "irradiance_map", "map_change"]
+__all__ = ["RULES", "SQRT_HALF", "step", "forward", "inverse", "analyse", "synthesise", "support_side",
+           "support_fraction", "scores", "select", "irradiance_of", "irradiance_map", "edit_table", "map_change"]
 
 RULES = ("MAGNITUDE", "AREA", "IRRADIANCE")
 SQRT_HALF = np.sqrt(0.5)
+EDIT_TILE = 8  # irradiance.over_cube's tiles; map_change takes terms constant on them from edit_table
+TABLE_FACE_MAX = 64  # edit_table is 6 (N/8)^2 tiles x 16384 normals of float32: 25 MB at 64, 100 MB at 128
 
 
 def step(x, axis, orthonormal=True):
@@ -79,20 +81,28 @@ def analyse(radiance):
     return forward(weighted).reshape(-1, 3)
 
 
-def synthesise(index, rgb, n):
-    """Cube radiance (6, N, N, 3) of the kept terms."""
+def _weighted(index, rgb, n):
+    """The kept terms' L * sqrt(dOmega) on the cube (6, N, N, 3)."""
     coeffs = np.zeros((6 * n * n, 3))
     coeffs[np.asarray(index, dtype=np.int64)] = np.reshape(rgb, (-1, 3))
-    weighted = inverse(coeffs.reshape(6, n, n, 3))
-    return weighted / np.sqrt(cubemap.solid_angles(n))[None, ..., None]
+    return inverse(coeffs.reshape(6, n, n, 3))
+
+
+def synthesise(index, rgb, n):
+    """Cube radiance (6, N, N, 3) of the kept terms."""
+    return _weighted(index, rgb, n) / np.sqrt(cubemap.solid_angles(n))[None, ..., None]
+
+
+def support_side(n):
+    """Each coefficient's support, as its side in texels (6 N^2,): N for the scaling terms."""
+    level = np.maximum.outer(np.arange(n), np.arange(n))
+    size = np.where(level == 0, 1, 2 ** np.floor(np.log2(np.maximum(level, 1))).astype(int))
+    return np.tile((n // size).reshape(-1), 6)
 
 
 def support_fraction(n):
     """Each coefficient's support, as a fraction of its face (6 N^2,): 1 for the scaling terms."""
-    level = np.maximum.outer(np.arange(n), np.arange(n))
-    size = np.where(level == 0, 1, 2 ** np.floor(np.log2(np.maximum(level, 1))).astype(int))
-    frac = (1.0 / size) ** 2
-    return np.tile(frac.reshape(-1), 6)
+    return (support_side(n) / n) ** 2
 
 
 @functools.lru_cache(maxsize=4)
@@ -139,15 +149,36 @@ def irradiance_map(index, rgb, n, height, width):
     return irradiance_of(index, rgb, n, dirs.reshape(-1, 3)).reshape(height, width, 3)
 
 
+@functools.lru_cache(maxsize=2)
+def edit_table(n, height, width):
+    """irradiance.tile_transfer at the map's pixel-centre normals (read-only), for map_change;
+    None above TABLE_FACE_MAX. 0.5 s to build at face size 64, so build it off Blender's thread."""
+    if n > TABLE_FACE_MAX:
+        return None
+    normals, _ = sphere.equirect_grid(height, width)
+    table = irradiance.tile_transfer(n, normals.reshape(-1, 3), EDIT_TILE)
+    table.flags.writeable = False
+    return table
+
+
 def map_change(old, new, n, height, width):
     """What irradiance_map gains going from the terms `old` to `new` ((index, rgb) pairs on
-    faces of size n): the integral of the change alone, whose dark tiles cost nothing, so an
-    edit costs in proportion to its support (one texel for a fine detail, one face for a face's
-    mean) instead of the whole cube."""
+    faces of size n): the integral of the change alone. Terms constant on EDIT_TILE tiles (support
+    of 2 tiles or more) are their tile values times edit_table; the finer ones go through
+    irradiance.over_cube, whose dark tiles cost nothing. Both are the same texel sum, so an edit
+    costs milliseconds at any level instead of a whole map."""
     coeffs = np.zeros((6 * n * n, 3))
     np.add.at(coeffs, np.asarray(new[0], dtype=np.int64), np.reshape(new[1], (-1, 3)))
     np.subtract.at(coeffs, np.asarray(old[0], dtype=np.int64), np.reshape(old[1], (-1, 3)))
     changed = np.flatnonzero(np.any(coeffs != 0, axis=1))
-    normals, _ = sphere.equirect_grid(height, width)
-    e = irradiance.over_cube(synthesise(changed, coeffs[changed], n), normals.reshape(-1, 3))
+    table = edit_table(n, height, width)
+    coarse = changed[support_side(n)[changed] >= 2 * EDIT_TILE] if table is not None else changed[:0]
+    fine = np.setdiff1d(changed, coarse)
+    e = np.zeros((height * width, 3))
+    if len(coarse):
+        tiles = _weighted(coarse, coeffs[coarse], n)[:, ::EDIT_TILE, ::EDIT_TILE]
+        e += table @ tiles.reshape(-1, 3).astype(np.float32)
+    if len(fine):
+        normals, _ = sphere.equirect_grid(height, width)
+        e += irradiance.over_cube(synthesise(fine, coeffs[fine], n), normals.reshape(-1, 3), EDIT_TILE)
     return e.reshape(height, width, 3)

@@ -8,7 +8,7 @@ from .. import progress as pg
 from ..image import cubemap
 from . import sh
 
-__all__ = ["lambert", "convolve", "evaluate", "brute_force", "over_cube"]
+__all__ = ["lambert", "convolve", "evaluate", "brute_force", "over_cube", "tile_transfer"]
 
 
 def lambert(bands):
@@ -65,6 +65,23 @@ def _tiles(a, t):
     return a.reshape(6, n // t, t, n // t, t, -1).transpose(0, 1, 3, 2, 4, 5).reshape(-1, t * t, a.shape[-1])
 
 
+def _geometry(n, t):
+    """The cube's t x t tiles: texel directions (tiles, t^2, 3), unit centres (tiles, 3), and each
+    tile's reach, the sine of its angular radius: a normal whose |cosine| to the centre is at
+    least that has the whole tile on one side of its horizon."""
+    dirs = _tiles(cubemap.directions(n), t)
+    centre = dirs.sum(1)
+    centre /= np.linalg.norm(centre, axis=-1, keepdims=True)
+    reach = np.sqrt(np.maximum(1.0 - np.min(np.einsum("tkd,td->tk", dirs, centre), axis=1) ** 2, 0.0)) + 1e-12
+    return dirs, centre, reach
+
+
+def _crossed(c, reach):
+    """(tile, normals whose horizon crosses it) for the cosines c (normals, tiles) to tile centres."""
+    for i in np.flatnonzero(np.any(np.abs(c) < reach, axis=0)):
+        yield i, np.flatnonzero(np.abs(c[:, i]) < reach[i])
+
+
 def over_cube(radiance, normals, tile=8):
     """E(n) (M, 3) of a cube map (6, N, N, 3) at unit normals: the brute-force sum over its texel
     centres, exactly, but by tiles. The clamped cosine is linear where it is not clamped, so a
@@ -73,20 +90,33 @@ def over_cube(radiance, normals, tile=8):
     Dark tiles are skipped, so a change to a few terms costs in proportion to what it covers."""
     n = radiance.shape[1]
     t = math.gcd(n, tile)
-    dirs = _tiles(cubemap.directions(n), t)
+    dirs, centre, reach = _geometry(n, t)
     light = _tiles(radiance * cubemap.solid_angles(n)[None, ..., None], t)[..., :3]
     lit = np.any(light != 0, axis=(1, 2))
-    dirs, light = dirs[lit], light[lit]
-    centre = dirs.sum(1)
-    centre /= np.linalg.norm(centre, axis=-1, keepdims=True)
-    reach = np.sqrt(np.maximum(1.0 - np.min(np.einsum("tkd,td->tk", dirs, centre), axis=1) ** 2, 0.0)) + 1e-12
+    dirs, centre, reach, light = dirs[lit], centre[lit], reach[lit], light[lit]
     moment = np.einsum("tkd,tkc->tdc", dirs, light)  # per tile: sum of L dOmega d, per channel
     normals = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
-    c = normals @ centre.T  # (M, tiles): the cosine to each tile's centre
+    c = normals @ centre.T
     above = (c >= reach).astype(np.float64)
     e = sum(normals[:, d : d + 1] * (above @ moment[:, d, :]) for d in range(3))
-    for i in np.flatnonzero(np.any(np.abs(c) < reach, axis=0)):
-        rows = np.flatnonzero(np.abs(c[:, i]) < reach[i])
+    for i, rows in _crossed(c, reach):
         cos = normals[rows] @ dirs[i].T
         e[rows] += np.maximum(cos, 0.0, out=cos) @ light[i]
     return e
+
+
+def tile_transfer(n, normals, tile=8):
+    """(M, 6 (N/t)^2) float32: the irradiance at each unit normal of each t x t tile of a cube of
+    face size n lit by L = 1 / sqrt(dOmega), the radiance of a unit Haar-weighted value (haar.py).
+    A change that is constant over tiles in that weighting is then its tile values times this,
+    the same sum as over_cube's, precomputed."""
+    t = math.gcd(n, tile)
+    dirs, centre, reach = _geometry(n, t)
+    weight = _tiles(np.sqrt(cubemap.solid_angles(n))[None, ..., None].repeat(6, axis=0), t)[..., 0]
+    normals = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
+    c = normals @ centre.T
+    out = np.where(c >= reach, normals @ np.einsum("tkd,tk->td", dirs, weight).T, 0.0).astype(np.float32)
+    for i, rows in _crossed(c, reach):
+        cos = normals[rows] @ dirs[i].T
+        out[rows, i] = np.maximum(cos, 0.0, out=cos) @ weight[i]
+    return out
