@@ -30,8 +30,8 @@ def _image_items(image):
     path = os.path.normpath(bpy.path.abspath(image.filepath, library=image.library)) if image.source == "FILE" else ""
     stat = os.stat(path) if path and os.path.isfile(path) else None
     packed = image.packed_file.size if image.packed_file else None
-    yield "image", (image.name, image.source, path, stat and (stat.st_size, stat.st_mtime_ns), packed,
-                    tuple(image.size))
+    size = () if path and not packed else tuple(image.size)  # a file's is in its stat, and asking would decode it
+    yield "image", (image.name, image.source, path, stat and (stat.st_size, stat.st_mtime_ns), packed, size)
     if image.source == "GENERATED":
         yield "image", (image.generated_type, image.generated_width, image.generated_height,
                         tuple(image.generated_color), image.use_generated_float)

@@ -20,7 +20,8 @@ class Reading:
 
 def read(world, background=False):
     """The world's lighting and its input digests; a WorldError when it cannot be read. With
-    `background`, a world that needs a Cycles render gets it in the job, in another process."""
+    `background`, the slow parts wait for the job: a Cycles render (in another process) or an
+    image file's decode."""
     return Reading(world_io.read_world(world, render_here=not background), inputs.digests(world))
 
 
@@ -29,7 +30,7 @@ def _work(reading, params):
 
     def work(report=None):
         if light.pixels is None:
-            light.pixels, light.render_s = light.render.wait(progress.span(report, 0.0, 0.5))
+            light.pixels, light.render_s = light.pending.wait(progress.span(report, 0.0, 0.5))
             report = progress.span(report, 0.5, 1.0)
         outcome = choose.project(params, light.pixels, light.layout, light.strength, light.image_from_world,
                                  light.image_name, report)

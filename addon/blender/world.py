@@ -39,7 +39,24 @@ class WorldLight:
     mapping_euler: tuple = (0.0, 0.0, 0.0)  # the Mapping node's rotation, radians
     notes: list = field(default_factory=list)
     render_s: float = 0.0  # the Cycles render's time, for a world that needed one
-    render: object = None  # an evaluate.Render still to wait for, when pixels is None
+    pending: object = None  # when pixels is None: what gives them in the job, wait(progress) -> (pixels, render_s)
+
+
+class _FileRead:
+    """An image file decoded by OpenImageIO in the job: what Blender would otherwise decode on
+    its own thread (0.2-0.7 s for a 4k EXR)."""
+
+    def __init__(self, image, path, notes):
+        self.name, self.path, self.notes = image.name, path, notes
+
+    def wait(self, progress=None):
+        """The file's pixels, with no render time; its repairs go to the world's notes."""
+        try:
+            image = image_io.read(self.path)
+        except px.ImageError as err:
+            raise WorldError(f"Image '{self.name}' could not be loaded: {err}") from None
+        self.notes.extend(image.notes)
+        return image.rgb, 0.0
 
 
 def _source(socket):
@@ -205,12 +222,20 @@ def _strength(shader):
     return float(shader.inputs["Strength"].default_value)
 
 
+def _file_of(image):
+    """The path of a file image that is not packed; a WorldError when the file is missing."""
+    if image.source != "FILE" or image.packed_file:
+        return None
+    path = bpy.path.abspath(image.filepath, library=image.library)
+    if not os.path.isfile(path):
+        raise WorldError(f"Image '{image.name}': file not found: {path}")
+    return path
+
+
 def _check_image(image, notes):
     """A WorldError when Blender cannot have decoded the image; a note when it is 8-bit."""
-    if image.source == "FILE" and not image.packed_file:
-        path = bpy.path.abspath(image.filepath, library=image.library)
-        if not os.path.isfile(path):
-            raise WorldError(f"Image '{image.name}': file not found: {path}")
+    path = _file_of(image)
+    if path:
         try:
             image_io.verify(path)  # before Blender decodes it: its loader can hang on a truncated file
         except px.ImageError as err:
@@ -219,6 +244,20 @@ def _check_image(image, notes):
         raise WorldError(f"Image '{image.name}' could not be loaded (unreadable or truncated file?)")
     if not image.is_float:
         notes.append(f"Image '{image.name}' is 8-bit: its highlights are clipped at 1.0, so suns are far too dim")
+
+
+_AS_STORED = {"Linear Rec.709", "Non-Color"}  # colour spaces in which Blender keeps float pixels as stored
+
+
+def _plain_file(image):
+    """The path of an image whose pixels Blender would hand over just as its file stores them (an
+    unedited, unpacked float EXR or HDR in a linear colour space), so that the job can read the
+    file itself; None for any other image."""
+    path = _file_of(image)
+    if (path and not image.is_dirty and image_io.oiio is not None and image.colorspace_settings.name in _AS_STORED
+            and os.path.splitext(path)[1].lower() in {".exr", ".hdr"}):
+        return path
+    return None
 
 
 def _image_pixels(image, notes):
@@ -265,9 +304,9 @@ def source(world):
 
 
 def read_world(world, render_here=True):
-    """The world's environment lighting as a WorldLight, or a WorldError. A node tree that needs
-    a Cycles render is rendered here and now, or with render_here False left to light.render
-    (in another process) and light.pixels None."""
+    """The world's environment lighting as a WorldLight, or a WorldError. The slow parts (a Cycles
+    render, the decode of an image file) happen here and now, or with render_here False are left
+    to light.pending for a background job (the render in another process), with light.pixels None."""
     colour = constant_colour(world)
     if colour is not None:  # a constant world: a 2x1 lat-long of it is exact, with no render
         strength = _strength(surface_shader(world)) if versions.uses_nodes(world) else 1.0
@@ -276,15 +315,20 @@ def read_world(world, render_here=True):
     found = direct(world)
     if found is not None:
         env, shader, mapping = found
-        notes = []
-        pixels = _image_pixels(env.image, notes)
         euler = tuple(mapping.inputs["Rotation"].default_value) if mapping else (0.0, 0.0, 0.0)
-        return WorldLight(pixels, env.projection, _strength(shader), _mapping_matrix(mapping), env.image.name, euler,
-                          notes)
-    _, notes = _evaluated(world)
-    light = WorldLight(None, "EQUIRECTANGULAR", 1.0, np.eye(3), f"World '{world.name}' (rendered)", notes=notes)
-    if render_here:
-        light.pixels, light.render_s = evaluate.radiance(world)
+        light = WorldLight(None, env.projection, _strength(shader), _mapping_matrix(mapping), env.image.name, euler)
+        path = _plain_file(env.image)
+        if path:
+            light.pending = _FileRead(env.image, path, light.notes)
+        else:
+            light.pixels = _image_pixels(env.image, light.notes)
     else:
-        light.render = evaluate.Render(world)
+        _, notes = _evaluated(world)
+        light = WorldLight(None, "EQUIRECTANGULAR", 1.0, np.eye(3), f"World '{world.name}' (rendered)", notes=notes)
+        if render_here:
+            light.pixels, light.render_s = evaluate.radiance(world)
+        else:
+            light.pending = evaluate.Render(world)
+    if render_here and light.pixels is None:
+        light.pixels, light.render_s = light.pending.wait()
     return light

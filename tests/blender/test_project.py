@@ -80,6 +80,28 @@ def test_generated_and_packed_images(extension, tmp_path):
     np.testing.assert_allclose(coefficients(world)[0], np.sqrt(4 * math.pi) * 3.0, rtol=FLOAT32_VALUE)
 
 
+def test_an_hdri_file_is_decoded_in_the_job_not_on_blenders_thread(extension, hdris):
+    # What keeps a 4k HDRI from blocking the UI for 0.2-0.7 s: the panel's projection and Auto
+    # Update leave Blender's image undecoded and read the file with OpenImageIO in the job.
+    image = bpy.data.images.load(hdris["forest"], check_existing=False)
+    world = environment_world(image)
+    projecting = extension_module("addon.blender.projecting")
+    reading = projecting.read(world, background=True)
+    assert reading.light.pixels is None and not image.has_data
+    job = projecting.start(reading, {"method": "SH", "bands": 3})
+    assert job.wait(timeout=60) and job.error is None
+    projecting.store(world, reading, job.result)
+    assert not image.has_data
+    file_pixels = pixels.sanitize(read_exr(hdris["forest"]))[0]
+    np.testing.assert_allclose(coefficients(world), projection.project_equirect(file_pixels, 3), **SAME_SH)
+    # The shortcut's premise: Blender's own decode of such a file is the file's pixels. Equal to
+    # half-float rounding (2^-11 relative), as Blender keeps float images at half precision by default.
+    buf = np.empty(len(image.pixels), np.float32)
+    image.pixels.foreach_get(buf)
+    blender_pixels = buf.reshape(image.size[1], image.size[0], -1)[::-1, :, :3]
+    np.testing.assert_allclose(np.maximum(blender_pixels, 0), file_pixels, rtol=2.0**-11, atol=1e-7)
+
+
 def test_mirror_ball(extension, hdris):
     # Resample forest into Blender's mirror-ball layout with the inverse map written here
     # (Cycles' direction_to_mirrorball, inverted), then compare with the equirect projection.

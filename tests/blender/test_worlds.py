@@ -260,7 +260,7 @@ def test_a_background_render_can_be_cancelled(extension):
     projecting = extension_module("addon.blender.projecting")
     reading = projecting.read(world, background=True)
     assert reading.light.pixels is None  # nothing rendered on this thread
-    folder = reading.light.render.folder
+    folder = reading.light.pending.folder
     job = projecting.start(reading, {"method": "SH", "bands": 3})
     time.sleep(0.5)  # the other process is starting
     job.cancel()
