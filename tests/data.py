@@ -53,3 +53,16 @@ def read_exr(path):
     """(H, W, 3) float32 pixels of an EXR, top row first, read by OpenImageIO itself."""
     import OpenImageIO as oiio
     return np.asarray(oiio.ImageBuf(path).get_pixels(oiio.FLOAT))[..., :3].copy()
+
+
+def write_image(path, pixels, fmt="float"):
+    """Writes (H, W, C) pixels, top row first, with OpenImageIO, in the file type its name says;
+    returns the path as a string."""
+    import OpenImageIO as oiio
+    path, pixels = str(path), np.ascontiguousarray(pixels)
+    out = oiio.ImageOutput.create(path)
+    assert out, oiio.geterror()
+    out.open(path, oiio.ImageSpec(pixels.shape[1], pixels.shape[0], pixels.shape[2], fmt))
+    out.write_image(pixels)
+    out.close()
+    return path

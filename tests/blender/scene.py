@@ -179,16 +179,6 @@ def coefficients(world):
     return storage.sh_coefficients(world["basis_lighting"].to_dict())
 
 
-def write_image(path, pixels, fmt=oiio.FLOAT):
-    """Writes (H, W, C) pixels, top row first, with OpenImageIO."""
-    pixels = np.ascontiguousarray(pixels)
-    out = oiio.ImageOutput.create(path)
-    assert out, oiio.geterror()
-    out.open(path, oiio.ImageSpec(pixels.shape[1], pixels.shape[0], pixels.shape[2], fmt))
-    out.write_image(pixels)
-    out.close()
-
-
 def extension_module(name):
     """A module of the installed extension, e.g. "addon.blender.nodes"."""
     import importlib

@@ -12,7 +12,8 @@ import pytest
 
 from basis_lighting.addon.core.basis import irradiance
 from tests.blender.scene import (coefficients, environment_world, extension_module, load_bundled, preview_scene,
-                                 render, unit, write_image)
+                                 render, unit)
+from tests.data import write_image
 from tests.tolerances import FLOAT32_VALUE, SAME_SH
 
 

@@ -9,7 +9,7 @@ import pytest
 
 from basis_lighting.addon.core.basis import projection
 from basis_lighting.addon.core.image import pixels
-from tests.data import ROOT, read_exr
+from tests.data import ROOT, read_exr, write_image
 from tests.tolerances import FLOAT32_IMAGE, FLOAT32_VALUE, SAME_HAAR, SAME_SH
 
 
@@ -232,17 +232,6 @@ def test_jobs_give_the_same_json(hdris, tmp_path):
         assert a == b
 
 
-def _write(path, rgb, fmt="float"):
-    import OpenImageIO as oiio
-    rgb = np.asarray(rgb)
-    spec = oiio.ImageSpec(rgb.shape[1], rgb.shape[0], 3, {"float": oiio.FLOAT, "uint8": oiio.UINT8}[fmt])
-    out = oiio.ImageOutput.create(str(path))
-    out.open(str(path), spec)
-    out.write_image(rgb)
-    out.close()
-    return str(path)
-
-
 def test_mixed_batch_converts_the_good_and_names_the_bad(hdris, tmp_path):
     forest = read_exr(hdris["forest"])
     data = open(hdris["forest"], "rb").read()
@@ -252,8 +241,9 @@ def test_mixed_batch_converts_the_good_and_names_the_bad(hdris, tmp_path):
     nan = forest.copy()
     nan[100:110, 200:220] = np.nan
     nan[300, 300] = np.inf
-    good = {"nan": _write(tmp_path / "nan.exr", nan), "one": _write(tmp_path / "one.exr", [[[2.0, 1.0, 0.5]]]),
-            "png": _write(tmp_path / "png.png", np.full((64, 128, 3), 128, np.uint8), "uint8"),
+    good = {"nan": write_image(tmp_path / "nan.exr", nan),
+            "one": write_image(tmp_path / "one.exr", [[[2.0, 1.0, 0.5]]]),
+            "png": write_image(tmp_path / "png.png", np.full((64, 128, 3), 128, np.uint8), "uint8"),
             "forest": str(tmp_path / "forest.exr")}
     (tmp_path / "forest.exr").write_bytes(data)  # beside the others: outputs mirror the inputs' folders
     bad = {"empty": "the file is empty", "cut": "truncated or corrupt", "notes": "not a readable image"}
@@ -285,7 +275,7 @@ def test_wrong_layout_override_is_named(hdris, tmp_path):
 def test_cross_input_states_its_layout(hdris, tmp_path):
     from tests.samples import from_equirect
     cross = from_equirect(read_exr(hdris["forest"]), "HORIZONTAL_CROSS", 128)
-    path = _write(tmp_path / "forest-cross.exr", cross)
+    path = write_image(tmp_path / "forest-cross.exr", cross)
     assert run_convert("--out", str(tmp_path), path, cwd=tmp_path).returncode == 0
     record = json.loads((tmp_path / "forest-cross.json").read_text())
     assert record["layout"] == "HORIZONTAL_CROSS" and record["image_size"] == [512, 384]

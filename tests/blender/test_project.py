@@ -10,8 +10,8 @@ from basis_lighting.addon.core.basis import projection, rotation
 from basis_lighting.addon.core.image import pixels, sphere
 from basis_lighting.addon.core.record import maps
 from tests.blender.scene import (coefficients, environment_world, extension_module, load_bundled, model_group,
-                                 preview_material, with_nodes, write_image)
-from tests.data import read_exr
+                                 preview_material, with_nodes)
+from tests.data import read_exr, write_image
 from tests.tolerances import FLOAT32_VALUE, SAME_SH
 
 
