@@ -112,9 +112,17 @@ def _strips(inp, subimage, spec, channels, strip_bytes=64 << 20):
     return out
 
 
+def _error_text(geterror, default):
+    """OpenImageIO's message; it can quote the file's own broken bytes, which are not UTF-8."""
+    try:
+        return geterror() or default
+    except UnicodeDecodeError as err:
+        return err.object.decode("utf-8", "replace") or default
+
+
 def _check(inp, data):
     if data is None or inp.has_error:
-        raise px.ImageError(f"truncated or corrupt ({inp.geterror() or 'read failed'})")
+        raise px.ImageError(f"truncated or corrupt ({_error_text(inp.geterror, 'read failed')})")
 
 
 def _open(path):
@@ -126,7 +134,7 @@ def _open(path):
         raise px.ImageError("the file is empty (0 bytes)")
     inp = oiio.ImageInput.open(path)
     if inp is None:
-        raise px.ImageError(f"not a readable image ({oiio.geterror() or 'unknown format'})")
+        raise px.ImageError(f"not a readable image ({_error_text(oiio.geterror, 'unknown format')})")
     return inp
 
 
