@@ -57,6 +57,8 @@ def parser():
                    help=f"comma-separated extra outputs: {', '.join(conversion.EXPORTS)}, or all")
     p.add_argument("--map-height", type=int, default=64, help="height of the EXR lat-long maps (default 64)")
     p.add_argument("--jobs", type=int, default=1, help="worker processes for image inputs (default 1)")
+    p.add_argument("--timeout", type=float, metavar="SECONDS",
+                   help="fail an image input that takes longer than this (images then run in worker processes)")
     p.add_argument("--backup", action="store_true", help="keep a converted .blend's original as <file>.blend1")
     p.add_argument("--render", metavar="PNG", help="also render an EEVEE preview sphere (one input only)")
     p.add_argument("--skip-existing", action="store_true",
@@ -74,7 +76,10 @@ def options(args):
     if unknown:
         parser().error(f"unknown export {', '.join(sorted(unknown))}; expected {', '.join(conversion.EXPORTS)} or all")
     limits = [(_flag(s.name), getattr(args, s.name), s.low, s.high) for s in SETTINGS.values() if s.low is not None]
-    for name, value, low, high in limits + [("--jobs", args.jobs, 1, 256), ("--map-height", args.map_height, 2, 4096)]:
+    limits += [("--jobs", args.jobs, 1, 256), ("--map-height", args.map_height, 2, 4096)]
+    if args.timeout is not None:
+        limits.append(("--timeout", args.timeout, 0.1, 1e6))
+    for name, value, low, high in limits:
         if not low <= value <= high:
             parser().error(f"{name} must be between {low:g} and {high:g}, got {value:g}")
     return {**{name: getattr(args, name) for name in SETTINGS}, "layout": args.layout, "part": args.part,
@@ -218,45 +223,67 @@ def _convert_here(path, opts):
         return False, conversion.reason(err)
 
 
-def _workers(paths, opts, jobs):
-    """Converts images in `jobs` worker processes; yields (path, ok, words) as each finishes."""
+class _Worker:
+    """A worker process (core/record/worker.py) and the input it is on, since when."""
+
+    def __init__(self, env):
+        self.proc = subprocess.Popen([sys.executable, WORKER], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                     text=True, bufsize=1, env=env)
+        self.path, self.since, self.ready, self.late = None, 0.0, False, False
+
+    def give(self, path, opts):
+        self.path, self.since = path, time.monotonic()
+        self.proc.stdin.write(json.dumps({"path": path, "opts": opts}) + "\n")
+        self.proc.stdin.flush()
+
+
+def _workers(paths, opts, jobs, timeout=None):
+    """Converts images in `jobs` worker processes; yields (path, ok, words) as each finishes. A
+    worker still on one input after `timeout` seconds is killed, and that input failed."""
     env = dict(os.environ, OPENBLAS_NUM_THREADS=str(max(1, (os.cpu_count() or 1) // jobs)))
     env["OMP_NUM_THREADS"] = env["OPENBLAS_NUM_THREADS"]
     pending, sel = list(reversed(paths)), selectors.DefaultSelector()
 
-    def start():
-        proc = subprocess.Popen([sys.executable, WORKER], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                text=True, bufsize=1, env=env)
-        sel.register(proc.stdout, selectors.EVENT_READ, [proc, None])
-        return proc
-
-    def feed(key_data):
-        proc, _ = key_data
+    def feed(worker):
         if pending:
-            key_data[1] = pending.pop()
-            proc.stdin.write(json.dumps({"path": key_data[1], "opts": opts}) + "\n")
-            proc.stdin.flush()
+            worker.give(pending.pop(), opts)
         else:
-            key_data[1] = None
-            proc.stdin.close()
+            worker.path = None
+            worker.proc.stdin.close()
+
+    def start():  # fed when it says it is ready
+        worker = _Worker(env)
+        sel.register(worker.proc.stdout, selectors.EVENT_READ, worker)
 
     for _ in range(min(jobs, len(paths))):
-        feed(sel.get_key(start().stdout).data)
+        start()
     while sel.get_map():
-        for key, _ in sel.select():
-            proc, path = key.data
+        busy = [key.data for key in sel.get_map().values() if key.data.path is not None]
+        due = min((w.since + timeout for w in busy), default=None) if timeout is not None else None
+        wait = None if due is None else max(0.0, due - time.monotonic())
+        for key, _ in sel.select(wait):
+            worker = key.data
             line = key.fileobj.readline()
             if line:
                 reply = json.loads(line)
-                yield reply["path"], reply["ok"], reply.get("summary") or reply.get("reason")
-                feed(key.data)
+                if "path" in reply:
+                    yield reply["path"], reply["ok"], reply.get("summary") or reply.get("reason")
+                worker.ready = True
+                feed(worker)
                 continue
             sel.unregister(key.fileobj)
-            proc.wait()
-            if path is not None:  # died mid-task (killed, out of memory): name it, carry on
-                yield path, False, f"worker process died (exit code {proc.returncode})"
+            code = worker.proc.wait()
+            while not worker.ready and pending:  # it could not start, so no other will either
+                yield pending.pop(), False, f"the worker process could not start (exit code {code})"
+            if worker.path is not None:  # died mid-task (timed out, killed, out of memory): name it, carry on
+                late = f"took longer than --timeout {timeout:g} s; its worker was stopped"
+                yield worker.path, False, late if worker.late else f"worker process died (exit code {code})"
                 if pending:
-                    feed(sel.get_key(start().stdout).data)
+                    start()
+        for worker in busy if timeout is not None else ():
+            if worker.path is not None and time.monotonic() - worker.since > timeout:
+                worker.late = True
+                worker.proc.kill()  # its stdout closes: the loop above reports the input
 
 
 def render_preview(png_path, group, size=256):
@@ -329,8 +356,8 @@ def main(argv):
         else:
             todo.append(path)
     images = [p for p in todo if not p.lower().endswith(".blend") and os.path.isfile(p)]
-    if args.jobs > 1 and len(images) > 1:
-        for result in _workers(images, opts, args.jobs):
+    if images and (args.timeout or (args.jobs > 1 and len(images) > 1)):
+        for result in _workers(images, opts, args.jobs, args.timeout):
             report(*result)
         todo = [p for p in todo if p not in images]
     for path in todo:
