@@ -54,6 +54,21 @@ def test_batch_reports_bad_files_and_fails(hdris, tmp_path):
     assert (mirrored(hdris["sunset"]) / "sunset.json").exists() and not (mirrored(empty) / "empty.json").exists()
 
 
+def test_a_square_image_says_it_was_read_as_a_mirror_ball(tmp_path):
+    disk = np.ones((32, 32, 3), np.float32)
+    disk[0, 0] = -1e-4  # a repair too small to matter: in the JSON's notes, not on the progress line
+    path = write_image(tmp_path / "probe.exr", disk)  # EXR: Radiance HDR has no negative values
+    guessed = run_convert("--out", "guessed", path, cwd=tmp_path)
+    told = run_convert("--layout", "mirrorball", "--out", "told", path, cwd=tmp_path)
+    assert guessed.returncode == told.returncode == 0, guessed.stderr + told.stderr
+    line = next(x for x in guessed.stdout.splitlines() if x.startswith("[1/1]"))
+    assert "read as a mirror ball" in line and "--layout angular" in line and "negative" not in line
+    notes = json.loads((tmp_path / "guessed" / "probe.json").read_text())["notes"]
+    assert any("--layout angular" in n for n in notes) and any("negative" in n for n in notes)
+    assert "mirror ball" not in told.stdout
+    assert not any("mirror ball" in n for n in json.loads((tmp_path / "told" / "probe.json").read_text())["notes"])
+
+
 def test_haar_conversion(hdris, tmp_path):
     result = run_convert("--method", "HAAR", "--terms", "64", "--face-size", "32", "--out", str(tmp_path),
                          hdris["city"], cwd=tmp_path)

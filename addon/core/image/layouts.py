@@ -28,6 +28,12 @@ def _label(layout):
     return next(name for name, value in NAMES.items() if value == layout)
 
 
+def square_note(name):
+    """What a square image read as a mirror ball only because it is square must say."""
+    return (f"{name} is square, so it was read as a mirror ball; Debevec's light probes (*_probe.hdr) are "
+            "angular maps: pass --layout angular for those")
+
+
 def detect(width, height, requested=None):
     """The layout of a width x height image: `requested` (a NAMES key or value) checked against
     the shape, or the one its aspect ratio implies (square means mirror ball, Blender's)."""

@@ -6,6 +6,7 @@ import time
 
 from .. import files
 from ..image import image_io, layouts
+from ..image import pixels as px
 from ..model import choose
 from . import exports, maps, storage
 
@@ -80,14 +81,16 @@ def convert_image(path, opts):
     image = image_io.read(path, opts.get("part"))
     height, width = image.rgb.shape[:2]
     layout = layouts.detect(width, height, opts.get("layout"))
+    name = os.path.basename(path)
+    guessed = [layouts.square_note(name)] if layout == "MIRROR_BALL" and opts.get("layout") is None else []
     t1 = time.perf_counter()
     params = parameters(opts)
-    result, _ = choose.project(params, image.rgb, layout, name=os.path.basename(path))
-    group = storage.group(result, source=os.path.basename(path))
+    result, _ = choose.project(params, image.rgb, layout, name=name)
+    group = storage.group(result, source=name)
     t2 = time.perf_counter()
     record = dict(group, input=os.path.abspath(path), input_sha256=files.sha256(path), image_size=[width, height],
                   layout=layout, part=image.part, encoding=image.encoding, parameters=params,
-                  exports=sorted(opts["exports"]), notes=list(dict.fromkeys(image.notes + result.notes)))
+                  exports=sorted(opts["exports"]), notes=list(dict.fromkeys(guessed + image.notes + result.notes)))
     write_exports(record, image.rgb, layout, path, opts)
     record["timings"] = {"read_s": t1 - t0, "project_s": t2 - t1, "total_s": time.perf_counter() - t0}
     files.write_atomic(output_path(path, opts), json.dumps(record, indent=1) + "\n")
@@ -95,8 +98,9 @@ def convert_image(path, opts):
 
 
 def summary(record):
-    """The progress line's words for a converted input."""
-    return storage.summary(record, record["timings"]["total_s"])
+    """The progress line's words for a converted input, with its notes but the minor ones."""
+    notes = [n for n in record["notes"] if not isinstance(n, px.Minor)]
+    return storage.summary(record, record["timings"]["total_s"]) + "".join(f"; note: {n}" for n in notes)
 
 
 def reason(err):
