@@ -35,7 +35,7 @@ test-all:  ## the whole suite on every tested line, each in its own venv; all ru
 	  $(MAKE) --no-print-directory test BLENDER=$$line PYTHON= || failed="$$failed $$line"; done; \
 	if [ -n "$$failed" ]; then echo "FAILED on Blender$$failed"; exit 1; fi; echo "passed on Blender $(LINES)"
 
-bench: $(VENV)/.bench  ## speed, accuracy, live update, trade-off, batch, library, world and Haar benchmarks (bench/out/)
+bench: $(VENV)/.bench  ## speed, accuracy, live update, trade-off, batch, library, world, Haar and specular benchmarks (bench/out/)
 	$(PY) bench/projection.py --out bench/out
 	$(PY) bench/accuracy.py --out bench/out
 	$(PY) bench/live_update.py --out bench/out
@@ -44,6 +44,7 @@ bench: $(VENV)/.bench  ## speed, accuracy, live update, trade-off, batch, librar
 	$(PY) bench/worlds.py --out bench/out
 	$(PY) bench/haar.py --out bench/out
 	$(PY) bench/library.py --out bench/out
+	$(PY) bench/specular.py --out bench/out
 
 zip: $(VENV)/.installed wheels/.fetched  ## one zip per platform, built and validated by Blender's own tool
 	$(BLENDER_EXT) validate .

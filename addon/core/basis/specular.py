@@ -1,0 +1,89 @@
+"""Prefiltered specular environment maps (the seed's environment maps, Miller and Hoffman 1984):
+the radiance convolved with the GGX lobe, with the split-sum assumption n = v = r (Karis 2013), at
+a ladder of roughness levels, as the cube-map mip chain that glTF's EXT_lights_image_based,
+Filament and Babylon.js sample by roughness.
+
+Level k of a chain of N has face size size / 2^k and perceptual roughness k / (N - 1), so the
+levels map evenly onto roughness 0 to 1 as EXT_lights_image_based asks; GGX's alpha is its
+square. Level 0 is the radiance itself. Every other level is, at each texel centre r, the sum over
+a source cube's texels l of L(l) dOmega D(h) max(0, r.l), h halfway between r and l, divided by
+the sum of the weights alone (the usual n.l-weighted prefilter, normalised so that a constant
+world stays that constant). The lobe's tails are long (a tenth of its weight lies beyond 60
+degrees at roughness 1/3), so the sum runs over the whole sphere, not a window.
+"""
+import math
+
+import numpy as np
+
+from .. import progress as pg
+from ..image import cubemap
+from ..image.pixels import LUMINANCE
+
+__all__ = ["LOWEST", "SOURCE_MAX", "HOT", "ladder", "lobe", "hottest", "level", "chain"]
+
+LOWEST = 16  # face size of the last level, roughness 1 (EXT_lights_image_based: "say, 16x16")
+SOURCE_MAX = 16  # face size of the coarse cube the blurred levels sum, besides the HOT pixels
+HOT = 4096  # the image's most energetic pixels, summed where they are (suns, lamps)
+
+
+def ladder(size):
+    """[(face size, perceptual roughness)] of a chain whose level 0 has faces of `size`."""
+    cubemap.check_face_size(size)
+    sizes = [size >> k for k in range(max(1, int(math.log2(max(size // LOWEST, 1))) + 1))]
+    return [(s, k / max(len(sizes) - 1, 1)) for k, s in enumerate(sizes)]
+
+
+def lobe(c, roughness):
+    """The prefilter's weight at cos(r.l) = c, up to a constant: GGX D(h) max(0, c), where
+    cos^2 of h's angle to r is (1 + c) / 2. Overwrites c (float32 arrays of millions)."""
+    a2 = max(roughness, 1e-4) ** 4  # alpha = roughness^2
+    q = c * np.float32(0.5 * (a2 - 1.0))
+    q += np.float32(0.5 * (a2 + 1.0))
+    q *= q
+    np.maximum(c, 0.0, out=c)
+    c /= q
+    return c
+
+
+def hottest(rgb, dirs, weights, count=None):
+    """The image's `count` most energetic pixels, which the blurred levels sum where they are (a
+    sun or a lamp keeps its exact place instead of spreading over a coarse texel): (the image
+    without them, an image that is 1 where they were, and (their directions (K, 3), L dOmega
+    (K, 3), dOmega (K,))), for pixels of directions (H, W, 3) and solid angles (H, W)."""
+    count = HOT if count is None else count
+    energy = rgb.reshape(-1, 3) * weights.reshape(-1, 1)
+    top = np.argpartition(-(energy @ LUMINANCE), count)[:count] if count < len(energy) else np.arange(len(energy))
+    cool, where = rgb.reshape(-1, 3).copy(), np.zeros((len(energy), 3), np.float32)
+    cool[top], where[top] = 0.0, 1.0
+    hot = (dirs.reshape(-1, 3)[top], energy[top], weights.reshape(-1)[top])
+    return cool.reshape(rgb.shape), where.reshape(rgb.shape), hot
+
+
+def level(source, size, roughness, hot, chunk=256, progress=None):
+    """The prefiltered cube (6, size, size, 3) at `roughness`: the sum over a coarse source
+    (radiance cube (6, M, M, 3) without the hot pixels, the fraction (6, M, M) of each texel they
+    leave) and over the hot pixels themselves. The weights partition the sphere, so a constant
+    world stays exactly constant."""
+    cube, left = source
+    m = cube.shape[1]
+    omega = np.tile(cubemap.solid_angles(m).reshape(-1), 6) * left.reshape(-1)
+    light = np.concatenate([np.concatenate([cube.reshape(-1, 3) * omega[:, None], omega[:, None]], axis=1),
+                            np.concatenate([hot[1], hot[2][:, None]], axis=1)]).astype(np.float32)
+    src = np.concatenate([cubemap.directions(m).reshape(-1, 3), hot[0]]).astype(np.float32)
+    out_dirs = cubemap.directions(size).reshape(-1, 3).astype(np.float32)
+    out = np.empty((len(out_dirs), 4))
+    for s in range(0, len(out_dirs), chunk):
+        out[s : s + chunk] = lobe(out_dirs[s : s + chunk] @ src.T, roughness) @ light
+        pg.report(progress, (s + chunk) / len(out_dirs))
+    return (out[:, :3] / out[:, 3:]).reshape(6, size, size, 3)
+
+
+def chain(top, source, hot, progress=None):
+    """The mip chain [(roughness, cube (6, s, s, 3))] whose level 0 is the cube `top`; the blurred
+    levels sum the coarse `source` and the `hot` pixels (level, hottest)."""
+    steps = ladder(top.shape[1])
+    levels = [(0.0, top)]
+    for k, (size, roughness) in enumerate(steps[1:], 1):
+        part = pg.span(progress, (k - 1) / (len(steps) - 1), k / (len(steps) - 1))
+        levels.append((roughness, level(source, size, roughness, hot, progress=part)))
+    return levels
