@@ -17,8 +17,8 @@ from tests.data import extension_package  # noqa: E402
 
 extension_package()  # the repository as the package basis_lighting
 
-from basis_lighting.addon.core.basis import haar  # noqa: E402
-from basis_lighting.addon.core.image import cubemap  # noqa: E402
+from basis_lighting.addon.core.basis import haar, irradiance  # noqa: E402
+from basis_lighting.addon.core.image import cubemap, sphere  # noqa: E402
 from basis_lighting.addon.core.image import pixels as px  # noqa: E402
 from tests.data import bundled_hdris, read_exr  # noqa: E402
 from timing import best_of  # noqa: E402
@@ -70,9 +70,10 @@ def main():
 
     rows = [("projection (resample, analyse, select)", best_of(project, args.repeats))]
     index, rgb = project()
+    normals = sphere.equirect_grid(*MAP)[0].reshape(-1, 3)
     rows.append(("whole irradiance map", best_of(lambda: haar.irradiance_map(index, rgb, N, *MAP), 1)))
     rows.append(("edit table (once per face size, in the projection's job)",
-                 best_of(lambda: haar.edit_table.__wrapped__(N, *MAP), 1)))
+                 best_of(lambda: irradiance.tile_transfer(N, normals, haar.EDIT_TILE), 1)))
     for support in (2, 8, 32, N):
         side, edited = edit_of(index, rgb, support)
         change = lambda: haar.map_change((index, rgb), (index, edited), N, *MAP)  # noqa: E731

@@ -7,11 +7,10 @@ the extension calls it before every render and after depsgraph updates (live.py)
 Recent maps are kept with their terms, so the common cases cost little on Blender's thread: a
 projection computes its map in the background job (prepare), and an edit of stored terms adds
 only the changed terms' irradiance to the map shown (haar.map_change: 7-8 ms at any level, from a
-table built with the map or, after a file load, in a thread of its own)."""
+table the job builds with the map; after a file load the first edit builds it, 0.3-0.5 s once)."""
 import bpy
 import numpy as np
 
-from ...core import progress
 from ...core.basis import haar
 from ...core.record import storage
 from ...core.record.storage import HASH_KEY, KEY, MODEL_TAG
@@ -84,7 +83,6 @@ def _remember_shown(group, digest, image):
         buf = np.empty(width * height * 4, np.float32)
         image.pixels.foreach_get(buf)
         _keep(digest, (n, index, rgb, buf.reshape(height, width, 4)[::-1, :, :3].astype(np.float64)))
-        progress.Job(lambda _: haar.edit_table(n, height, width))  # so that the first edit is quick too
 
 
 def sync(world):

@@ -8,6 +8,7 @@ is face * N^2 + row * N + column. RGB share one set of kept indices: one set cos
 index storage, and the terms that matter (the means and coarse levels) matter in every channel.
 """
 import functools
+import threading
 
 import numpy as np
 
@@ -149,10 +150,19 @@ def irradiance_map(index, rgb, n, height, width):
     return irradiance_of(index, rgb, n, dirs.reshape(-1, 3)).reshape(height, width, 3)
 
 
-@functools.lru_cache(maxsize=2)
 def edit_table(n, height, width):
     """irradiance.tile_transfer at the map's pixel-centre normals (read-only), for map_change;
-    None above TABLE_FACE_MAX. 0.5 s to build at face size 64, so build it off Blender's thread."""
+    None above TABLE_FACE_MAX. 0.3-0.5 s to build at face size 64, once: the projection's job
+    builds it, and a lock keeps Blender's thread from building it a second time meanwhile."""
+    with _table_lock:
+        return _edit_table(n, height, width)
+
+
+_table_lock = threading.Lock()
+
+
+@functools.lru_cache(maxsize=2)
+def _edit_table(n, height, width):
     if n > TABLE_FACE_MAX:
         return None
     normals, _ = sphere.equirect_grid(height, width)
