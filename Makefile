@@ -24,10 +24,16 @@ demo: $(VENV)/.installed  ## forest.exr -> demo/forest.json and an EEVEE preview
 wheels/.fetched: requirements/wheels.txt | $(VENV)/.installed
 	@tools/fetch-wheels $(PY)
 
-test: $(VENV)/.installed wheels/.fetched  ## the whole suite on one Blender line (BLENDER=5.3 by default)
+# The engines whose own loaders read the exports (glTF-Validator, Babylon.js, three.js), pinned by the lock file.
+CONSUMERS := tests/consumers/node_modules/.installed
+$(CONSUMERS): tests/consumers/package.json tests/consumers/package-lock.json
+	cd tests/consumers && npm ci --no-audit --no-fund --loglevel=error
+	@touch $@
+
+test: $(VENV)/.installed wheels/.fetched $(CONSUMERS)  ## the whole suite on one Blender line (BLENDER=5.3 by default)
 	$(PY) -m pytest -q tests
 
-test-core: $(VENV)/.installed  ## the core's tests alone, with `import bpy` blocked: they must not need Blender
+test-core: $(VENV)/.installed $(CONSUMERS)  ## the core's tests alone, with `import bpy` blocked: they must not need Blender
 	$(PY) -c "import sys; sys.modules['bpy'] = sys.modules['bmesh'] = None; import pytest; sys.exit(pytest.main(['-q', 'tests/core']))"
 
 test-all:  ## the whole suite on every tested line, each in its own venv; all run, then any failure fails
@@ -52,4 +58,4 @@ zip: $(VENV)/.installed wheels/.fetched  ## one zip per platform, built and vali
 	$(BLENDER_EXT) build --split-platforms --source-dir . --output-dir build
 
 clean:
-	rm -rf build demo bench/out wheels .pytest_cache
+	rm -rf build demo bench/out wheels .pytest_cache tests/consumers/node_modules

@@ -14,14 +14,15 @@ from .common import ERRORS, stored_poll
 
 KIND_ITEMS = [
     ("JSON", "Basis Lighting JSON", "The stored property group, as batch conversion writes it"),
-    ("GLTF", "glTF EXT_lights_image_based", "irradianceCoefficients as Babylon.js reads them (Y up)"),
+    ("GLTF", "glTF EXT_lights_image_based", "A .gltf asset with the world's image-based light: irradiance "
+     "coefficients and prefiltered specular cube maps (Y up)"),
     ("THREEJS", "three.js LightProbe", "ObjectLoader JSON with SphericalHarmonics3 radiance (Y up)"),
     ("FILAMENT", "Filament sh.txt", "cmgen's irradiance, pre-scaled coefficients (Y up)"),
     ("EXR", "EXR maps", "Lat-long radiance, irradiance and error maps, coefficients in the header"),
 ]
-SUFFIX = {"JSON": ".json", "GLTF": ".ibl.gltf.json", "THREEJS": ".lightprobe.json", "FILAMENT": ".sh.txt",
-          "EXR": ".exr"}
-WRITER = {"GLTF": "gltf", "THREEJS": "threejs", "FILAMENT": "filament"}
+SUFFIX = {"JSON": ".json", "GLTF": ".gltf", "THREEJS": ".lightprobe.json", "FILAMENT": ".sh.txt", "EXR": ".exr"}
+WRITER = {"THREEJS": "threejs", "FILAMENT": "filament"}
+FROM_PIXELS = {"GLTF": "gltf", "EXR": "exr"}  # exports that need the world's radiance, not only the model
 
 
 def with_suffix(path, kind):
@@ -41,7 +42,7 @@ class BASISLIGHT_OT_export(bpy.types.Operator, ExportHelper):
     bl_options = {"REGISTER"}
 
     filename_ext = ".json"
-    filter_glob: StringProperty(default="*.json;*.txt;*.exr", options={"HIDDEN"})
+    filter_glob: StringProperty(default="*.json;*.txt;*.exr;*.gltf", options={"HIDDEN"})
     kind: EnumProperty(name="Format", items=KIND_ITEMS, default="JSON")
 
     poll = classmethod(stored_poll)
@@ -58,9 +59,9 @@ class BASISLIGHT_OT_export(bpy.types.Operator, ExportHelper):
         try:
             if self.kind == "JSON":
                 files.write_atomic(path, json.dumps(group, indent=1) + "\n")
-            elif self.kind == "EXR":
-                light = world_io.read_world(world)  # the error map needs the source
-                opts = {"exports": ["exr"], "out": os.path.dirname(path), "map_height": 128}
+            elif self.kind in FROM_PIXELS:
+                light = world_io.read_world(world)  # the error map and the specular maps need the source
+                opts = {"exports": [FROM_PIXELS[self.kind]], "out": os.path.dirname(path), "map_height": 128}
                 conversion.write_exports(dict(group, layout=light.layout), light.pixels, light.layout, path, opts,
                                          light.image_from_world, light.strength)
             else:

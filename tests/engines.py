@@ -14,7 +14,8 @@ def sh9_terms(d):
 def babylon_irradiance(doc, d):
     """Babylon.js: SphericalHarmonics.FromArray(irradianceCoefficients), its SH3ylmBasisConstants
     (Condon-Shortley signs) times the trigonometric terms, in the glTF axes."""
-    c = np.asarray(doc["extensions"]["EXT_lights_image_based"]["ibls"][0]["irradianceCoefficients"])
+    light = doc["extensions"]["EXT_lights_image_based"]["lights"][0]
+    c = np.asarray(light["irradianceCoefficients"]) * light["intensity"]
     k = [math.sqrt(1 / (4 * math.pi)), -math.sqrt(3 / (4 * math.pi)), math.sqrt(3 / (4 * math.pi)),
          -math.sqrt(3 / (4 * math.pi)), math.sqrt(15 / (4 * math.pi)), -math.sqrt(15 / (4 * math.pi)),
          math.sqrt(5 / (16 * math.pi)), -math.sqrt(15 / (4 * math.pi)), math.sqrt(15 / (16 * math.pi))]

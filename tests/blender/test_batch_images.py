@@ -305,7 +305,7 @@ def test_exports_and_exr_maps(hdris, tmp_path):
     assert result.returncode == 0, result.stderr
     record = json.loads((tmp_path / "sunset.json").read_text())
     assert record["exports"] == ["exr", "filament", "gltf", "threejs"]
-    for suffix in (".ibl.gltf.json", ".lightprobe.json", ".sh.txt"):
+    for suffix in (".gltf", ".lightprobe.json", ".sh.txt"):
         assert (tmp_path / f"sunset{suffix}").stat().st_size > 100
     dirs, _ = sphere.equirect_grid(32, 64)
     truth = maps.truth(read_exr(hdris["sunset"]), "EQUIRECTANGULAR", 32)

@@ -103,7 +103,7 @@ def test_export_every_format(extension, hdris, tmp_path):
     d_yup = np.random.default_rng(3).normal(size=(200, 3))
     d_yup /= np.linalg.norm(d_yup, axis=1, keepdims=True)
     blender = np.stack([d_yup[:, 0], -d_yup[:, 2], d_yup[:, 1]], -1)
-    np.testing.assert_allclose(babylon_irradiance(json.load(open(base + ".ibl.gltf.json")), d_yup),
+    np.testing.assert_allclose(babylon_irradiance(json.load(open(base + ".gltf")), d_yup),
                                irradiance.evaluate(coefficients(world), blender), **FLOAT32_IMAGE)
     assert len(open(base + ".sh.txt").read().splitlines()) == 9
     assert json.load(open(base + ".lightprobe.json"))["object"]["type"] == "LightProbe"

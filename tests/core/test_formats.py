@@ -237,7 +237,8 @@ def test_exports_reconstruct_the_same_irradiance(forest):
     blender = np.stack([d_yup[:, 0], -d_yup[:, 2], d_yup[:, 1]], -1)  # glTF (x, y, z) = Blender (x, z, -y)
     truth = irradiance.evaluate(result.coeffs, blender)
     scale = np.abs(truth).max()
-    for got in (babylon_irradiance(json.loads(exports.gltf(group)), d_yup),
+    chain = fit.prefilter(forest, size=16)  # the asset's specular part, small: its own tests are elsewhere
+    for got in (babylon_irradiance(json.loads(exports.gltf(group, chain)), d_yup),
                 threejs_irradiance(json.loads(exports.threejs(group)), d_yup),
                 filament_irradiance(exports.filament(group), d_yup)):
         np.testing.assert_allclose(got, truth, atol=ENGINE_DIGITS * scale)

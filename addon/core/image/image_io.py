@@ -9,13 +9,15 @@ from dataclasses import dataclass, field
 import functools
 import json
 import os
+import struct
+import zlib
 
 import numpy as np
 
 from .. import files
 from . import pixels as px
 
-__all__ = ["Image", "verify", "read", "write_exr"]
+__all__ = ["Image", "verify", "read", "write_exr", "png"]
 
 # Only batch conversion and EXR export need these; the extension registers without them (a
 # Blender build whose Python lacks them still previews and projects worlds).
@@ -199,3 +201,18 @@ def write_exr(path, rgb, metadata):
               "basis_lighting": json.dumps(metadata, sort_keys=True)}
     with files.replacing(path) as tmp, OpenEXR.File(header, {"RGB": np.ascontiguousarray(rgb, np.float32)}) as f:
         f.write(tmp)
+
+
+def png(rgba):
+    """An 8-bit RGBA image (H, W, 4) uint8, top row first, as PNG file bytes (zlib, no filter):
+    glTF's EXT_lights_image_based images, written without an image library."""
+    height, width, _ = rgba.shape
+    pixels = np.ascontiguousarray(rgba, np.uint8).reshape(height, -1)
+    rows = np.concatenate([np.zeros((height, 1), np.uint8), pixels], 1)  # filter type 0 before each row
+
+    def chunk(kind, data):
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+    header = struct.pack(">IIBBBBB", width, height, 8, 6, 0, 0, 0)  # 8 bits, RGBA, deflate, no interlace
+    return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IDAT", zlib.compress(rows.tobytes(), 9)) + \
+        chunk(b"IEND", b"")
+

@@ -7,7 +7,7 @@ import time
 from .. import files
 from ..image import image_io, layouts
 from ..image import pixels as px
-from ..model import choose
+from ..model import choose, fit
 from . import exports, maps, storage
 
 __all__ = ["EXPORTS", "parameters", "output_path", "outputs", "recorded", "up_to_date", "write_exports",
@@ -37,7 +37,8 @@ def output_path(path, opts, suffix=".json"):
 
 def outputs(path, opts):
     """Every file a converted input has under the output folder, its JSON last."""
-    suffixes = [exports.WRITERS[k][1] for k in opts["exports"] if k in exports.WRITERS]
+    writers = {**exports.WRITERS, **exports.ASSETS}
+    suffixes = [writers[k][1] for k in opts["exports"] if k in writers]
     suffixes += [f".{name}.exr" for name in maps.KINDS] if "exr" in opts["exports"] else []
     return [output_path(path, opts, s) for s in suffixes] + [output_path(path, opts)]
 
@@ -66,6 +67,10 @@ def write_exports(record, rgb, layout, path, opts, image_from_world=None, streng
         if kind in exports.WRITERS:
             write, suffix = exports.WRITERS[kind]
             files.write_atomic(output_path(path, opts, suffix), write(record))
+        if kind in exports.ASSETS:
+            write, suffix = exports.ASSETS[kind]
+            chain = fit.prefilter(rgb, layout, exports.SPECULAR_SIZE, strength, image_from_world)
+            files.write_atomic(output_path(path, opts, suffix), write(record, chain))
     if "exr" in opts["exports"]:
         header = {k: record[k] for k in ("method", "bands", "sh", "face_size", "haar_index", "haar_rgb", "layout",
                                          "parameters", "input_sha256", "error_rel_rms") if k in record}

@@ -8,9 +8,11 @@ scaled differently:
     three.js  LightProbe.sh   radiance L_i in three.js's basis (ours: K_i p_i, no Condon-Shortley
                               sign); the shader convolves, E = sum A_l L_i K_i p_i.
     glTF      EXT_lights_image_based irradianceCoefficients, as Babylon.js reads them: irradiance
-                              A_l L_i in the Condon-Shortley basis (odd m negated), E = sum c_i s_i K_i p_i.
+                              A_l L_i in the Condon-Shortley basis (odd m negated), E = sum c_i s_i K_i p_i;
+                              with the specular mip chain as RGBD PNG cube faces, in one .gltf asset.
     Filament  cmgen sh.txt    "irradiance, pre-scaled base": A_l L_i K_i / pi, so E / pi = sum c_i p_i.
 """
+import base64
 import json
 import math
 import uuid
@@ -18,11 +20,11 @@ import uuid
 import numpy as np
 
 from ..basis import haar, irradiance, projection, rotation
-from ..image import cubemap
+from ..image import cubemap, image_io
 from . import storage
 
-__all__ = ["Y_UP", "K", "CONDON_SHORTLEY", "NAMES", "KINDS", "radiance_sh9", "gltf", "threejs", "filament",
-           "WRITERS"]
+__all__ = ["Y_UP", "K", "CONDON_SHORTLEY", "NAMES", "KINDS", "GL_FACES", "RGBD_RANGE", "radiance_sh9",
+           "gl_face_directions", "rgbd", "gltf", "threejs", "filament", "WRITERS", "ASSETS", "SPECULAR_SIZE"]
 
 # Blender direction = Y_UP @ direction in the Y-up axes.
 Y_UP = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
@@ -53,12 +55,54 @@ def _irradiance(group):
     return irradiance.convolve(radiance_sh9(group))
 
 
-def gltf(group):
-    """The glTF document fragment: an `extensions` object with one image-based light."""
-    coeffs = _irradiance(group) * CONDON_SHORTLEY[:, None]
-    light = {"name": group.get("source", ""), "intensity": 1.0, "rotation": [0.0, 0.0, 0.0, 1.0],
-             "irradianceCoefficients": coeffs.tolist()}
-    return json.dumps({"extensions": {"EXT_lights_image_based": {"ibls": [light]}}}, indent=1) + "\n"
+# Cube faces in glTF's order (+X, -X, +Y, -Y, +Z, -Z) with OpenGL's orientation, in the Y-up
+# axes: the direction of face coordinates (sc, tc), each -1..1 from the image's left and top.
+GL_FACES = (lambda sc, tc: (np.ones_like(sc), -tc, -sc), lambda sc, tc: (-np.ones_like(sc), -tc, sc),
+            lambda sc, tc: (sc, np.ones_like(sc), tc), lambda sc, tc: (sc, -np.ones_like(sc), -tc),
+            lambda sc, tc: (sc, -tc, np.ones_like(sc)), lambda sc, tc: (-sc, -tc, -np.ones_like(sc)))
+RGBD_RANGE = 255.0  # the largest value Babylon.js's RGBD holds (its rgbdMaxRange)
+
+
+def gl_face_directions(n):
+    """Unit Y-up directions (6, N, N, 3) of the texel centres of glTF's cube faces."""
+    c = -1.0 + (2.0 * np.arange(n) + 1.0) / n
+    sc, tc = np.meshgrid(c, c)
+    d = np.stack([np.stack(face(sc, tc), -1) for face in GL_FACES])
+    return d / np.linalg.norm(d, axis=-1, keepdims=True)
+
+
+def rgbd(rgb):
+    """Linear RGB (..., 3), at most RGBD_RANGE, as Babylon.js's RGBD bytes (..., 4): D =
+    floor(255 / max) / 255 in alpha (at most 1), the RGB times D in gamma 2.2; rgb = rgb'^2.2 / D."""
+    d = np.clip(np.floor(np.maximum(RGBD_RANGE / np.maximum(rgb.max(-1), 1e-6), 1.0)) / 255.0, 0.0, 1.0)
+    encoded = np.clip(np.maximum(rgb * d[..., None], 0.0) ** (1 / 2.2), 0.0, 1.0)
+    return np.round(np.concatenate([encoded, d[..., None]], -1) * 255.0).astype(np.uint8)
+
+
+def gltf(group, chain):
+    """A glTF 2.0 asset (.gltf, its images inline) holding one EXT_lights_image_based light,
+    referenced by its scene: the irradiance coefficients as Babylon.js reads them, and the
+    specular mip chain [(roughness, Blender-axis cube)] as RGBD PNG faces. Values are stored
+    divided by `intensity`, chosen so that the brightest texel fits RGBD's range."""
+    peak = max(float(cube.max()) for _, cube in chain)
+    intensity = max(peak / RGBD_RANGE, 1.0)
+    images, mips = [], []
+    for _, cube in chain:
+        n = cube.shape[1]
+        face, row, col = cubemap.texel_of(gl_face_directions(n) @ Y_UP.T, n)  # texel centres onto texel centres
+        faces = rgbd(cube[face, row, col] / intensity)
+        mips.append(list(range(len(images), len(images) + 6)))
+        images += [{"uri": "data:image/png;base64," + base64.b64encode(image_io.png(f)).decode()} for f in faces]
+    coeffs = _irradiance(group) * CONDON_SHORTLEY[:, None] / intensity
+    light = {"name": group.get("source", ""), "intensity": intensity, "rotation": [0.0, 0.0, 0.0, 1.0],
+             "irradianceCoefficients": coeffs.tolist(), "specularImageSize": chain[0][1].shape[1],
+             "specularImages": mips}
+    doc = {"asset": {"version": "2.0", "generator": "Basis Lighting"}, "extensionsUsed": ["EXT_lights_image_based"],
+           "extensions": {"EXT_lights_image_based": {"lights": [light]}}, "images": images, "scene": 0,
+           "scenes": [{"name": group.get("source", ""), "nodes": [0],
+                       "extensions": {"EXT_lights_image_based": {"light": 0}}}],
+           "nodes": [{"name": "Basis Lighting"}]}
+    return json.dumps(doc, indent=1) + "\n"
 
 
 def threejs(group):
@@ -80,4 +124,6 @@ def filament(group):
                    for (r, g, b), name in zip(coeffs, NAMES))
 
 
-WRITERS = {"gltf": (gltf, ".ibl.gltf.json"), "threejs": (threejs, ".lightprobe.json"), "filament": (filament, ".sh.txt")}
+WRITERS = {"threejs": (threejs, ".lightprobe.json"), "filament": (filament, ".sh.txt")}  # from the record alone
+ASSETS = {"gltf": (gltf, ".gltf")}  # from the record and the specular mip chain of its radiance
+SPECULAR_SIZE = 128  # face size of an asset's specular level 0
