@@ -145,10 +145,10 @@ def radiance(world, width=WIDTH):
 class Render:
     """radiance() of a world in a Blender process of its own, for a background job: made on
     Blender's thread (it saves the world and what it uses to a temporary .blend), then wait()
-    may run on any thread. Unsaved pixel edits of its images do not travel."""
+    may run on any thread, after `before()` if given. Unsaved pixel edits of its images do not travel."""
 
-    def __init__(self, world):
-        self.world = world.name
+    def __init__(self, world, before=None):
+        self.world, self.before = world.name, before
         self.folder = tempfile.mkdtemp(prefix="basis_lighting_")
         self.blend = os.path.join(self.folder, "world.blend")
         bpy.data.libraries.write(self.blend, {world}, path_remap="ABSOLUTE", fake_user=True)
@@ -161,6 +161,8 @@ class Render:
         """The rendered lat-long and the seconds it took; progress can cancel it (the process dies)."""
         t0, log = time.perf_counter(), os.path.join(self.folder, "log")
         try:
+            if self.before is not None:  # checks that would block Blender's thread (image decodes)
+                self.before()
             with open(log, "wb") as out, subprocess.Popen(self.command, stdout=out, stderr=out) as proc:
                 try:
                     while proc.poll() is None:

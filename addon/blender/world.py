@@ -156,12 +156,18 @@ def _check_light_paths(world, nodes):
                              "other rays see different worlds")
 
 
-def _check_images(world, nodes, notes):
+def _check_images(world, nodes, notes, later=None):
+    """Checks the images a render would read; with `later` (a list), plain files are only
+    listed there, (image name, path), for the job to check instead of Blender's thread."""
     for node in nodes:
         if node.type in {"TEX_ENVIRONMENT", "TEX_IMAGE"}:
             if node.image is None:
                 raise WorldError(f"World '{world.name}': the '{node.name}' node has no image")
-            _check_image(node.image, notes)
+            path = _plain_file(node.image) if later is not None else None
+            if path:
+                later.append((node.image.name, path))
+            else:
+                _check_image(node.image, notes)
 
 
 def constant_colour(world):
@@ -232,6 +238,15 @@ def _file_of(image):
     return path
 
 
+def _verify(files):
+    """Decodes each (image name, path) whole, as _check_image does, in the job: 0.2-0.7 s for a 4k file."""
+    for name, path in files:
+        try:
+            image_io.verify(path)
+        except px.ImageError as err:
+            raise WorldError(f"Image '{name}' could not be loaded: {err}") from None
+
+
 def _check_image(image, notes):
     """A WorldError when Blender cannot have decoded the image; a note when it is 8-bit."""
     path = _file_of(image)
@@ -276,12 +291,12 @@ def _image_pixels(image, notes):
     return rgb
 
 
-def _evaluated(world):
+def _evaluated(world, later=None):
     """What a Cycles render would need to read correctly: the nodes feeding the world's Surface."""
     nodes = feeding(world)
     notes = []
     _check_light_paths(world, nodes)
-    _check_images(world, nodes, notes)
+    _check_images(world, nodes, notes, later)
     return nodes, notes
 
 
@@ -323,12 +338,13 @@ def read_world(world, render_here=True):
         else:
             light.pixels = _image_pixels(env.image, light.notes)
     else:
-        _, notes = _evaluated(world)
+        later = None if render_here else []
+        _, notes = _evaluated(world, later)
         light = WorldLight(None, "EQUIRECTANGULAR", 1.0, np.eye(3), f"World '{world.name}' (rendered)", notes=notes)
         if render_here:
             light.pixels, light.render_s = evaluate.radiance(world)
         else:
-            light.pending = evaluate.Render(world)
+            light.pending = evaluate.Render(world, before=lambda: _verify(later))
     if render_here and light.pixels is None:
         light.pixels, light.render_s = light.pending.wait()
     return light

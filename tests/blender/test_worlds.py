@@ -14,7 +14,7 @@ from basis_lighting.addon.core.model import metrics, reference
 from basis_lighting.addon.core.record import maps
 from tests.blender.scene import (coefficients, environment_world, extension_module, load_bundled,
                                  render, unit, white_diffuse_sphere, with_nodes)
-from tests.data import read_exr
+from tests.data import read_exr, write_image
 from tests.tolerances import FLOAT32_VALUE, SAME_SH
 
 # The bound on the evaluated image: its irradiance within 0.5 % RMS of brute-force truth.
@@ -267,3 +267,29 @@ def test_a_background_render_can_be_cancelled(extension):
     assert job.wait(timeout=30)  # liveness: the process is killed, not waited for
     assert job.cancelled and job.result is None
     assert not os.path.exists(folder)  # its temporary .blend and image are gone
+
+
+def test_a_rendered_worlds_image_files_are_checked_in_the_job(extension, tmp_path):
+    # A graded HDRI needs a render; its file is decoded whole to check it, which at 4k would
+    # block Blender's thread for 0.2-0.7 s, so the background job does it, and a broken file
+    # fails the job by name with nothing left behind.
+    path = write_image(tmp_path / "cut.exr", np.random.default_rng(2).random((64, 128, 3), np.float32))
+    with open(path, "r+b") as f:
+        f.truncate(os.path.getsize(path) // 2)
+    image = bpy.data.images.load(path)
+
+    def graded(tree, background):
+        env = tree.nodes.new("ShaderNodeTexEnvironment")
+        env.image = image
+        gamma = tree.nodes.new("ShaderNodeGamma")
+        tree.links.new(env.outputs[0], gamma.inputs[0])
+        tree.links.new(gamma.outputs[0], background.inputs["Color"])
+    world = world_of(graded, "Graded, cut short")
+    projecting = extension_module("addon.blender.projecting")
+    reading = projecting.read(world, background=True)
+    assert reading.light.pixels is None and not image.has_data  # nothing decoded on this thread
+    folder = reading.light.pending.folder
+    job = projecting.start(reading, {"method": "SH", "bands": 3})
+    assert job.wait(timeout=60)
+    assert "Image 'cut.exr' could not be loaded: truncated or corrupt" in str(job.error)
+    assert not os.path.exists(folder)
