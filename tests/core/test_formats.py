@@ -239,9 +239,28 @@ def test_exports_reconstruct_the_same_irradiance(forest):
     scale = np.abs(truth).max()
     chain = fit.prefilter(forest, size=16)  # the asset's specular part, small: its own tests are elsewhere
     for got in (babylon_irradiance(json.loads(exports.gltf(group, chain)), d_yup),
-                threejs_irradiance(json.loads(exports.threejs(group)), d_yup),
-                filament_irradiance(exports.filament(group), d_yup)):
+                threejs_irradiance(json.loads(exports.threejs(group)), d_yup)):
         np.testing.assert_allclose(got, truth, atol=ENGINE_DIGITS * scale)
+
+
+def cmgen_direction(u, v):
+    """The direction cmgen gives lat-long point (u, v) (0..1 from the left and top), from its
+    source: equirectangularToCubemap reads pixel (u, v) for s with atan2(s.x, s.z) = pi (2u - 1) and
+    asin(s.y) = pi (1/2 - v), and its default mirror then puts that pixel at (-s.x, s.y, s.z)."""
+    theta, phi = math.pi * (2 * u - 1), math.pi * (0.5 - v)
+    return np.stack([-np.cos(phi) * np.sin(theta), np.sin(phi), np.cos(phi) * np.cos(theta)], -1)
+
+
+def test_the_filament_export_sits_beside_cmgens_output(forest):
+    # Each lat-long pixel's lighting must come out where cmgen puts that pixel, the pixel's
+    # Blender direction giving the truth: so the sh.txt matches cmgen's own for the same image.
+    result = fit.project_sh(forest, bands=3)
+    group = storage.sh_group(result, source="forest")
+    dirs, _ = sphere.equirect_grid(32, 64)
+    v, u = np.meshgrid((np.arange(32) + 0.5) / 32, (np.arange(64) + 0.5) / 64, indexing="ij")
+    truth = irradiance.evaluate(result.coeffs, dirs.reshape(-1, 3))
+    got = filament_irradiance(exports.filament(group), cmgen_direction(u, v).reshape(-1, 3))
+    np.testing.assert_allclose(got, truth, atol=ENGINE_DIGITS * np.abs(truth).max())
 
 
 def test_haar_model_exports_its_own_three_bands(forest):

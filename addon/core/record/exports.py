@@ -1,7 +1,7 @@
 """SH probes for other engines, from a stored group (either method).
 
-All three targets are Y-up: their axes are glTF's, as Blender's glTF exporter maps them
-(x, y, z) = Blender (x, z, -y). Each evaluates its 9 coefficients c_i against the same
+All three targets are Y-up. three.js and glTF use glTF's axes, as Blender's glTF exporter maps
+them: (x, y, z) = Blender (x, z, -y). Filament's sh.txt uses the axes cmgen gives a lat-long. Each evaluates its 9 coefficients c_i against the same
 polynomials of the unit normal in those axes, p = [1, y, z, x, xy, yz, 3z^2 - 1, xz, x^2 - y^2],
 scaled differently:
 
@@ -10,7 +10,8 @@ scaled differently:
     glTF      EXT_lights_image_based irradianceCoefficients, as Babylon.js reads them: irradiance
                               A_l L_i in the Condon-Shortley basis (odd m negated), E = sum c_i s_i K_i p_i;
                               with the specular mip chain as RGBD PNG cube faces, in one .gltf asset.
-    Filament  cmgen sh.txt    "irradiance, pre-scaled base": A_l L_i K_i / pi, so E / pi = sum c_i p_i.
+    Filament  cmgen sh.txt    "irradiance, pre-scaled base": A_l L_i K_i / pi, so E / pi = sum c_i p_i,
+                              in cmgen's own axes (CMGEN), not glTF's: beside cmgen's specular maps.
 """
 import base64
 import json
@@ -23,11 +24,15 @@ from ..basis import haar, irradiance, projection, rotation
 from ..image import cubemap, image_io
 from . import storage
 
-__all__ = ["Y_UP", "K", "CONDON_SHORTLEY", "NAMES", "KINDS", "GL_FACES", "RGBD_RANGE", "radiance_sh9",
+__all__ = ["Y_UP", "CMGEN", "K", "CONDON_SHORTLEY", "NAMES", "KINDS", "GL_FACES", "RGBD_RANGE", "radiance_sh9",
            "gl_face_directions", "rgbd", "gltf", "threejs", "filament", "WRITERS", "ASSETS", "SPECULAR_SIZE"]
 
 # Blender direction = Y_UP @ direction in the Y-up axes.
 Y_UP = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+# Blender direction = CMGEN @ direction in cmgen's axes. cmgen reads a lat-long with its centre
+# column along +Z, +Y up (CubemapUtils::equirectangularToCubemap), then mirrors X by default; the
+# same pixels in Blender put the centre along +X and +Z up: Blender (x, y, z) = cmgen (z, x, y).
+CMGEN = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
 _R = 1.0 / math.sqrt(math.pi)
 K = np.array([_R / 2, math.sqrt(3) * _R / 2, math.sqrt(3) * _R / 2, math.sqrt(3) * _R / 2,
               math.sqrt(15) * _R / 2, math.sqrt(15) * _R / 2, math.sqrt(5) * _R / 4,
@@ -37,9 +42,9 @@ NAMES = ("L00", "L1-1", "L10", "L11", "L2-2", "L2-1", "L20", "L21", "L22")
 KINDS = ("gltf", "threejs", "filament")
 
 
-def radiance_sh9(group):
-    """(9, 3) radiance coefficients in the Y-up axes: an SH model's first three bands, or the
-    projection of a Haar model's cube map."""
+def radiance_sh9(group, axes=Y_UP):
+    """(9, 3) radiance coefficients in other axes (Blender direction = axes @ direction), Y-up
+    by default: an SH model's first three bands, or the projection of a Haar model's cube map."""
     if group.get("method") == "HAAR":
         n, index, rgb = storage.haar_terms(group)
         weights = np.broadcast_to(cubemap.solid_angles(n), (6, n, n))
@@ -48,11 +53,11 @@ def radiance_sh9(group):
         coeffs = np.zeros((9, 3))
         stored = storage.sh_coefficients(group)[:9]
         coeffs[: len(stored)] = stored
-    return rotation.rotate(coeffs, Y_UP)
+    return rotation.rotate(coeffs, axes)
 
 
-def _irradiance(group):
-    return irradiance.convolve(radiance_sh9(group))
+def _irradiance(group, axes=Y_UP):
+    return irradiance.convolve(radiance_sh9(group, axes))
 
 
 # Cube faces in glTF's order (+X, -X, +Y, -Y, +Z, -Z) with OpenGL's orientation, in the Y-up
@@ -118,8 +123,9 @@ def threejs(group):
 
 
 def filament(group):
-    """cmgen's sh.txt: one '(r, g, b); // name' line per coefficient."""
-    coeffs = _irradiance(group) * (K / math.pi)[:, None]
+    """cmgen's sh.txt: one '(r, g, b); // name' line per coefficient, in cmgen's axes, so that it
+    matches cmgen's own output for the same lat-long image."""
+    coeffs = _irradiance(group, CMGEN) * (K / math.pi)[:, None]
     return "".join(f"({r:18.15f}, {g:18.15f}, {b:18.15f}); // {name}, irradiance, pre-scaled base\n"
                    for (r, g, b), name in zip(coeffs, NAMES))
 
