@@ -15,8 +15,10 @@ PER_FORMAT = 56  # x 4 formats = 224 files
 HEADER = 64  # bytes: within the header of each of these small files (EXR's is ~340, HDR's ~65)
 BOUND = 10.0  # --timeout, seconds per file: one takes ~0.05 s, so only a hang reaches it
 FORMATS = {".exr": "half", ".hdr": "float", ".png": "uint8", ".tif": "uint16"}
-# How image_io names what is wrong with a file; the decoder's own words follow in brackets.
-REASONS = ("not a readable image (", "truncated or corrupt (", "the file is empty", "no R, G, B")
+# How the batch names what is wrong with a file: image_io (the decoder's own words follow in
+# brackets), or a flip that leaves a readable image of a shape no layout has.
+REASONS = ("not a readable image (", "truncated or corrupt (", "the file is empty", "no R, G, B",
+           "cannot tell the layout of a ")
 
 
 def convert(*args, cwd):

@@ -104,7 +104,7 @@ def convert_image(path, opts):
 
 def summary(record):
     """The progress line's words for a converted input, with its notes but the minor ones."""
-    notes = [n for n in record["notes"] if not isinstance(n, px.Minor)]
+    notes = [n for n in record.get("notes", ()) if not isinstance(n, px.Minor)]
     return storage.summary(record, record["timings"]["total_s"]) + "".join(f"; note: {n}" for n in notes)
 
 

@@ -3,7 +3,8 @@ mip chain of its radiance.
 
 All three targets are Y-up. three.js and glTF use glTF's axes, as Blender's glTF exporter maps
 them: (x, y, z) = Blender (x, z, -y); Filament's sh.txt uses the axes cmgen gives a lat-long.
-Each evaluates its 9 coefficients c_i against the same polynomials of the unit normal in its axes, p = [1, y, z, x, xy, yz, 3z^2 - 1, xz, x^2 - y^2],
+Each evaluates its 9 coefficients c_i against the same polynomials of the unit normal in its axes,
+p = [1, y, z, x, xy, yz, 3z^2 - 1, xz, x^2 - y^2],
 scaled differently:
 
     three.js  LightProbe.sh   radiance L_i in three.js's basis (ours: K_i p_i, no Condon-Shortley
