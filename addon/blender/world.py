@@ -13,6 +13,7 @@ Links are followed through reroutes. What cannot be represented (a BSDF on the S
 volume-only world, Light Path tricks beyond camera-ray masking, a missing image) is a WorldError
 that names the node.
 """
+import contextlib
 from dataclasses import dataclass, field
 import os
 
@@ -51,12 +52,19 @@ class _FileRead:
 
     def wait(self, progress=None):
         """The file's pixels, with no render time; its repairs go to the world's notes."""
-        try:
+        with _loading(self.name):
             image = image_io.read(self.path)
-        except px.ImageError as err:
-            raise WorldError(f"Image '{self.name}' could not be loaded: {err}") from None
         self.notes.extend(image.notes)
         return image.rgb, 0.0
+
+
+@contextlib.contextmanager
+def _loading(name):
+    """Names the image in what image_io raises while decoding it."""
+    try:
+        yield
+    except px.ImageError as err:
+        raise WorldError(f"Image '{name}' could not be loaded: {err}") from None
 
 
 def _source(socket):
@@ -239,22 +247,18 @@ def _file_of(image):
 
 
 def _verify(files):
-    """Decodes each (image name, path) whole, as _check_image does, in the job: 0.2-0.7 s for a 4k file."""
+    """Decodes each (image name, path) whole, before Blender does (its loader can hang on a
+    truncated file): 0.2-0.7 s for a 4k file, so the job does it where it can."""
     for name, path in files:
-        try:
+        with _loading(name):
             image_io.verify(path)
-        except px.ImageError as err:
-            raise WorldError(f"Image '{name}' could not be loaded: {err}") from None
 
 
 def _check_image(image, notes):
     """A WorldError when Blender cannot have decoded the image; a note when it is 8-bit."""
     path = _file_of(image)
     if path:
-        try:
-            image_io.verify(path)  # before Blender decodes it: its loader can hang on a truncated file
-        except px.ImageError as err:
-            raise WorldError(f"Image '{image.name}' could not be loaded: {err}") from None
+        _verify([(image.name, path)])
     if 0 in tuple(image.size):  # Blender could not decode it
         raise WorldError(f"Image '{image.name}' could not be loaded (unreadable or truncated file?)")
     if not image.is_float:

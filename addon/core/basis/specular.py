@@ -8,8 +8,8 @@ levels map evenly onto roughness 0 to 1 as EXT_lights_image_based asks; GGX's al
 square. Level 0 is the radiance itself. Every other level is, at each texel centre r, the sum over
 a source cube's texels l of L(l) dOmega D(h) max(0, r.l), h halfway between r and l, divided by
 the sum of the weights alone (the usual n.l-weighted prefilter, normalised so that a constant
-world stays that constant). The lobe's tails are long (a tenth of its weight lies beyond 60
-degrees at roughness 1/3), so the sum runs over the whole sphere, not a window.
+world stays that constant). The lobe's tails are long (at roughness 1/3, 4 % of its half vectors
+lie beyond 30 degrees, i.e. 60 degrees between r and l), so the sum runs over the whole sphere.
 """
 import math
 
