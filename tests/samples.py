@@ -1,5 +1,6 @@
-"""Synthetic inputs for tests: random directions, a sun world, and other layouts resampled from
-a lat-long image (test-only, so it does not ship in the extension)."""
+"""Synthetic inputs for tests: random directions, a sun world, other layouts resampled from a
+lat-long image, and the brute-force GGX prefilter (test-only, so it does not ship in the
+extension; the specular benchmark uses the same truth)."""
 import math
 
 import numpy as np
@@ -50,3 +51,20 @@ def sample_equirect(rgb, dirs):
     top = rgb[row(y0), col(x0)] * (1 - fx) + rgb[row(y0), col(x0 + 1)] * fx
     bottom = rgb[row(y0 + 1), col(x0)] * (1 - fx) + rgb[row(y0 + 1), col(x0 + 1)] * fx
     return (top * (1 - fy) + bottom * fy).astype(np.float32)
+
+
+def ggx_reference(rgb, r, roughness, chunk=1 << 16):
+    """At unit directions r: the sum over every pixel of the lat-long image of L dOmega D(h)
+    (r.l)+ divided by the sum of the weights, D the GGX distribution (alpha = roughness^2) of the
+    half vector h = (r + l) / |r + l|, with n = v = r."""
+    dirs, omega = sphere.equirect_grid(*rgb.shape[:2])  # float32 below: chunk sums good to 1e-6
+    dirs, omega, rgb = (a.astype(np.float32) for a in (dirs.reshape(-1, 3), omega.reshape(-1), rgb.reshape(-1, 3)))
+    r, a2 = r.astype(np.float32), np.float32(roughness**4)
+    total = np.zeros((len(r), 4))
+    for s in range(0, len(dirs), chunk):
+        cos = r @ dirs[s : s + chunk].T
+        nh = (1 + cos) / np.sqrt(np.maximum(2 + 2 * cos, np.float32(1e-12)))  # r . h
+        d = a2 / (np.float32(math.pi) * (nh * nh * (a2 - 1) + 1) ** 2)
+        w = d * np.maximum(cos, 0) * omega[s : s + chunk]
+        total += np.concatenate([w @ rgb[s : s + chunk], w.sum(1, keepdims=True)], axis=1)
+    return total[:, :3] / total[:, 3:]

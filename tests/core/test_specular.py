@@ -4,33 +4,17 @@ import math
 import numpy as np
 import pytest
 
-from basis_lighting.addon.core.basis import rotation, specular
+from basis_lighting.addon.core.basis import irradiance, projection, rotation, specular
 from basis_lighting.addon.core.image import cubemap, sphere
 from basis_lighting.addon.core.image import pixels as px
-from basis_lighting.addon.core.model import fit
+from basis_lighting.addon.core.model import choose, fit, glossy
 from tests.data import bundled_hdris, read_exr
+from tests.samples import ggx_reference
 
 SIZE = 128  # the panel's level 0: levels of 128, 64, 32, 16 at roughness 0, 1/3, 2/3, 1
 DIRECTIONS = 64  # texel centres checked per level, seeded
 # The issue's bound; measured 0.10-0.72 % at roughness 1/3 (courtyard worst), under 0.13 % above.
 PREFILTER = 0.01
-
-
-def ggx_reference(rgb, r, roughness, chunk=1 << 16):
-    """At unit directions r: the sum over every pixel of the lat-long image of L dOmega D(h)
-    (r.l)+ divided by the sum of the weights, D the GGX distribution (alpha = roughness^2) of the
-    half vector h = (r + l) / |r + l|, with n = v = r."""
-    dirs, omega = sphere.equirect_grid(*rgb.shape[:2])  # float32 below: chunk sums good to 1e-6
-    dirs, omega, rgb = (a.astype(np.float32) for a in (dirs.reshape(-1, 3), omega.reshape(-1), rgb.reshape(-1, 3)))
-    r, a2 = r.astype(np.float32), np.float32(roughness**4)
-    total = np.zeros((len(r), 4))
-    for s in range(0, len(dirs), chunk):
-        cos = r @ dirs[s : s + chunk].T
-        nh = (1 + cos) / np.sqrt(np.maximum(2 + 2 * cos, np.float32(1e-12)))  # r . h
-        d = a2 / (np.float32(math.pi) * (nh * nh * (a2 - 1) + 1) ** 2)
-        w = d * np.maximum(cos, 0) * omega[s : s + chunk]
-        total += np.concatenate([w @ rgb[s : s + chunk], w.sum(1, keepdims=True)], axis=1)
-    return total[:, :3] / total[:, 3:]
 
 
 @pytest.fixture(scope="module", params=sorted(bundled_hdris()))
@@ -80,3 +64,76 @@ def test_a_constant_world_stays_constant_and_a_turn_turns_the_chain():
         peak_b = cubemap.directions(b.shape[1]).reshape(-1, 3)[np.argmax(b.sum(-1))]
         # The world sees the patch where image direction = M world direction puts it.
         assert peak_b @ (turn.T @ peak_a) > 0.99
+
+
+def test_band_factors_at_roughness_one_are_lamberts():
+    # At roughness 1 GGX's D is constant, so the lobe is the clamped cosine: f_l = A_l / pi exactly
+    # (Ramamoorthi-Hanrahan's closed form); the midpoint rule on 16384 nodes reaches 1e-9.
+    np.testing.assert_allclose(specular.band_factors(1.0, 17), irradiance.lambert(17) / math.pi, atol=1e-8)
+    assert (specular.band_factors(0.0, 9) == 1.0).all()  # a mirror keeps every band
+
+
+@pytest.mark.parametrize("bands, low", [(7, 2 / 3), (17, 0.4), (33, 0.3), (64, 1.0)])
+def test_factor_polynomials_stay_within_their_bound(bands, low):
+    polys = specular.factor_polynomials(bands, low)
+    r = np.random.default_rng(5).uniform(low, 1.0, 50)  # not the fit's own nodes
+    got = np.stack([specular.polynomial_factors(polys, v, low) for v in r])
+    assert np.abs(got - specular.band_factors(r, bands)).max() <= specular.FACTOR_ERROR
+    # Below the range the shader clamps, so the factors hold their value at `low`.
+    at_low = specular.polynomial_factors(polys, low, low)
+    np.testing.assert_allclose(specular.polynomial_factors(polys, 0.0, low), at_low)
+
+
+@pytest.fixture(scope="module")
+def forest():
+    rgb, _ = px.sanitize(read_exr(bundled_hdris()["forest"]))
+    return rgb, projection.project(rgb, "EQUIRECTANGULAR", 33)
+
+
+@pytest.mark.parametrize("roughness", [0.5, 0.75])
+def test_sh_times_band_factors_is_the_brute_force_prefilter(forest, roughness):
+    # Funk-Hecke against the integral itself: 33 bands of forest leave 1.6e-5 at roughness 0.5 and
+    # 7.8e-5 at 0.75 (measured); 0.1 % is the truncation's room.
+    rgb, c = forest
+    d = sphere.fibonacci(128)
+    want = ggx_reference(rgb, d, roughness)
+    got = specular.sh_radiance(c, d, specular.band_factors(roughness, 33))
+    assert np.sqrt(np.mean((got - want) ** 2)) <= 1e-3 * np.sqrt(np.mean(want**2))
+
+
+def test_the_preview_maps_and_checks_match_brute_force(forest):
+    rgb, c = forest
+    found = glossy.glossy(rgb, coeffs=c[:49])
+    # 7 bands of forest: 27 % at roughness 1/3, 0.46 % at 2/3 and 0.55 % at 1 (measured), so SH
+    # serves from 2/3 and maps 0, 1/3 and 2/3 below it.
+    assert found.sh_from == pytest.approx(2 / 3)
+    assert [r for r, _ in found.maps] == pytest.approx([0.0, 1 / 3, 2 / 3])
+    dirs = sphere.fibonacci(glossy.CHECKS)
+    for r, e in found.errors:
+        s = specular.sh_radiance(c[:49], dirs, specular.band_factors(r, 7))
+        truth = ggx_reference(rgb, dirs, r)
+        # The checks' own truth is the coarse-plus-hot sum: within 0.2 % of the relative error.
+        assert e["rel_rms"] == pytest.approx(np.sqrt(np.mean((s - truth) ** 2) / np.mean(truth**2)), abs=2e-3)
+    rng = np.random.default_rng(3)
+    for r, m in found.maps[1:]:
+        dirs, _ = sphere.equirect_grid(*m.shape[:2])
+        pick = rng.choice(m.shape[0] * m.shape[1], DIRECTIONS, replace=False)
+        want = ggx_reference(rgb, dirs.reshape(-1, 3)[pick], r)
+        got = m.reshape(-1, 3)[pick]
+        assert np.sqrt(np.mean((got - want) ** 2)) <= PREFILTER * np.sqrt(np.mean(want**2)), r
+
+
+def test_auto_sizes_sh_for_the_minimum_roughness(forest):
+    rgb, _ = forest
+    result, choice = choose.project({"auto": True, "specular": True, "min_roughness": 0.5}, rgb)
+    bands = result.bands
+    assert result.specular.sh_from == 0.5 and result.specular.maps == []
+    d = sphere.fibonacci(256)
+    want = ggx_reference(rgb, d, 0.5)
+    rel = lambda b: np.sqrt(np.mean((specular.sh_radiance(result.coeffs[: b * b], d, specular.band_factors(0.5, b))
+                                     - want) ** 2) / np.mean(want**2))
+    # The chosen size meets 1 % at roughness 0.5 against brute force (with 0.2 % for the checks' own
+    # truth), and the next smaller candidate does not: the smallest model that serves it.
+    assert rel(bands) <= 0.012
+    smaller = max(b for b in choose.SPECULAR_BANDS if b < bands)
+    assert rel(smaller) > 0.01

@@ -4,7 +4,8 @@ E(n) = sum over live coefficients of k_i * L_i * B_i(n), where B_i = R_l^m(z) * 
 with C_m + i S_m = (x + i y)^m and R_l^m a rescaled Legendre polynomial in z:
 R_m = 1, R_(m+1) = z, R_l = z R_(l-1) - beta_l R_(l-2). The rescaling is folded into k_i, so each
 recurrence step is two nodes. Odd bands above 1 have A_l = 0 and are left out entirely, and the
-recurrence stops at the highest live band: a model gets exactly the nodes it needs.
+recurrence stops at the highest live band: a model gets exactly the nodes it needs. With other
+per-band weights (ones, for the specular output's band sums) every band of nonzero weight lives.
 """
 from dataclasses import dataclass, field
 import math
@@ -27,17 +28,19 @@ class Program:
     terms: list = field(default_factory=list)
 
 
-def live_degrees(bands):
-    """(l, m) pairs that reach diffuse irradiance: l <= 1 or l even."""
+def live_degrees(bands, weights=None):
+    """(l, m) pairs of nonzero per-band weight; by default Lambert's A_l, nonzero for l <= 1 or
+    l even: those that reach diffuse irradiance."""
     l, m = sh.degrees(bands)
-    keep = (l <= 1) | (l % 2 == 0)
+    keep = np.asarray(irradiance.lambert(bands) if weights is None else weights)[l] != 0
     return l[keep], m[keep]
 
 
-def build(bands):
-    l_live, m_live = live_degrees(bands)
+def build(bands, weights=None):
+    """The program of E = sum_l w_l sum_m L_lm Y_lm, w_l = weights (default Lambert's A_l)."""
+    l_live, m_live = live_degrees(bands, weights)
     top = int(l_live.max())
-    a = irradiance.lambert(top + 1)
+    a = irradiance.lambert(top + 1) if weights is None else np.asarray(weights, np.float64)
     prog = Program()
 
     def emit(name, op, *args):

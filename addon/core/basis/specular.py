@@ -10,7 +10,13 @@ a source cube's texels l of L(l) dOmega D(h) max(0, r.l), h halfway between r an
 the sum of the weights alone (the usual n.l-weighted prefilter, normalised so that a constant
 world stays that constant). The lobe's tails are long (at roughness 1/3, 4 % of its half vectors
 lie beyond 30 degrees, i.e. 60 degrees between r and l), so the sum runs over the whole sphere.
+
+On SH the same lobe is a zonal kernel, so by Funk-Hecke its prefilter scales band l by
+f_l = integral of K(c) P_l(c) dc / integral of K(c) dc (f_0 = 1; at roughness 1 GGX's D is
+constant and f_l = A_l / pi, Lambert's). The preview's shader evaluates each f_l as a
+polynomial in roughness over the range it serves.
 """
+import functools
 import math
 
 import numpy as np
@@ -18,12 +24,18 @@ import numpy as np
 from .. import progress as pg
 from ..image import cubemap
 from ..image.pixels import LUMINANCE
+from . import sh
 
-__all__ = ["LOWEST", "SOURCE_MAX", "HOT", "ladder", "lobe", "hottest", "level", "chain"]
+__all__ = ["LOWEST", "SOURCE_MAX", "HOT", "FACTOR_ERROR", "ladder", "lobe", "band_factors",
+           "factor_polynomials", "polynomial_factors", "sh_radiance", "hottest", "convolve", "level", "chain"]
 
 LOWEST = 16  # face size of the last level, roughness 1 (EXT_lights_image_based: "say, 16x16")
 SOURCE_MAX = 16  # face size of the coarse cube the blurred levels sum, besides the HOT pixels
 HOT = 4096  # the image's most energetic pixels, summed where they are (suns, lamps)
+# The factor polynomials' largest error: degree 8 on roughness 0.3..1 for 33 bands, whose
+# specular then moves 0.17 % at most on the bundled HDRIs (linear steps of 1/16: up to 2 %).
+FACTOR_ERROR = 2e-4
+_NODES = 1 << 14  # midpoint rule over the angle r.l: the narrowest lobe served (0.05 rad) gets 300
 
 
 def ladder(size):
@@ -45,6 +57,62 @@ def lobe(c, roughness):
     return c
 
 
+@functools.lru_cache(maxsize=8)
+def _quadrature(bands):
+    """Midpoint nodes over the angle r.l (the lobe is zero beyond 90 degrees): cos, and the
+    Legendre polynomials times sin (nodes, bands)."""
+    theta = (np.arange(_NODES) + 0.5) * (0.5 * math.pi / _NODES)
+    c = np.cos(theta)
+    return c, np.polynomial.legendre.legvander(c, bands - 1) * np.sin(theta)[:, None]
+
+
+def band_factors(roughness, bands):
+    """The lobe's SH factors f_l at each roughness (..., bands) (f_l L_lm is the prefilter of SH
+    radiance L_lm); a mirror, roughness 0, keeps every band."""
+    r = np.atleast_1d(np.asarray(roughness, np.float64))
+    c, p = _quadrature(int(bands))
+    f = np.stack([lobe(c.copy(), v) for v in r.ravel()]) @ p
+    f = np.where(r.reshape(-1, 1) > 0.0, f / f[:, :1], 1.0)
+    return f.reshape(np.shape(roughness) + (int(bands),))
+
+
+def _window(roughness, low):
+    """Roughness in [low, 1] as x in [-1, 1], the polynomials' variable (clamped like the shader's)."""
+    if low >= 1.0:
+        return np.zeros(np.shape(roughness))
+    return np.clip((2.0 * np.asarray(roughness, np.float64) - low - 1.0) / (1.0 - low), -1.0, 1.0)
+
+
+def factor_polynomials(bands, low, max_degree=12):
+    """Power-series coefficients (bands, d + 1), lowest first, of each f_l in x = _window(r, low)
+    for roughness r in [low, 1]: of the least degree d whose error stays within FACTOR_ERROR."""
+    if low >= 1.0:
+        return band_factors(1.0, bands)[:, None]
+    x = np.cos(np.pi * (np.arange(64) + 0.5) / 64)  # Chebyshev nodes: a near-minimax fit
+    r = low + (x + 1.0) * (1.0 - low) / 2.0
+    f = band_factors(r, bands)
+    fine = np.linspace(-1.0, 1.0, 129)
+    exact = band_factors(low + (fine + 1.0) * (1.0 - low) / 2.0, bands)
+    for degree in range(2, max_degree + 1):
+        cheb = np.polynomial.chebyshev.chebfit(x, f, degree)
+        if np.abs(np.polynomial.chebyshev.chebval(fine, cheb).T - exact).max() <= FACTOR_ERROR:
+            break
+    return np.stack([np.polynomial.chebyshev.cheb2poly(c) for c in cheb.T])
+
+
+def polynomial_factors(polys, roughness, low):
+    """The factors (bands,) the preview's shader computes at `roughness` from factor_polynomials."""
+    return np.polynomial.polynomial.polyval(_window(roughness, low), polys.T)
+
+
+def sh_radiance(coeffs, directions, factors):
+    """Prefiltered radiance (N, 3) at unit directions of SH radiance coefficients (n*n, 3) with
+    per-band factors (n,)."""
+    bands = sh.bands_of(len(coeffs))
+    l, _ = sh.degrees(bands)
+    return sh.evaluate(directions, bands) @ (np.asarray(coeffs) * np.asarray(factors)[l, None])
+
+
 def hottest(rgb, dirs, weights, count=None):
     """The image's `count` most energetic pixels, which the blurred levels sum where they are (a
     sun or a lamp keeps its exact place instead of spreading over a coarse texel): (the image
@@ -59,23 +127,28 @@ def hottest(rgb, dirs, weights, count=None):
     return cool.reshape(rgb.shape), where.reshape(rgb.shape), hot
 
 
-def level(source, size, roughness, hot, chunk=256, progress=None):
-    """The prefiltered cube (6, size, size, 3) at `roughness`: the sum over a coarse source
-    (radiance cube (6, M, M, 3) without the hot pixels, the fraction (6, M, M) of each texel they
-    leave) and over the hot pixels themselves. The weights partition the sphere, so a constant
-    world stays exactly constant."""
+def convolve(source, directions, roughness, hot, chunk=256, progress=None):
+    """The prefiltered radiance (N, 3) at unit `directions` (N, 3) at `roughness` > 0: the sum
+    over a coarse source (radiance cube (6, M, M, 3) without the hot pixels, the fraction
+    (6, M, M) of each texel they leave) and over the hot pixels themselves. The weights partition
+    the sphere, so a constant world stays exactly constant."""
     cube, left = source
     m = cube.shape[1]
     omega = np.tile(cubemap.solid_angles(m).reshape(-1), 6) * left.reshape(-1)
     light = np.concatenate([np.concatenate([cube.reshape(-1, 3) * omega[:, None], omega[:, None]], axis=1),
                             np.concatenate([hot[1], hot[2][:, None]], axis=1)]).astype(np.float32)
     src = np.concatenate([cubemap.directions(m).reshape(-1, 3), hot[0]]).astype(np.float32)
-    out_dirs = cubemap.directions(size).reshape(-1, 3).astype(np.float32)
+    out_dirs = np.asarray(directions, np.float32).reshape(-1, 3)
     out = np.empty((len(out_dirs), 4))
     for s in range(0, len(out_dirs), chunk):
         out[s : s + chunk] = lobe(out_dirs[s : s + chunk] @ src.T, roughness) @ light
         pg.report(progress, (s + chunk) / len(out_dirs))
-    return (out[:, :3] / out[:, 3:]).reshape(6, size, size, 3)
+    return out[:, :3] / out[:, 3:]
+
+
+def level(source, size, roughness, hot, progress=None):
+    """The prefiltered cube (6, size, size, 3) at `roughness` (convolve at its texel centres)."""
+    return convolve(source, cubemap.directions(size), roughness, hot, progress=progress).reshape(6, size, size, 3)
 
 
 def chain(top, source, hot, progress=None):

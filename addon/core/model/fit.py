@@ -12,7 +12,7 @@ from . import settings
 from .reference import estimate_errors
 from .results import HaarResult, SHResult
 
-__all__ = ["project_sh", "project_haar", "world_cube", "prefilter"]
+__all__ = ["project_sh", "project_haar", "world_cube", "specular_source", "prefilter"]
 
 
 def project_sh(pixels, layout="EQUIRECTANGULAR", bands=3, window_kind="NONE", strength=1.0,
@@ -72,21 +72,26 @@ def project_haar(pixels, layout="EQUIRECTANGULAR", terms=settings.HAAR_DEFAULT_T
     return HaarResult(index, kept * strength, face_size, rule, errors, timings, notes)
 
 
+def specular_source(rgb, layout, image_from_world=None):
+    """(source, hot) that specular.convolve sums for a sanitized image, in world axes: a coarse
+    cube of the image without its hottest pixels, and those pixels where they are."""
+    dirs, weights = layouts.grid(layout, *rgb.shape[:2])
+    if image_from_world is not None:
+        dirs = dirs @ np.asarray(image_from_world)
+    cool, where, hot = specular.hottest(rgb, dirs, weights)
+    left = 1.0 - world_cube(where, layout, specular.SOURCE_MAX, image_from_world)[..., 0]
+    spread = world_cube(cool, layout, specular.SOURCE_MAX, image_from_world)  # the cool energy over whole texels
+    cube = np.divide(spread, left[..., None], out=np.zeros_like(spread), where=left[..., None] > 1e-9)
+    return (cube, left), hot
+
+
 def prefilter(pixels, layout="EQUIRECTANGULAR", size=128, strength=1.0, image_from_world=None, name="image",
               progress=None):
     """The prefiltered specular mip chain [(roughness, cube (6, s, s, 3))] of a radiance image, in
     world axes, level 0 of face size `size` (specular.py): level 0 is the energy-exact cube, the
     blurred levels sum a coarse cube of the image and its hottest pixels where they are."""
     rgb, _ = px.sanitize(pixels, name)
-    dirs, weights = layouts.grid(layout, *rgb.shape[:2])
-    if image_from_world is not None:
-        dirs = dirs @ np.asarray(image_from_world)
-    cool, where, hot = specular.hottest(rgb, dirs, weights)
+    source, hot = specular_source(rgb, layout, image_from_world)
     top = world_cube(rgb, layout, size, image_from_world, pg.span(progress, 0.0, 0.2))
-    coarse = min(size, specular.SOURCE_MAX)
-    left = 1.0 - world_cube(where, layout, coarse, image_from_world)[..., 0]
-    spread = world_cube(cool, layout, coarse, image_from_world)  # the cool energy over whole texels
-    source = (np.divide(spread, left[..., None], out=np.zeros_like(spread), where=left[..., None] > 1e-9), left)
     levels = specular.chain(top, source, hot, pg.span(progress, 0.2, 1.0))
     return [(roughness, cube * strength) for roughness, cube in levels]
-

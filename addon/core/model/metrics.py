@@ -3,7 +3,7 @@ import numpy as np
 
 from ..image.pixels import LUMINANCE
 
-__all__ = ["NEGATIVE", "errors"]
+__all__ = ["NEGATIVE", "errors", "meets"]
 
 # A min_rel below this counts as negative irradiance: the estimate's rounding stays above it.
 NEGATIVE = -1e-4
@@ -27,3 +27,8 @@ def errors(e, e_ref):
         "max_rel": float(np.max(np.abs(y - y_ref) / floor)),
         "min_rel": float(min(e.min(), 0.0) / e_ref.max()),
     }
+
+
+def meets(e, tolerance):
+    """Whether errors() meet a relative RMS tolerance with nothing negative."""
+    return e["rel_rms"] <= tolerance and e["min_rel"] >= NEGATIVE

@@ -16,6 +16,7 @@ class SHResult:
     errors: dict
     timings: dict
     notes: list = field(default_factory=list)
+    specular: object = None  # glossy.Glossy of the preview's specular, when asked for
     method = "SH"
 
 
@@ -28,6 +29,7 @@ class HaarResult:
     errors: dict
     timings: dict
     notes: list = field(default_factory=list)
+    specular: object = None
     method = "HAAR"
 
 

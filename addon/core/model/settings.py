@@ -49,6 +49,10 @@ SETTINGS = {s.name: s for s in (
     # Below 1e-4 the tolerance is finer than the error estimate itself resolves.
     Setting("tolerance", "Tolerance", 0.01, "Largest relative RMS irradiance error allowed (0.01 = 1 %); "
             "negative irradiance is never allowed", 1e-4, 1.0),
+    Setting("specular", "Specular", False, "Also prefilter the world for the preview's Specular output "
+            "(glossy reflections): SH where it meets the tolerance, prefiltered maps below"),
+    Setting("min_roughness", "Min Roughness", 0.0, "Lowest roughness the Specular output serves; with Auto "
+            "Size, SH grows until its specular meets the tolerance down to it", 0.0, 1.0),
 )}
 DEFAULTS = {name: s.default for name, s in SETTINGS.items()}
 

@@ -18,12 +18,14 @@ EXPORTS = exports.KINDS + ("exr",)
 
 def parameters(opts):
     """The projection parameters these options ask for, as the JSON records them."""
+    glossy = ({"specular": True, "min_roughness": opts["min_roughness"], "tolerance": opts["tolerance"]}
+              if opts.get("specular") else {})
     if opts["auto"] or opts["method"] == "AUTO":
         return {"method": opts["method"], "auto": True, "tolerance": opts["tolerance"],
-                "face_size": opts["face_size"], "rule": opts["rule"]}
+                "face_size": opts["face_size"], "rule": opts["rule"], **glossy}
     if opts["method"] == "SH":
-        return {"method": "SH", "bands": opts["bands"], "window": opts["window"]}
-    return {"method": "HAAR", "terms": opts["terms"], "face_size": opts["face_size"], "rule": opts["rule"]}
+        return {"method": "SH", "bands": opts["bands"], "window": opts["window"], **glossy}
+    return {"method": "HAAR", "terms": opts["terms"], "face_size": opts["face_size"], "rule": opts["rule"], **glossy}
 
 
 def output_path(path, opts, suffix=".json"):

@@ -11,9 +11,9 @@ import numpy as np
 from ..basis import sh
 from ..model.metrics import NEGATIVE
 
-__all__ = ["KEY", "MAPPING_ROTATION", "INPUTS", "RENDER_TIME", "TABLE_KEY", "MATERIALS_KEY", "MODEL_TAG", "PICTURE_TAG", "HASH_KEY",
-           "FORMAT_VERSION", "StorageError", "group", "sh_group", "haar_group", "haar_terms", "sh_coefficients",
-           "validate", "model_digest", "params_of", "describe", "accuracy", "summary"]
+__all__ = ["KEY", "MAPPING_ROTATION", "INPUTS", "RENDER_TIME", "TABLE_KEY", "MATERIALS_KEY", "MODEL_TAG", "PICTURE_TAG", "LEVEL_KEY", "HASH_KEY",
+           "FORMAT_VERSION", "StorageError", "group", "specular_fields", "sh_group", "haar_group", "haar_terms", "sh_coefficients",
+           "validate", "model_digest", "params_of", "describe", "accuracy", "specular_text", "summary"]
 
 KEY = "basis_lighting"  # World: the stored model (this module's groups), the contract
 MAPPING_ROTATION = "mapping_rotation"  # field of KEY: the Mapping rotation it was projected under
@@ -23,6 +23,7 @@ TABLE_KEY = "basis_lighting_table"  # World: the error table, a JSON list of can
 MATERIALS_KEY = "basis_lighting_materials"  # Object: {"count": n, "<slot>": its own material}
 MODEL_TAG = "basis_lighting_model"  # node groups, Haar maps and preview materials: the world they serve
 PICTURE_TAG = "basis_lighting_picture"  # pictures: {"world": World, "kind": maps.KINDS item}
+LEVEL_KEY = "basis_lighting_level"  # specular maps: their level on the preview's ladder
 HASH_KEY = "basis_lighting_hash"  # maps and pictures: model_digest() of what they show
 FORMAT_VERSION = 1
 
@@ -32,8 +33,26 @@ class StorageError(ValueError):
 
 
 def group(result, source=""):
-    """Plain dict for a result of either method (model.results)."""
-    return haar_group(result, source) if result.method == "HAAR" else sh_group(result, source)
+    """Plain dict for a result of either method (model.results), with its specular fields."""
+    out = haar_group(result, source) if result.method == "HAAR" else sh_group(result, source)
+    return dict(out, **specular_fields(result.specular))
+
+
+def specular_fields(glossy):
+    """The fields of a model.glossy.Glossy (none without one): the lowest roughness served, where
+    SH takes over (absent when it never does), the roughness of each prefiltered map, and the SH
+    specular's relative RMS error at each checked roughness."""
+    if glossy is None:
+        return {}
+    out = {"specular_min_roughness": float(glossy.min_roughness)}
+    if glossy.sh_from is not None:
+        out["specular_sh_from"] = float(glossy.sh_from)
+    if glossy.maps:
+        out["specular_levels"] = [float(r) for r, _ in glossy.maps]
+    if glossy.errors:
+        out["specular_checked"] = [float(r) for r, _ in glossy.errors]
+        out["specular_errors"] = [e["rel_rms"] for _, e in glossy.errors]
+    return out
 
 
 def sh_group(result, source=""):
@@ -116,10 +135,12 @@ def model_digest(group):
 
 def params_of(group):
     """The settings (model.settings names) that make the same model again from new inputs."""
+    glossy = {"specular": "specular_min_roughness" in group,
+              "min_roughness": float(group.get("specular_min_roughness", 0.0))}
     if group.get("method") == "HAAR":
         return {"method": "HAAR", "auto": False, "terms": len(group["haar_index"]), "face_size": group["face_size"],
-                "rule": group["rule"]}
-    return {"method": "SH", "auto": False, "bands": group["bands"], "window": group.get("window", "NONE")}
+                "rule": group["rule"], **glossy}
+    return {"method": "SH", "auto": False, "bands": group["bands"], "window": group.get("window", "NONE"), **glossy}
 
 
 def describe(group):
@@ -136,7 +157,19 @@ def accuracy(group):
     return text + (f", lowest {100 * group['error_min_rel']:.1f} %" if group["error_min_rel"] < NEGATIVE else "")
 
 
+def specular_text(group):
+    """How the Specular output is served, e.g. "specular from roughness 0.00: SH from roughness 0.67,
+    3 maps 0.00-0.67"; "" without."""
+    if "specular_min_roughness" not in group:
+        return ""
+    low, sh_from, levels = group["specular_min_roughness"], group.get("specular_sh_from"), group.get("specular_levels")
+    parts = ([f"SH from roughness {sh_from:.2f}"] if sh_from is not None else []) + (
+        [f"{len(levels)} maps {levels[0]:.2f}-{levels[-1]:.2f}"] if levels else [])
+    return f"specular from roughness {low:.2f}: " + ", ".join(parts)
+
+
 def summary(group, seconds=None):
     """The one-line summary the operator, the panel and the batch print."""
     seconds = group["project_time_s"] if seconds is None else seconds
-    return f"{describe(group)}; irradiance error {accuracy(group)}; {seconds:.2f} s"
+    glossy = specular_text(group)
+    return f"{describe(group)}; irradiance error {accuracy(group)}; {seconds:.2f} s" + (f"; {glossy}" if glossy else "")
