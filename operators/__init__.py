@@ -3,6 +3,7 @@ from .add_preview import BASISLIGHT_OT_add_preview
 from .error_table import BASISLIGHT_OT_error_table
 from .export import BASISLIGHT_OT_export
 from .make_pictures import BASISLIGHT_OT_make_pictures
+from .preview_shading import BASISLIGHT_OT_preview_shading
 from .project_world import BASISLIGHT_OT_project_world
 from .remove_preview import BASISLIGHT_OT_remove_preview
 from .scene_setting import BASISLIGHT_OT_scene_setting
@@ -10,4 +11,4 @@ from .toggle_preview import BASISLIGHT_OT_toggle_preview
 
 classes = (BASISLIGHT_OT_project_world, BASISLIGHT_OT_add_preview, BASISLIGHT_OT_remove_preview,
            BASISLIGHT_OT_toggle_preview, BASISLIGHT_OT_error_table, BASISLIGHT_OT_make_pictures,
-           BASISLIGHT_OT_export, BASISLIGHT_OT_scene_setting)
+           BASISLIGHT_OT_export, BASISLIGHT_OT_scene_setting, BASISLIGHT_OT_preview_shading)

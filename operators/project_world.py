@@ -24,6 +24,8 @@ class BASISLIGHT_OT_project_world(bpy.types.Operator):
     rule: rna_property("rule")
     auto: rna_property("auto")
     tolerance: rna_property("tolerance")
+    specular: rna_property("specular")
+    min_roughness: rna_property("min_roughness")
 
     @classmethod
     def poll(cls, context):

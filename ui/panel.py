@@ -2,7 +2,7 @@
 sub-panels in the order an artist works (Model, Preview, Pictures, Error Table, Export)."""
 import bpy
 
-from ..addon.blender import auto_update, properties
+from ..addon.blender import auto_update, nodes, properties
 from ..addon.blender.settings import again
 from ..addon.core.model.settings import SETTINGS
 from .settings import own, preferences, value
@@ -44,11 +44,12 @@ class BASISLIGHT_PT_world(WorldPanel, bpy.types.Panel):
 def _shown(settings):
     """The settings that matter for the chosen method and sizing."""
     method, auto = value(settings, "method"), value(settings, "auto")
+    glossy = ("specular", "min_roughness") if value(settings, "specular") else ("specular",)
     if method == "AUTO":
-        return ("tolerance", "face_size", "rule")
+        return ("tolerance", "face_size", "rule") + glossy
     if method == "SH":
-        return ("auto", "tolerance") if auto else ("auto", "bands", "window")
-    return ("auto", "tolerance", "face_size", "rule") if auto else ("auto", "terms", "face_size", "rule")
+        return (("auto", "tolerance") if auto else ("auto", "bands", "window")) + glossy
+    return (("auto", "tolerance", "face_size", "rule") if auto else ("auto", "terms", "face_size", "rule")) + glossy
 
 
 def _setting(layout, settings, name):
@@ -87,6 +88,15 @@ class BASISLIGHT_PT_preview(SubPanel, bpy.types.Panel):
         row.operator("basis_lighting.add_preview", icon="MATERIAL")
         row.operator("basis_lighting.remove_preview", text="", icon="X")
         layout.operator("basis_lighting.toggle_preview", icon="ARROW_LEFTRIGHT")
+        mat = nodes.preview.material(context.scene.world)
+        if mat is not None:
+            row = layout.row(align=True)
+            for shading, label, _ in nodes.preview.SHADINGS:
+                row.operator("basis_lighting.preview_shading", text=label,
+                             depress=nodes.preview.shading_of(mat) == shading).shading = shading
+            group = nodes.preview.group_node(mat)
+            if group is not None and "Roughness" in group.inputs:
+                layout.prop(group.inputs["Roughness"], "default_value", text="Roughness")
         for line in preview_lines(context.scene):
             layout.label(text=line, icon="ERROR")
 

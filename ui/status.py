@@ -19,8 +19,9 @@ def status_lines(world):
         storage.validate(group)
     except storage.StorageError as err:
         return lines + ["Not projected yet" if group is None else f"Stored coefficients unusable: {err}"]
-    return lines + [f"Model: {storage.describe(group)}", f"Irradiance error: {storage.accuracy(group)}",
-                    _timing(group)] + stale_lines(world)
+    glossy = storage.specular_text(group)
+    return lines + [f"Model: {storage.describe(group)}", f"Irradiance error: {storage.accuracy(group)}"] + (
+        [glossy[0].upper() + glossy[1:]] if glossy else []) + [_timing(group)] + stale_lines(world)
 
 
 def _timing(group):

@@ -59,5 +59,5 @@ def store(world, reading, outcome):
     group[storage.INPUTS] = reading.digests
     if reading.light.render_s:
         group[storage.RENDER_TIME] = reading.light.render_s
-    tree, rebuilt = nodes.store(world, group)
+    tree, rebuilt = nodes.store(world, group, result.specular.maps if result.specular else ())
     return group, tree, rebuilt

@@ -6,27 +6,29 @@ follow renames only loosely), so two scenes with different worlds each preview t
     common      drivers, the live-rotated lookup normal, sockets, tags
     sh_group    SH as Math nodes whose coefficients drivers read from the World
     haar_group  Haar as an irradiance map sampled by normal
+    specular    the Specular output: SH band sums times the lobe's factors, prefiltered maps below
     preview     the preview material showing a group's lighting
 
 Both groups turn their lookup normal with the world's Mapping rotation (common.py), so
 turning the world needs no new projection.
 """
-from ...core.basis import sh
 from ...core.record import storage
 from .. import properties
-from . import common, haar_group, preview, sh_group
+from . import common, haar_group, preview, sh_group, specular
 
-__all__ = ["store", "ensure_model_group", "common", "haar_group", "preview", "sh_group"]
+__all__ = ["store", "ensure_model_group", "common", "haar_group", "preview", "sh_group", "specular"]
 
 
-def store(world, group):
-    """Writes a new property group and brings its node group live: (tree, rebuilt)."""
+def store(world, group, maps=()):
+    """Writes a new property group (and its prefiltered `maps`) and brings its node group live:
+    (tree, rebuilt)."""
+    specular.write_maps(world, maps)
     if group["method"] == "HAAR":
-        tree, rebuilt = haar_group.ensure(world)
+        tree, rebuilt = haar_group.ensure(world, group)
         properties.write(world, group)
         haar_group.sync(world)
     else:
-        tree, rebuilt = sh_group.ensure(world, group["bands"])
+        tree, rebuilt = sh_group.ensure(world, group)
         properties.write(world, group)
         common.revalidate(tree)
     return tree, rebuilt
@@ -37,5 +39,6 @@ def ensure_model_group(world):
     group = properties.read(world)
     if group is not None and group.get("method") == "HAAR":
         storage.haar_terms(group)
-        return haar_group.ensure(world)[0]
-    return sh_group.ensure(world, sh.bands_of(len(storage.sh_coefficients(group))))[0]
+        return haar_group.ensure(world, group)[0]
+    storage.sh_coefficients(group)
+    return sh_group.ensure(world, group)[0]

@@ -1,15 +1,17 @@
 """What both node groups share: drivers that read the World without Python, the lookup normal
-turned live by the world's Mapping rotation, the group's sockets, and the tags that tie each
-group to its world (names follow renames only loosely, so groups are found by tag)."""
+and reflection turned live by the world's Mapping rotation, the group's sockets, the float
+images they sample, and the tags that tie each group to its world (names follow renames only
+loosely, so groups are found by tag)."""
 import math
 
 import bpy
+import numpy as np
 
-from ...core.record.storage import KEY, MAPPING_ROTATION, MODEL_TAG
+from ...core.record.storage import KEY, LEVEL_KEY, MAPPING_ROTATION, MODEL_TAG
 from .. import world as world_io
 
-__all__ = ["driver_expression", "drive", "start", "finish", "mapping_key", "tag_of", "model_group", "tree_for",
-           "revalidate"]
+__all__ = ["driver_expression", "drive", "start", "reflection", "finish", "mapping_key", "tag_of", "model_group",
+           "tree_for", "revalidate", "level_image", "float_image", "write_image"]
 
 
 def driver_expression(k):
@@ -31,8 +33,8 @@ def drive(socket, channel, world, data_path, k=1.0):
     var.targets[0].data_path = data_path
 
 
-def _live_rotation(tree, world, normal):
-    """Turns the lookup normal with the world's Mapping rotation, so turning it needs no new
+def _live_rotation(tree, world, normal, y=-250):
+    """Turns a lookup direction with the world's Mapping rotation, so turning it needs no new
     projection: the stored lighting, rotated by M0 (mapping_rotation when projected), seen under
     the current M1 is the stored one at M0^T M1 n (POINT/VECTOR; M = R^T for TEXTURE)."""
     mapping = _mapping(world)
@@ -42,7 +44,7 @@ def _live_rotation(tree, world, normal):
     current, stored = tree.nodes.new("ShaderNodeVectorRotate"), tree.nodes.new("ShaderNodeVectorRotate")
     for node, invert, x in ((current, texture, 0), (stored, not texture, 1)):
         node.rotation_type, node.invert = "EULER_XYZ", invert
-        node.location = (50 + 150 * x, -250)
+        node.location = (50 + 150 * x, y)
     tree.links.new(normal, current.inputs["Vector"])
     tree.links.new(current.outputs["Vector"], stored.inputs["Vector"])
     for i in range(3):
@@ -58,12 +60,16 @@ def _interface(tree):
     normal.hide_value = True
     albedo = tree.interface.new_socket("Albedo", in_out="INPUT", socket_type="NodeSocketColor")
     albedo.default_value = (1.0, 1.0, 1.0, 1.0)
+    roughness = tree.interface.new_socket("Roughness", in_out="INPUT", socket_type="NodeSocketFloat")
+    roughness.default_value, roughness.min_value, roughness.max_value = 0.5, 0.0, 1.0
     tree.interface.new_socket("Irradiance", in_out="OUTPUT", socket_type="NodeSocketColor")
     tree.interface.new_socket("Diffuse", in_out="OUTPUT", socket_type="NodeSocketColor")
+    tree.interface.new_socket("Specular", in_out="OUTPUT", socket_type="NodeSocketColor")  # black without maps or SH
 
 
 def start(tree, world):
-    """Clears the group and builds its inputs: (group input, group output, lookup normal, mapping)."""
+    """Clears the group and builds its inputs: (group input, group output, lookup normal, mapping
+    key, the shading normal before the world's rotation)."""
     tree.nodes.clear()
     tree.animation_data_clear()
     _interface(tree)
@@ -89,7 +95,23 @@ def start(tree, world):
     links.new(pick.outputs["Vector"], normalize.inputs[0])
     for x, node in enumerate((length, unset, geometry, use_geometry, pick, normalize)):
         node.location = (-600 + 130 * x, 200 if node is geometry else 0)
-    return (inp, out) + _live_rotation(tree, world, normalize.outputs["Vector"])
+    return (inp, out) + _live_rotation(tree, world, normalize.outputs["Vector"]) + (normalize.outputs["Vector"],)
+
+
+def reflection(tree, world, normal):
+    """The lookup direction of specular: the view's reflection about the shading normal,
+    reflect(-incoming, n), turned like the normal."""
+    nodes = tree.nodes
+    geometry, towards, mirror = nodes.new("ShaderNodeNewGeometry"), nodes.new("ShaderNodeVectorMath"), \
+        nodes.new("ShaderNodeVectorMath")
+    towards.operation, mirror.operation = "SCALE", "REFLECT"
+    towards.inputs["Scale"].default_value = -1.0
+    tree.links.new(geometry.outputs["Incoming"], towards.inputs[0])
+    tree.links.new(towards.outputs["Vector"], mirror.inputs[0])
+    tree.links.new(normal, mirror.inputs[1])
+    for x, node in enumerate((geometry, towards, mirror)):
+        node.location = (-300 + 130 * x, -450)
+    return _live_rotation(tree, world, mirror.outputs["Vector"], y=-450)[0]
 
 
 def finish(tree, inp, out, irradiance):
@@ -147,3 +169,34 @@ def revalidate(tree):
     if tree.animation_data:
         for fcurve in tree.animation_data.drivers:
             fcurve.driver.is_valid = True
+
+
+def level_image(world, level=None):
+    """The world's float image for `level` (None: the Haar irradiance map; k: specular map k), or None."""
+    return next((im for im in bpy.data.images if im.get(MODEL_TAG) == world and im.get(LEVEL_KEY) == level), None)
+
+
+def float_image(name, world, width, height, level=None):
+    """level_image(world, level), created or resized to width x height, holding plain values
+    (Non-Color) at full precision."""
+    image = level_image(world, level)
+    if image is not None and tuple(image.size) != (width, height):
+        image.scale(width, height)
+    if image is None:
+        image = bpy.data.images.new(name, width, height, alpha=False, float_buffer=True)
+        image.colorspace_settings.name = "Non-Color"
+        image.use_half_precision = False
+        image[MODEL_TAG] = world
+        if level is not None:
+            image[LEVEL_KEY] = level
+    return image
+
+
+def write_image(image, rgb):
+    """Writes RGB rows (H, W, 3), top row first, into the image and packs it (generated pixels
+    are otherwise lost on save)."""
+    rgb = np.asarray(rgb)[::-1]  # Blender's rows run bottom first
+    rgba = np.concatenate([rgb, np.ones(rgb.shape[:2] + (1,))], axis=-1).astype(np.float32)
+    image.pixels.foreach_set(rgba.ravel())
+    image.pack()
+    image.update()

@@ -15,7 +15,8 @@ from ...core.basis import haar
 from ...core.record import storage
 from ...core.record.storage import HASH_KEY, KEY, MODEL_TAG
 from .. import properties
-from .common import finish, mapping_key, start, tag_of, tree_for
+from . import specular
+from .common import finish, float_image, mapping_key, reflection, start, tag_of, tree_for, write_image
 
 __all__ = ["MAP_SIZE", "map_image", "prepare", "sync", "sync_all", "ensure"]
 
@@ -31,13 +32,7 @@ def _map_name(world):
 
 def map_image(world):
     """The world's irradiance map image, created (empty) if missing."""
-    image = next((im for im in bpy.data.images if im.get(MODEL_TAG) == world), None)
-    if image is None:
-        image = bpy.data.images.new(_map_name(world), *MAP_SIZE, alpha=False, float_buffer=True)
-        image.colorspace_settings.name = "Non-Color"  # irradiance values, no colour transform
-        image.use_half_precision = False
-        image[MODEL_TAG] = world
-    return image
+    return float_image(_map_name(world), world, *MAP_SIZE)
 
 
 _maps = {}  # model digest: (n, index, rgb, irradiance map (H, W, 3) top row first) of recent models
@@ -93,12 +88,8 @@ def sync(world):
     if image.get(HASH_KEY) == digest and image.has_data:
         _remember_shown(group, digest, image)
         return False
-    e = _map_of(group, digest, image.get(HASH_KEY), tuple(image.size))[::-1]  # Blender's rows run bottom first
-    rgba = np.concatenate([e, np.ones(e.shape[:2] + (1,))], axis=-1).astype(np.float32)
-    image.pixels.foreach_set(rgba.ravel())
-    image.pack()  # generated pixels are otherwise lost on save
+    write_image(image, _map_of(group, digest, image.get(HASH_KEY), tuple(image.size)))
     image[HASH_KEY] = digest
-    image.update()
     return True
 
 
@@ -113,17 +104,20 @@ def sync_all():
                 pass  # inconsistent terms: keep the last good map; the panel reports it
 
 
-def ensure(world):
+def ensure(world, group):
     """The Haar group sampling this world's irradiance map: (tree, rebuilt)."""
     tree = tree_for(world, "HAAR")
     image = map_image(world)
-    if tag_of(tree).get("mapping") == mapping_key(world) and len(tree.nodes):
+    tag = tag_of(tree)
+    if tag.get("mapping") == mapping_key(world) and tag.get("specular", "") == specular.key(group) and len(tree.nodes):
         return tree, False
-    inp, out, normal, mapping = start(tree, world)
+    inp, out, normal, mapping, raw_normal = start(tree, world)
     env = tree.nodes.new("ShaderNodeTexEnvironment")
     env.image, env.interpolation, env.projection = image, "Linear", "EQUIRECTANGULAR"
     env.location = (250, 0)
     tree.links.new(normal, env.inputs["Vector"])
     finish(tree, inp, out, env.outputs["Color"])
-    tree[MODEL_TAG] = {"world": world, "method": "HAAR", "mapping": mapping}
+    if "specular_min_roughness" in group:
+        specular.build(tree, world, group, inp, out, reflection(tree, world, raw_normal))
+    tree[MODEL_TAG] = {"world": world, "method": "HAAR", "mapping": mapping, "specular": specular.key(group)}
     return tree, True

@@ -1,59 +1,122 @@
 """The SH node group: shader_program.build(bands) as Math nodes, its coefficients read live from
 world["basis_lighting"]["sh"] by drivers with simple expressions (v*k). Blender evaluates those
 without Python, so they work with Auto Run Python Scripts off and need no handler: editing a
-stored coefficient changes the next render."""
-from ...core.basis import shader_program
+stored coefficient changes the next render.
+
+With SH specular, every band is evaluated twice, at the normal and at the reflection: each
+coefficient is then one driven Vector Math node that both sums read, band by band, so that
+diffuse weighs band l by A_l and specular by the lobe's factor f_l(roughness)."""
+import numpy as np
+
+from ...core.basis import irradiance, sh, shader_program
 from ...core.record.storage import KEY, MODEL_TAG
-from .common import drive, finish, mapping_key, start, tag_of, tree_for
+from . import specular
+from .common import drive, finish, mapping_key, reflection, start, tag_of, tree_for
 
 __all__ = ["build", "ensure"]
 
 
-def build(tree, world, bands):
-    inp, out, normal, mapping = start(tree, world)
+def _basis(tree, prog, direction, at):
+    """The program's Math nodes at a direction: {name: socket}."""
     nodes, links = tree.nodes, tree.links
     separate = nodes.new("ShaderNodeSeparateXYZ")
-    separate.location = (180, 0)
-    links.new(normal, separate.inputs[0])
+    separate.location = at
+    links.new(direction, separate.inputs[0])
     value = {"x": separate.outputs["X"], "y": separate.outputs["Y"], "z": separate.outputs["Z"]}
-
-    prog = shader_program.build(bands)
     for row, (name, op, *args) in enumerate(prog.ops):
         node = nodes.new("ShaderNodeMath")
         node.operation, node.label = op, name
-        node.location = (200 + 180 * (row // 12), -120 * (row % 12))
+        node.location = (at[0] + 20 + 180 * (row // 12), at[1] - 120 * (row % 12))
         for socket, arg in zip(node.inputs, args):
             if isinstance(arg, str):
                 links.new(value[arg], socket)
             elif arg is not None:
                 socket.default_value = arg
         value[name] = node.outputs[0]
+    return value
 
+
+def _sum(tree, terms, value, coefficient, at):
+    """sum over terms of coefficient * basis: `coefficient(index, k, socket)` drives or links it."""
     acc = None
-    for row, (index, basis, k) in enumerate(prog.terms):
-        node = nodes.new("ShaderNodeVectorMath")
+    for row, (index, basis, k) in enumerate(terms):
+        node = tree.nodes.new("ShaderNodeVectorMath")
         node.operation, node.label = "MULTIPLY_ADD", f"L{index}"
-        node.location = (2400 + 180 * (row // 12), -120 * (row % 12))
-        coeff, factor, addend = node.inputs[0], node.inputs[1], node.inputs[2]
+        node.location = (at[0] + 180 * (row // 12), at[1] - 120 * (row % 12))
         if basis is None:
-            factor.default_value = (1.0, 1.0, 1.0)
+            node.inputs[1].default_value = (1.0, 1.0, 1.0)
         else:
-            links.new(value[basis], factor)
+            tree.links.new(value[basis], node.inputs[1])
         if acc is not None:
-            links.new(acc, addend)
-        for channel in range(3):
-            drive(coeff, channel, world, f'["{KEY}"]["sh"][{3 * index + channel}]', k)
+            tree.links.new(acc, node.inputs[2])
+        coefficient(index, k, node.inputs[0])
         acc = node.outputs["Vector"]
-
-    finish(tree, inp, out, acc)
-    tree[MODEL_TAG] = {"world": world, "method": "SH", "bands": bands, "mapping": mapping}
+    return acc
 
 
-def ensure(world, bands):
-    """The world's SH group for this band count: (tree, rebuilt). Kept as is when it matches."""
+def _driven(world):
+    def coefficient(index, k, socket):
+        for channel in range(3):
+            drive(socket, channel, world, f'["{KEY}"]["sh"][{3 * index + channel}]', k)
+    return coefficient
+
+
+def _diffuse_and_band_sums(tree, world, bands, normal, turned_reflection):
+    """(irradiance, [S_l at the reflection]) from shared driven coefficient nodes."""
+    prog = shader_program.build(bands, np.ones(bands))
+    l_of, _ = sh.degrees(bands)
+    nodes = {}
+    for row, (index, _, k) in enumerate(prog.terms):
+        node = tree.nodes.new("ShaderNodeVectorMath")  # driven + 0: a vector both sums read
+        node.operation, node.label = "ADD", f"L{index}"
+        node.location = (2200 + 150 * (row // 24), 3000 - 60 * (row % 24))
+        _driven(world)(index, k, node.inputs[0])
+        nodes[index] = node
+    linked = lambda index, k, socket: tree.links.new(nodes[index].outputs[0], socket)
+    at_normal, at_reflection = _basis(tree, prog, normal, (180, 0)), _basis(tree, prog, turned_reflection, (180, -3000))
+    lambert = irradiance.lambert(bands)
+    e, sums = None, []
+    for l in range(bands):
+        terms = [t for t in prog.terms if l_of[t[0]] == l]
+        sums.append(_sum(tree, terms, at_reflection, linked, (3200 + 400 * l, -3000)))
+        if lambert[l] == 0:
+            continue
+        d = _sum(tree, terms, at_normal, linked, (3200 + 400 * l, 0))
+        node = tree.nodes.new("ShaderNodeVectorMath")
+        node.operation, node.location = "MULTIPLY_ADD", (3400 + 400 * l, 300)
+        tree.links.new(d, node.inputs[0])
+        node.inputs[1].default_value = (float(lambert[l]),) * 3
+        if e is not None:
+            tree.links.new(e, node.inputs[2])
+        e = node.outputs["Vector"]
+    return e, sums
+
+
+def build(tree, world, group):
+    bands = int(group["bands"])
+    inp, out, normal, mapping, raw_normal = start(tree, world)
+    glossy = "specular_min_roughness" in group
+    if glossy and group.get("specular_sh_from") is not None:
+        turned = reflection(tree, world, raw_normal)
+        e, sums = _diffuse_and_band_sums(tree, world, bands, normal, turned)
+    else:
+        prog = shader_program.build(bands)
+        e = _sum(tree, prog.terms, _basis(tree, prog, normal, (180, 0)), _driven(world), (2400, 0))
+        sums = None
+        turned = reflection(tree, world, raw_normal) if glossy else None
+    finish(tree, inp, out, e)
+    if glossy:
+        specular.build(tree, world, group, inp, out, turned, sums)
+    tree[MODEL_TAG] = {"world": world, "method": "SH", "bands": bands, "mapping": mapping,
+                       "specular": specular.key(group)}
+
+
+def ensure(world, group):
+    """The world's SH group for the stored group's model: (tree, rebuilt). Kept as is when it matches."""
     tree = tree_for(world, "SH")
     tag = tag_of(tree)
-    if tag.get("bands") == bands and tag.get("mapping") == mapping_key(world) and len(tree.nodes):
+    if (tag.get("bands") == int(group["bands"]) and tag.get("mapping") == mapping_key(world)
+            and tag.get("specular", "") == specular.key(group) and len(tree.nodes)):
         return tree, False
-    build(tree, world, bands)
+    build(tree, world, group)
     return tree, True

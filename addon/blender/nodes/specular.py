@@ -1,0 +1,115 @@
+"""The groups' Specular output: the prefiltered radiance along the view's reflection at the
+Roughness input (clamped to the lowest roughness served). From the roughness where the SH model
+meets the tolerance (specular_sh_from), the SH band sums at the reflection times the lobe's
+factors, each a polynomial in roughness; below it, the prefiltered lat-long maps sampled by
+direction, two neighbouring levels mixed linearly in roughness as engines mix mips (model.glossy)."""
+from ...core.basis import specular
+from ...core.model import glossy
+from .common import float_image, level_image, write_image
+
+__all__ = ["key", "write_maps", "build"]
+
+
+def key(group):
+    """What the specular nodes are built for, as a tag value: "" without specular."""
+    if "specular_min_roughness" not in group:
+        return ""
+    return repr((round(group["specular_min_roughness"], 6), group.get("specular_sh_from"),
+                 [round(r, 6) for r in group.get("specular_levels", [])]))
+
+
+LADDER = specular.ladder(glossy.PREVIEW_SIZE)
+
+
+def _level_of(roughness):
+    return min(range(len(LADDER)), key=lambda k: abs(LADDER[k][1] - roughness))
+
+
+def write_maps(world, levels):
+    """Stores the prefiltered maps [(roughness, lat-long top row first)] as the world's images."""
+    for roughness, rgb in levels:
+        image = float_image(f"Basis Lighting Specular {roughness:.2f} ({world.name})", world, rgb.shape[1],
+                            rgb.shape[0], level=_level_of(roughness))
+        write_image(image, rgb)
+
+
+def _node(tree, kind, op=None, at=(0, 0), **inputs):
+    node = tree.nodes.new(kind)
+    if op:
+        node.operation = op
+    node.location = at
+    for index, v in inputs.items():
+        socket = node.inputs[int(index[1:])]
+        if isinstance(v, (int, float)):
+            socket.default_value = v
+        else:
+            tree.links.new(v, socket)
+    return node
+
+
+def _ramp(tree, value, lo, hi, to_lo, to_hi, at):
+    """value mapped from [lo, hi] onto [to_lo, to_hi], clamped."""
+    node = _node(tree, "ShaderNodeMapRange", at=at, i0=value, i1=lo, i2=hi, i3=to_lo, i4=to_hi)
+    node.clamp = True
+    return node.outputs[0]
+
+
+def _sh(tree, sums, rough, sh_from, at):
+    """sum_l f_l(rough) S_l: each factor by Horner's rule in factor_polynomials' variable."""
+    polys = specular.factor_polynomials(len(sums), sh_from)
+    x = _ramp(tree, rough, sh_from, 1.0, -1.0, 1.0, at) if sh_from < 1.0 else None
+    acc = None
+    for l, (band_sum, c) in enumerate(zip(sums, polys)):
+        f = float(c[-1])
+        for j, cj in enumerate(reversed(c[:-1].tolist())):
+            f = _node(tree, "ShaderNodeMath", "MULTIPLY_ADD", (at[0] + 160 * (j + 1), at[1] - 120 * l),
+                      i0=f, i1=x, i2=cj).outputs[0]
+        node = _node(tree, "ShaderNodeVectorMath", "MULTIPLY_ADD", (at[0] + 2400, at[1] - 120 * l), i0=band_sum)
+        if isinstance(f, float):
+            node.inputs[1].default_value = (f,) * 3
+        else:
+            tree.links.new(f, node.inputs[1])
+        if acc is not None:
+            tree.links.new(acc, node.inputs[2])
+        acc = node.outputs["Vector"]
+    return acc
+
+
+def _maps(tree, world, group, direction, rough, at):
+    """The maps at the reflection, mixed: level k + t_k (level k+1 - it) along the ladder."""
+    acc, prev = None, None
+    for i, roughness in enumerate(group["specular_levels"]):
+        env = _node(tree, "ShaderNodeTexEnvironment", at=(at[0], at[1] - 300 * i), i0=direction)
+        env.image, env.interpolation, env.projection = level_image(world, _level_of(roughness)), "Linear", \
+            "EQUIRECTANGULAR"
+        color = env.outputs["Color"]
+        if acc is None:
+            acc = color
+        else:
+            t = _ramp(tree, rough, prev, roughness, 0.0, 1.0, (at[0] + 300, at[1] - 300 * i))
+            step = _node(tree, "ShaderNodeVectorMath", "SUBTRACT", (at[0] + 450, at[1] - 300 * i), i0=color, i1=acc)
+            acc = _node(tree, "ShaderNodeVectorMath", "MULTIPLY_ADD", (at[0] + 600, at[1] - 300 * i),
+                        i0=step.outputs["Vector"], i1=t, i2=acc).outputs["Vector"]
+        prev = roughness
+    return acc
+
+
+def build(tree, world, group, inp, out, direction, sums=None, at=(0, -1500)):
+    """Links the Specular output: `direction` the turned reflection, `sums` the SH band sums
+    [S_l] there (None for Haar)."""
+    low, sh_from = group["specular_min_roughness"], group.get("specular_sh_from")
+    rough = _node(tree, "ShaderNodeMath", "MAXIMUM", at, i0=inp.outputs["Roughness"], i1=low)
+    rough.use_clamp = True
+    rough = rough.outputs[0]
+    value = _sh(tree, sums, rough, sh_from, (at[0] + 200, at[1])) if sums and sh_from is not None else None
+    if group.get("specular_levels"):
+        mapped = _maps(tree, world, group, direction, rough, (at[0] + 200, at[1] - 120 * len(sums or ()) - 200))
+        if value is None:
+            value = mapped
+        else:  # maps below sh_from, SH from it on
+            below = _node(tree, "ShaderNodeMath", "LESS_THAN", (at[0] + 3000, at[1]), i0=rough, i1=sh_from)
+            gap = _node(tree, "ShaderNodeVectorMath", "SUBTRACT", (at[0] + 3150, at[1]), i0=mapped, i1=value)
+            value = _node(tree, "ShaderNodeVectorMath", "MULTIPLY_ADD", (at[0] + 3300, at[1]),
+                          i0=gap.outputs["Vector"], i1=below.outputs[0], i2=value).outputs["Vector"]
+    if value is not None:
+        tree.links.new(value, out.inputs["Specular"])

@@ -1,0 +1,38 @@
+"""Preview Shading: the preview material shows diffuse, specular or both."""
+import bpy
+from bpy.props import EnumProperty
+
+from ..addon.blender import nodes
+from ..addon.core.record import storage
+
+
+class BASISLIGHT_OT_preview_shading(bpy.types.Operator):
+    """Show the diffuse lighting, the specular (prefiltered reflection at the preview's
+    Roughness), or both on the preview material"""
+
+    bl_idname = "basis_lighting.preview_shading"
+    bl_label = "Preview Shading"
+    bl_options = {"REGISTER", "UNDO"}
+
+    shading: EnumProperty(name="Shading", items=nodes.preview.SHADINGS, default="DIFFUSE")
+
+    @classmethod
+    def poll(cls, context):
+        if context.scene is None or nodes.preview.material(context.scene.world) is None:
+            cls.poll_message_set("This scene's world has no preview material yet; use Add Preview to Selected")
+            return False
+        return True
+
+    def execute(self, context):
+        world = context.scene.world
+        try:
+            tree = nodes.ensure_model_group(world)
+        except storage.StorageError as err:
+            self.report({"ERROR"}, f"World '{world.name}': {err}; run Project World Lighting first")
+            return {"CANCELLED"}
+        nodes.preview.ensure(tree, self.shading)
+        if self.shading != "DIFFUSE" and "specular_min_roughness" not in world[storage.KEY]:
+            self.report({"WARNING"}, "The stored model has no specular: project with Specular on; Specular shows black")
+        else:
+            self.report({"INFO"}, f"Preview shows {self.shading.lower()}")
+        return {"FINISHED"}

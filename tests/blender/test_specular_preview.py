@@ -1,0 +1,105 @@
+"""The glossy preview: the node group's Specular output in EEVEE renders against numpy, SH above
+the roughness where the stored model meets the tolerance and the prefiltered maps below it."""
+import math
+
+import bpy
+import numpy as np
+import pytest
+
+from basis_lighting.addon.core.basis import irradiance, specular
+from tests.blender.scene import (coefficients, environment_world, load_bundled, model_group, preview_material,
+                                 preview_scene, render, unit)
+
+VIEW = np.array([0.0, 1.0, 0.0])  # the preview camera looks along +Y (orthographic)
+# The issue's bound: EEVEE's Specular within 1 % relative RMS of numpy. Its own error sources: the
+# half-float Normal pass the reflections are rebuilt from (twice as sensitive as the normal) and
+# the maps' bilinear sampling on the GPU.
+EEVEE_SPECULAR = 0.01
+
+
+@pytest.fixture(scope="module")
+def glossy(extension, tmp_path_factory):
+    world = environment_world(load_bundled("forest"), name="Glossy world", rotation=(0.0, 0.0, math.radians(30)))
+    assert bpy.ops.basis_lighting.project_world(method="SH", bands=7, specular=True) == {"FINISHED"}
+    preview_scene()
+    assert bpy.ops.basis_lighting.add_preview() == {"FINISHED"}
+    assert bpy.ops.basis_lighting.preview_shading(shading="SPECULAR") == {"FINISHED"}
+    bpy.context.scene.eevee.taa_render_samples = 1
+    return world, tmp_path_factory.mktemp("glossy")
+
+
+def image_rgb(image):
+    w, h = image.size
+    buf = np.empty(w * h * 4, np.float32)
+    image.pixels.foreach_get(buf)
+    return buf.reshape(h, w, 4)[..., :3].astype(np.float64)  # bottom row first, as Blender keeps it
+
+
+def bilinear(rgb, d):
+    """A lat-long (bottom row first) sampled at unit directions as a GPU's linear filter does:
+    texel centres at (i + 0.5) / size, wrapping in u, clamped in v."""
+    h, w, _ = rgb.shape
+    u = (0.5 - np.arctan2(d[:, 1], d[:, 0]) / (2 * math.pi)) * w - 0.5
+    v = np.clip((0.5 + np.arcsin(np.clip(d[:, 2], -1, 1)) / math.pi) * h - 0.5, 0, h - 1)
+    u0, v0 = np.floor(u).astype(int), np.minimum(np.floor(v).astype(int), h - 2)
+    fu, fv = (u - u0)[:, None], (v - v0)[:, None]
+    at = lambda r, c: rgb[r, c % w]
+    return ((1 - fv) * ((1 - fu) * at(v0, u0) + fu * at(v0, u0 + 1))
+            + fv * ((1 - fu) * at(v0 + 1, u0) + fu * at(v0 + 1, u0 + 1)))
+
+
+def expected_specular(world, roughness, r):
+    """What the Specular output computes, in numpy: SH with the factor polynomials from
+    specular_sh_from, the stored maps mixed linearly between neighbouring levels below it."""
+    group = world["basis_lighting"].to_dict()
+    low, sh_from = group["specular_min_roughness"], group["specular_sh_from"]
+    roughness = max(roughness, low)
+    if roughness >= sh_from:
+        c = coefficients(world)
+        polys = specular.factor_polynomials(group["bands"], sh_from)
+        return specular.sh_radiance(c, r, specular.polynomial_factors(polys, roughness, sh_from))
+    levels = group["specular_levels"]
+    images = {im["basis_lighting_level"]: im for im in bpy.data.images if im.get("basis_lighting_model") == world}
+    k = max(i for i, level in enumerate(levels) if level <= roughness)
+    t = (roughness - levels[k]) / (levels[k + 1] - levels[k])
+    sample = lambda i: bilinear(image_rgb(images[round(levels[i] * 3)]), r)
+    return (1 - t) * sample(k) + t * sample(k + 1)
+
+
+def render_at(world, folder, roughness, name):
+    node = next(n for n in preview_material(world).node_tree.nodes if n.type == "GROUP")
+    node.inputs["Roughness"].default_value = roughness
+    passes, mask = render(str(folder / f"{name}.exr"))
+    n = unit(passes["Normal"][mask].astype(np.float64))
+    return passes["Combined"][mask], n, unit(VIEW - 2 * (n @ VIEW)[:, None] * n)
+
+
+def test_the_stored_model_says_where_sh_serves(glossy):
+    world, _ = glossy
+    group = world["basis_lighting"].to_dict()
+    # Forest at 7 bands: SH specular 0.46 % at roughness 2/3 and 0.55 % at 1, 27 % at 1/3 (measured).
+    assert group["specular_sh_from"] == pytest.approx(2 / 3)
+    assert group["specular_levels"] == pytest.approx([0.0, 1 / 3, 2 / 3])
+    assert all(e <= 0.01 for r, e in zip(group["specular_checked"], group["specular_errors"]) if r >= 2 / 3 - 1e-9)
+    tree = model_group(world)
+    assert tree.nodes["Group Output"].inputs["Specular"].is_linked
+
+
+@pytest.mark.parametrize("roughness", [0.5, 0.85])  # maps (levels 1/3 and 2/3 mixed), then SH
+def test_eevee_specular_matches_numpy(glossy, roughness):
+    world, folder = glossy
+    got, n, r = render_at(world, folder, roughness, f"specular-{roughness}")
+    assert len(got) > 5000
+    want = expected_specular(world, roughness, r)
+    assert np.sqrt(np.mean((got - want) ** 2)) <= EEVEE_SPECULAR * np.sqrt(np.mean(want**2))
+
+
+def test_both_adds_diffuse_and_specular(glossy):
+    world, folder = glossy
+    assert bpy.ops.basis_lighting.preview_shading(shading="BOTH") == {"FINISHED"}
+    try:
+        got, n, r = render_at(world, folder, 0.85, "both")
+    finally:
+        bpy.ops.basis_lighting.preview_shading(shading="SPECULAR")
+    want = irradiance.evaluate(coefficients(world), n) / math.pi + expected_specular(world, 0.85, r)
+    assert np.sqrt(np.mean((got - want) ** 2)) <= EEVEE_SPECULAR * np.sqrt(np.mean(want**2))
