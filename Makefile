@@ -41,7 +41,7 @@ test-all:  ## the whole suite on every tested line, each in its own venv; all ru
 	  $(MAKE) --no-print-directory test BLENDER=$$line PYTHON= || failed="$$failed $$line"; done; \
 	if [ -n "$$failed" ]; then echo "FAILED on Blender$$failed"; exit 1; fi; echo "passed on Blender $(LINES)"
 
-bench: $(VENV)/.bench  ## speed, accuracy, live update, trade-off, batch, library, world, Haar and specular benchmarks (bench/out/)
+bench: $(VENV)/.bench  ## speed, accuracy, live update, trade-off, batch, library, world, Haar, specular and specular-bands benchmarks (bench/out/)
 	$(PY) bench/projection.py --out bench/out
 	$(PY) bench/accuracy.py --out bench/out
 	$(PY) bench/live_update.py --out bench/out
@@ -51,6 +51,8 @@ bench: $(VENV)/.bench  ## speed, accuracy, live update, trade-off, batch, librar
 	$(PY) bench/haar.py --out bench/out
 	$(PY) bench/library.py --out bench/out
 	$(PY) bench/specular.py --out bench/out
+	$(PY) bench/specular_bands.py --out bench/out
+	cp bench/out/specular_bands.png bench/out/specular_bands.svg docs/ && cp bench/out/specular_bands.md docs/specular.md
 
 zip: $(VENV)/.installed wheels/.fetched  ## one zip per platform, built and validated by Blender's own tool
 	$(BLENDER_EXT) validate .
