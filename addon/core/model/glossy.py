@@ -6,7 +6,6 @@ The SH model is judged against specular.convolve at CHECKS equal-area directions
 roughness served and at every ladder level above it. A Haar model has no SH, so maps serve all."""
 from dataclasses import dataclass
 
-
 from .. import progress as pg
 from ..basis import sh, specular
 from ..image import cubemap, sphere
