@@ -1,6 +1,7 @@
 """The exports as the engines' own loaders read them: the Khronos glTF-Validator, Babylon.js's
-glTF loader (NullEngine) and three.js's ObjectLoader, run by node from tests/consumers (npm
-packages pinned in its package-lock.json; `make test` installs them)."""
+glTF loader (NullEngine), three.js's ObjectLoader and Filament's KTX1 reader (WebAssembly), run
+by node from tests/consumers (npm packages pinned in its package-lock.json; `make test` installs
+them)."""
 import json
 import math
 import os
@@ -37,8 +38,9 @@ def node(script, *args, stdin=None):
 def exported(request, tmp_path_factory):
     out = tmp_path_factory.mktemp("exports")
     opts = {"method": "SH", "bands": 3, "window": "NONE", "auto": False, "tolerance": 0.01, "terms": 128,
-            "face_size": 64, "rule": "IRRADIANCE", "out": str(out), "exports": ["gltf", "threejs"], "map_height": 32,
-            "layout": None, "part": None, "backup": False, "root": os.path.dirname(bundled_hdris()[request.param])}
+            "face_size": 64, "rule": "IRRADIANCE", "out": str(out), "exports": ["gltf", "threejs", "filament", "ktx"],
+            "map_height": 32, "layout": None, "part": None, "backup": False,
+            "root": os.path.dirname(bundled_hdris()[request.param])}
     record = conversion.convert_image(bundled_hdris()[request.param], opts)
     return request.param, record, str(out / request.param)
 
@@ -142,3 +144,33 @@ def test_the_specular_faces_hold_the_prefiltered_chain(exported):
         got = faces[face, row, col]
         bright = want.max(-1) > 1e-3 * cube.max()
         np.testing.assert_allclose(got[bright], want[bright], rtol=RGBD, atol=RGBD * 0.25 * want.max())
+
+
+def test_filament_reads_the_ktx_as_cmgen_writes_it(exported):
+    from basis_lighting.addon.core.model import fit
+    name, _, base = exported
+    got = node("filament.mjs", base + "_ibl.ktx")
+    # What createIblFromKtx1 asks of it: a cube map in a float format it expects (RGB32F), and the
+    # "sh" key it splits into 27 floats, here the same coefficients as the sh.txt beside it.
+    assert got["cubemap"] and got["info"]["glInternalFormat"] in (35898, 33327, 34837)
+    assert got["info"]["pixelWidth"] == got["info"]["pixelHeight"] == exports.SPECULAR_SIZE
+    sh_txt = [float(v) for line in open(base + ".sh.txt") for v in line.split(")")[0][1:].split(",")]
+    np.testing.assert_allclose([float(v) for v in got["sh"].split()[:27]], sh_txt, rtol=1e-12, atol=1e-15)
+    # cmgen's full chain: 128 down to 1 at roughness level / 7; every texel as Filament reads it
+    # equals the prefiltered chain at the GL cube-map direction (the GL table above) in cmgen's axes.
+    rgb = px.sanitize(read_exr(bundled_hdris()[name]))[0]
+    chain = fit.prefilter(rgb, size=exports.SPECULAR_SIZE, lowest=1)
+    assert len(got["levels"]) == len(chain) == 8
+    for level, (_, cube) in enumerate(chain):
+        n = cube.shape[1]
+        faces = np.reshape(got["levels"][level], (6, n, n, 3))
+        face, row, col = (a.ravel() for a in np.meshgrid(np.arange(6), np.arange(n), np.arange(n), indexing="ij"))
+        want = cube[cubemap.texel_of(gl_direction(face, row, col, n) @ exports.CMGEN.T, n)]
+        np.testing.assert_array_equal(faces.reshape(-1, 3), want.astype(np.float32))
+    if name == "sunrise":  # the sun where Blender has it: within a texel of level 0
+        top = np.reshape(got["levels"][0], (6, exports.SPECULAR_SIZE, exports.SPECULAR_SIZE, 3))
+        face, row, col = np.unravel_index(np.argmax(top.sum(-1)), top.shape[:3])
+        sun_cmgen = gl_direction([face], [row], [col], exports.SPECULAR_SIZE)[0]
+        dirs, _ = sphere.equirect_grid(*rgb.shape[:2])
+        sun_blender = dirs.reshape(-1, 3)[np.argmax(rgb.sum(-1))]
+        assert sun_blender @ (exports.CMGEN @ sun_cmgen) > math.cos(math.radians(1.5))

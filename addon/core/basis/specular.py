@@ -38,10 +38,11 @@ FACTOR_ERROR = 2e-4
 _NODES = 1 << 14  # midpoint rule over the angle r.l: the narrowest lobe served (0.05 rad) gets 300
 
 
-def ladder(size):
-    """[(face size, perceptual roughness)] of a chain whose level 0 has faces of `size`."""
+def ladder(size, lowest=LOWEST):
+    """[(face size, perceptual roughness)] of a chain whose level 0 has faces of `size`, down to
+    faces of `lowest` (16 for EXT_lights_image_based; 1 for cmgen's KTX, a full mip chain)."""
     cubemap.check_face_size(size)
-    sizes = [size >> k for k in range(max(1, int(math.log2(max(size // LOWEST, 1))) + 1))]
+    sizes = [size >> k for k in range(max(1, int(math.log2(max(size // lowest, 1))) + 1))]
     return [(s, k / max(len(sizes) - 1, 1)) for k, s in enumerate(sizes)]
 
 
@@ -151,10 +152,10 @@ def level(source, size, roughness, hot, progress=None):
     return convolve(source, cubemap.directions(size), roughness, hot, progress=progress).reshape(6, size, size, 3)
 
 
-def chain(top, source, hot, progress=None):
-    """The mip chain [(roughness, cube (6, s, s, 3))] whose level 0 is the cube `top`; the blurred
-    levels sum the coarse `source` and the `hot` pixels (level, hottest)."""
-    steps = ladder(top.shape[1])
+def chain(top, source, hot, lowest=LOWEST, progress=None):
+    """The mip chain [(roughness, cube (6, s, s, 3))] whose level 0 is the cube `top`, down to faces
+    of `lowest`; the blurred levels sum the coarse `source` and the `hot` pixels (level, hottest)."""
+    steps = ladder(top.shape[1], lowest)
     levels = [(0.0, top)]
     for k, (size, roughness) in enumerate(steps[1:], 1):
         part = pg.span(progress, (k - 1) / (len(steps) - 1), k / (len(steps) - 1))

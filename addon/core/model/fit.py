@@ -86,12 +86,13 @@ def specular_source(rgb, layout, image_from_world=None):
 
 
 def prefilter(pixels, layout="EQUIRECTANGULAR", size=128, strength=1.0, image_from_world=None, name="image",
-              progress=None):
+              lowest=specular.LOWEST, progress=None):
     """The prefiltered specular mip chain [(roughness, cube (6, s, s, 3))] of a radiance image, in
-    world axes, level 0 of face size `size` (specular.py): level 0 is the energy-exact cube, the
-    blurred levels sum a coarse cube of the image and its hottest pixels where they are."""
+    world axes, level 0 of face size `size` down to `lowest` (specular.py): level 0 is the
+    energy-exact cube, the blurred levels sum a coarse cube of the image and its hottest pixels
+    where they are."""
     rgb, _ = px.sanitize(pixels, name)
     source, hot = specular_source(rgb, layout, image_from_world)
     top = world_cube(rgb, layout, size, image_from_world, pg.span(progress, 0.0, 0.2))
-    levels = specular.chain(top, source, hot, pg.span(progress, 0.2, 1.0))
+    levels = specular.chain(top, source, hot, lowest, pg.span(progress, 0.2, 1.0))
     return [(roughness, cube * strength) for roughness, cube in levels]

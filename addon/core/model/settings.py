@@ -47,8 +47,9 @@ SETTINGS = {s.name: s for s in (
         ("MAGNITUDE", "Magnitude", "Rank by magnitude: keeps a sun's fine details, drops the mean"))),
     Setting("auto", "Auto Size", False, "Pick the smallest model of the method that meets the tolerance"),
     # Below 1e-4 the tolerance is finer than the error estimate itself resolves.
-    Setting("tolerance", "Tolerance", 0.01, "Largest relative RMS irradiance error allowed (0.01 = 1 %); "
-            "negative irradiance is never allowed", 1e-4, 1.0),
+    Setting("tolerance", "Tolerance", 0.01, "Largest relative RMS irradiance error allowed (0.01 = 1 %), "
+            "and with Specular the largest specular error SH may have where it serves; negative values are never "
+            "allowed", 1e-4, 1.0),
     Setting("specular", "Specular", False, "Also prefilter the world for the preview's Specular output "
             "(glossy reflections): SH where it meets the tolerance, prefiltered maps below"),
     Setting("min_roughness", "Min Roughness", 0.0, "Lowest roughness the Specular output serves; with Auto "

@@ -5,6 +5,7 @@ import os
 import time
 
 from .. import files
+from .. import progress as pg
 from ..image import image_io, layouts
 from ..image import pixels as px
 from ..model import choose, fit
@@ -62,21 +63,25 @@ def up_to_date(path, opts):
             and record.get("exports") == sorted(opts["exports"]))
 
 
-def write_exports(record, rgb, layout, path, opts, image_from_world=None, strength=1.0):
+def write_exports(record, rgb, layout, path, opts, image_from_world=None, strength=1.0, progress=None):
     """The requested exports beside the JSON, each atomically; the EXR error map compares with
     `rgb` seen through image_from_world and strength, as the projection saw it."""
+    slow = [k for k in opts["exports"] if k in exports.ASSETS] + (["exr"] if "exr" in opts["exports"] else [])
+    part = lambda kind: pg.span(progress, slow.index(kind) / len(slow), (slow.index(kind) + 1) / len(slow))
     for kind in opts["exports"]:
         if kind in exports.WRITERS:
             write, suffix = exports.WRITERS[kind]
             files.write_atomic(output_path(path, opts, suffix), write(record))
         if kind in exports.ASSETS:
-            write, suffix = exports.ASSETS[kind]
-            chain = fit.prefilter(rgb, layout, exports.SPECULAR_SIZE, strength, image_from_world)
+            write, suffix, lowest = exports.ASSETS[kind]
+            chain = fit.prefilter(rgb, layout, exports.SPECULAR_SIZE, strength, image_from_world, lowest=lowest,
+                                  progress=part(kind))
             files.write_atomic(output_path(path, opts, suffix), write(record, chain))
     if "exr" in opts["exports"]:
         header = {k: record[k] for k in ("method", "bands", "sh", "face_size", "haar_index", "haar_rgb", "layout",
                                          "parameters", "input_sha256", "error_rel_rms") if k in record}
         pictures = maps.pictures(record, rgb, layout, opts["map_height"], image_from_world, strength)
+        pg.report(part("exr"), 1.0)
         for name, image in pictures.items():
             image_io.write_exr(output_path(path, opts, f".{name}.exr"), image, dict(header, map=name))
 

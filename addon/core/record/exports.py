@@ -14,10 +14,14 @@ scaled differently:
                               with the specular mip chain as RGBD PNG cube faces, in one .gltf asset.
     Filament  cmgen sh.txt    "irradiance, pre-scaled base": A_l L_i K_i / pi, so E / pi = sum c_i p_i,
                               in cmgen's own axes (CMGEN), not glTF's: beside cmgen's specular maps.
+              cmgen _ibl.ktx  the specular mip chain as cmgen writes it for Filament's IBL: a KTX1
+                              RGB32F cube map, a full chain down to 1x1 at roughness level / (N - 1),
+                              GL faces in cmgen's axes, and the same 9 coefficients as "sh" metadata.
 """
 import base64
 import json
 import math
+import struct
 import uuid
 
 import numpy as np
@@ -27,7 +31,7 @@ from ..image import cubemap, image_io
 from . import storage
 
 __all__ = ["Y_UP", "CMGEN", "K", "CONDON_SHORTLEY", "NAMES", "KINDS", "GL_FACES", "RGBD_RANGE", "radiance_sh9",
-           "gl_face_directions", "rgbd", "gltf", "threejs", "filament", "WRITERS", "ASSETS", "SPECULAR_SIZE"]
+           "gl_face_directions", "rgbd", "gltf", "threejs", "filament", "ktx", "WRITERS", "ASSETS", "SPECULAR_SIZE"]
 
 # Blender direction = Y_UP @ direction in the Y-up axes.
 Y_UP = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
@@ -41,7 +45,7 @@ K = np.array([_R / 2, math.sqrt(3) * _R / 2, math.sqrt(3) * _R / 2, math.sqrt(3)
               math.sqrt(15) * _R / 2, math.sqrt(15) * _R / 4])  # Y_i = K_i p_i
 CONDON_SHORTLEY = np.array([1, -1, 1, -1, 1, -1, 1, -1, 1.0])
 NAMES = ("L00", "L1-1", "L10", "L11", "L2-2", "L2-1", "L20", "L21", "L22")
-KINDS = ("gltf", "threejs", "filament")
+KINDS = ("gltf", "threejs", "filament", "ktx")
 
 
 def radiance_sh9(group, axes=Y_UP):
@@ -86,6 +90,12 @@ def rgbd(rgb):
     return np.round(np.concatenate([encoded, d[..., None]], -1) * 255.0).astype(np.uint8)
 
 
+def _gl_cube(cube, axes):
+    """A Blender-axis cube (6, N, N, 3) as GL cube faces in other axes, texel centres onto texel centres."""
+    n = cube.shape[1]
+    return cube[cubemap.texel_of(gl_face_directions(n) @ axes.T, n)]
+
+
 def gltf(group, chain):
     """A glTF 2.0 asset (.gltf, its images inline) holding one EXT_lights_image_based light,
     referenced by its scene: the irradiance coefficients as Babylon.js reads them, and the
@@ -95,9 +105,7 @@ def gltf(group, chain):
     intensity = max(peak / RGBD_RANGE, 1.0)
     images, mips = [], []
     for _, cube in chain:
-        n = cube.shape[1]
-        face, row, col = cubemap.texel_of(gl_face_directions(n) @ Y_UP.T, n)  # texel centres onto texel centres
-        faces = rgbd(cube[face, row, col] / intensity)
+        faces = rgbd(_gl_cube(cube, Y_UP) / intensity)
         mips.append(list(range(len(images), len(images) + 6)))
         images += [{"uri": "data:image/png;base64," + base64.b64encode(image_io.png(f)).decode()} for f in faces]
     coeffs = _irradiance(group) * CONDON_SHORTLEY[:, None] / intensity
@@ -124,14 +132,39 @@ def threejs(group):
                        "object": obj}, indent=1) + "\n"
 
 
+def _cmgen_sh(group):
+    """cmgen's 9 "irradiance, pre-scaled base" coefficients (9, 3), in its axes."""
+    return _irradiance(group, CMGEN) * (K / math.pi)[:, None]
+
+
 def filament(group):
     """cmgen's sh.txt: one '(r, g, b); // name' line per coefficient, in cmgen's axes, so that it
     matches cmgen's own output for the same lat-long image."""
-    coeffs = _irradiance(group, CMGEN) * (K / math.pi)[:, None]
     return "".join(f"({r:18.15f}, {g:18.15f}, {b:18.15f}); // {name}, irradiance, pre-scaled base\n"
-                   for (r, g, b), name in zip(coeffs, NAMES))
+                   for (r, g, b), name in zip(_cmgen_sh(group), NAMES))
+
+
+_KTX_ID = b"\xabKTX 11\xbb\r\n\x1a\n"
+_GL_FLOAT, _GL_RGB, _GL_RGB32F = 0x1406, 0x1907, 0x8815  # one of the formats Filament's IBL loader expects
+
+
+def ktx(group, chain):
+    """cmgen's _ibl.ktx for Filament's IndirectLight: a KTX1 cube map of the specular mip chain
+    [(roughness, Blender-axis cube)] as RGB32F GL faces in cmgen's axes, with the key "sh" holding
+    the 9 pre-scaled irradiance coefficients as cmgen writes them ("r g b" lines)."""
+    sh = "".join(f"{r!r} {g!r} {b!r}\n" for r, g, b in _cmgen_sh(group).tolist())
+    pair = b"sh\0" + sh.encode() + b"\0"
+    pair = struct.pack("<I", len(pair)) + pair + b"\0" * (-len(pair) % 4)
+    n = chain[0][1].shape[1]
+    out = [_KTX_ID, struct.pack("<13I", 0x04030201, _GL_FLOAT, 4, _GL_RGB, _GL_RGB32F, _GL_RGB, n, n, 0, 0, 6,
+                                len(chain), len(pair)), pair]
+    for _, cube in chain:
+        faces = _gl_cube(cube, CMGEN).astype("<f4")
+        out += [struct.pack("<I", faces[0].nbytes)] + [face.tobytes() for face in faces]  # rows are 4-byte aligned
+    return b"".join(out)
 
 
 WRITERS = {"threejs": (threejs, ".lightprobe.json"), "filament": (filament, ".sh.txt")}  # from the record alone
-ASSETS = {"gltf": (gltf, ".gltf")}  # from the record and the specular mip chain of its radiance
+# From the record and the specular mip chain of its radiance, down to the face size given.
+ASSETS = {"gltf": (gltf, ".gltf", 16), "ktx": (ktx, "_ibl.ktx", 1)}
 SPECULAR_SIZE = 128  # face size of an asset's specular level 0
