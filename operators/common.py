@@ -1,4 +1,5 @@
-"""What several operators share: their polls, the errors they report, and the preview objects."""
+"""What several operators share: their polls, the errors they report, the preview objects, and
+the modal loop of a background job."""
 from ..addon.blender import properties
 from ..addon.blender import world as world_io
 from ..addon.core.image import pixels
@@ -47,3 +48,58 @@ def restore(obj):
         slot.material = saved.get(str(i))
     while len(obj.material_slots) > saved["count"]:  # the slot add_preview had to create
         obj.data.materials.pop()
+
+
+class BackgroundJob:
+    """Mixin of an operator that runs a progress.Job from the UI: a timer polls it, the progress
+    bar and the status bar show it, Esc cancels it. Subclasses give `job_text()` (what the status
+    bar says it does), `job_cancelled()` and `job_finished(context, result)`."""
+
+    _jobs = []  # the jobs running, one per operator class at a time, so results cannot cross
+
+    @classmethod
+    def job_running(cls):
+        return any(isinstance(op, cls) for op in cls._jobs)
+
+    def start_job(self, context, job):
+        self._job = job
+        BackgroundJob._jobs.append(self)
+        wm = context.window_manager
+        self._timer = wm.event_timer_add(0.1, window=context.window)
+        wm.progress_begin(0, 100)
+        wm.modal_handler_add(self)
+        self._show(context)
+        return {"RUNNING_MODAL"}
+
+    def modal(self, context, event):
+        job = self._job
+        if event.type == "ESC":
+            job.cancel()
+            job.wait()
+            self._end(context)
+            self.job_cancelled()
+            return {"CANCELLED"}
+        if event.type != "TIMER":
+            return {"PASS_THROUGH"}  # the UI stays live while the job runs
+        if not job.done:
+            context.window_manager.progress_update(int(100 * job.fraction))
+            self._show(context)
+            return {"RUNNING_MODAL"}
+        self._end(context)
+        if job.error is not None:
+            self.report({"ERROR"}, str(job.error) if isinstance(job.error, ERRORS + (OSError,)) else repr(job.error))
+            return {"CANCELLED"}
+        return self.job_finished(context, job.result)
+
+    def _show(self, context):
+        if context.workspace is not None:
+            context.workspace.status_text_set(f"Basis Lighting: {self.job_text()}, {100 * self._job.fraction:.0f} % "
+                                              "(Esc to cancel)")
+
+    def _end(self, context):
+        BackgroundJob._jobs.remove(self)
+        wm = context.window_manager
+        wm.event_timer_remove(self._timer)
+        wm.progress_end()
+        if context.workspace is not None:
+            context.workspace.status_text_set(None)

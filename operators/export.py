@@ -1,16 +1,15 @@
-"""Export Basis Lighting: the stored coefficients for another engine or tool."""
+"""Export Basis Lighting: the stored coefficients for another engine or tool. Exports that need
+the world's radiance (specular chains, EXR maps) run in a background job from the UI."""
 import json
-import os
 
 import bpy
 from bpy.props import EnumProperty, StringProperty
 from bpy_extras.io_utils import ExportHelper
 
-from ..addon.blender import properties
-from ..addon.blender import world as world_io
+from ..addon.blender import exporting, properties
 from ..addon.core import files
-from ..addon.core.record import conversion, exports
-from .common import ERRORS, stored_poll
+from ..addon.core.record import exports
+from .common import ERRORS, BackgroundJob, stored_poll
 
 KIND_ITEMS = [
     ("JSON", "Basis Lighting JSON", "The stored property group, as batch conversion writes it"),
@@ -18,11 +17,14 @@ KIND_ITEMS = [
      "coefficients and prefiltered specular cube maps (Y up)"),
     ("THREEJS", "three.js LightProbe", "ObjectLoader JSON with SphericalHarmonics3 radiance (Y up)"),
     ("FILAMENT", "Filament sh.txt", "cmgen's irradiance, pre-scaled coefficients (Y up)"),
+    ("KTX", "Filament KTX1 IBL", "cmgen's _ibl.ktx: the prefiltered specular cube mip chain, the coefficients in its "
+     "metadata (Y up)"),
     ("EXR", "EXR maps", "Lat-long radiance, irradiance and error maps, coefficients in the header"),
 ]
-SUFFIX = {"JSON": ".json", "GLTF": ".gltf", "THREEJS": ".lightprobe.json", "FILAMENT": ".sh.txt", "EXR": ".exr"}
+SUFFIX = {"JSON": ".json", "GLTF": ".gltf", "THREEJS": ".lightprobe.json", "FILAMENT": ".sh.txt", "KTX": "_ibl.ktx",
+          "EXR": ".exr"}
 WRITER = {"THREEJS": "threejs", "FILAMENT": "filament"}
-FROM_PIXELS = {"GLTF": "gltf", "EXR": "exr"}  # exports that need the world's radiance, not only the model
+FROM_PIXELS = {"GLTF": "gltf", "KTX": "ktx", "EXR": "exr"}  # exports that need the world's radiance, not only the model
 
 
 def with_suffix(path, kind):
@@ -34,7 +36,7 @@ def with_suffix(path, kind):
     return stem + SUFFIX[kind]
 
 
-class BASISLIGHT_OT_export(bpy.types.Operator, ExportHelper):
+class BASISLIGHT_OT_export(BackgroundJob, bpy.types.Operator, ExportHelper):
     """Export the World's stored coefficients for another engine or tool"""
 
     bl_idname = "basis_lighting.export"
@@ -42,7 +44,7 @@ class BASISLIGHT_OT_export(bpy.types.Operator, ExportHelper):
     bl_options = {"REGISTER"}
 
     filename_ext = ".json"
-    filter_glob: StringProperty(default="*.json;*.txt;*.exr;*.gltf", options={"HIDDEN"})
+    filter_glob: StringProperty(default="*.json;*.txt;*.exr;*.gltf;*.ktx", options={"HIDDEN"})
     kind: EnumProperty(name="Format", items=KIND_ITEMS, default="JSON")
 
     poll = classmethod(stored_poll)
@@ -52,23 +54,38 @@ class BASISLIGHT_OT_export(bpy.types.Operator, ExportHelper):
         changed, self.filepath = path != self.filepath, path
         return changed
 
+    def invoke(self, context, event):
+        """From the UI: the file browser, then a background job for the slow exports."""
+        self._from_ui = context.window is not None
+        return ExportHelper.invoke(self, context, event)
+
     def execute(self, context):
         world = context.scene.world
         group = properties.read(world)
-        path = with_suffix(self.filepath, self.kind)
+        path = self._path = with_suffix(self.filepath, self.kind)
+        self._what = f"{self.kind} of world '{world.name}'"
         try:
             if self.kind == "JSON":
                 files.write_atomic(path, json.dumps(group, indent=1) + "\n")
             elif self.kind in FROM_PIXELS:
-                light = world_io.read_world(world)  # the error map and the specular maps need the source
-                opts = {"exports": [FROM_PIXELS[self.kind]], "out": os.path.dirname(path), "map_height": 128}
-                conversion.write_exports(dict(group, layout=light.layout), light.pixels, light.layout, path, opts,
-                                         light.image_from_world, light.strength)
+                base = with_suffix(self.filepath, "JSON")  # the files' stem, as the batch names them
+                if getattr(self, "_from_ui", False):  # the prefilter and the maps take seconds
+                    return self.start_job(context, exporting.start(world, group, FROM_PIXELS[self.kind], base))
+                exporting.run(world, group, FROM_PIXELS[self.kind], base)
             else:
                 write, _ = exports.WRITERS[WRITER[self.kind]]
                 files.write_atomic(path, write(group))
         except ERRORS + (OSError,) as err:
             self.report({"ERROR"}, f"Export failed: {err}")
             return {"CANCELLED"}
-        self.report({"INFO"}, f"Exported {self.kind} of world '{world.name}' to {path}")
+        return self.job_finished(context, None)
+
+    def job_text(self):
+        return f"exporting {self._what}"
+
+    def job_cancelled(self):
+        self.report({"WARNING"}, "Export cancelled; nothing was written")
+
+    def job_finished(self, context, result):
+        self.report({"INFO"}, f"Exported {self._what} to {self._path}")
         return {"FINISHED"}

@@ -6,10 +6,10 @@ from ..addon.blender.settings import rna_property, to_core
 from ..addon.core.image.pixels import Minor
 from ..addon.core.model.settings import SETTINGS
 from ..addon.core.record import storage
-from .common import ERRORS, world_poll
+from .common import ERRORS, BackgroundJob, world_poll
 
 
-class BASISLIGHT_OT_project_world(bpy.types.Operator):
+class BASISLIGHT_OT_project_world(BackgroundJob, bpy.types.Operator):
     """Project the world's lighting onto a basis and store the coefficients on the World"""
 
     bl_idname = "basis_lighting.project_world"
@@ -29,7 +29,7 @@ class BASISLIGHT_OT_project_world(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if _running:
+        if cls.job_running():
             cls.poll_message_set("A projection is running; Esc cancels it")
             return False
         return world_poll(cls, context)
@@ -77,52 +77,18 @@ class BASISLIGHT_OT_project_world(bpy.types.Operator):
         except ERRORS as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
-        self._job = projecting.start(self._reading, self._params())
-        _running.append(self._job)
-        wm = context.window_manager
-        self._timer = wm.event_timer_add(0.1, window=context.window)
-        wm.progress_begin(0, 100)
-        wm.modal_handler_add(self)
-        self._show(context)
-        return {"RUNNING_MODAL"}
+        return self.start_job(context, projecting.start(self._reading, self._params()))
 
-    def modal(self, context, event):
-        job = self._job
-        if event.type == "ESC":
-            job.cancel()
-            job.wait()
-            self._end(context)
-            self.report({"WARNING"}, "Projection cancelled; the stored coefficients are unchanged")
-            return {"CANCELLED"}
-        if event.type != "TIMER":
-            return {"PASS_THROUGH"}  # the UI stays live while the job runs
-        if not job.done:
-            context.window_manager.progress_update(int(100 * job.fraction))
-            self._show(context)
-            return {"RUNNING_MODAL"}
-        self._end(context)
-        if job.error is not None:
-            self.report({"ERROR"}, str(job.error) if isinstance(job.error, ERRORS) else repr(job.error))
-            return {"CANCELLED"}
+    def job_text(self):
+        return f"projecting {self._reading.light.image_name}"
+
+    def job_cancelled(self):
+        self.report({"WARNING"}, "Projection cancelled; the stored coefficients are unchanged")
+
+    def job_finished(self, context, outcome):
         try:
             self._world.name
         except ReferenceError:
             self.report({"ERROR"}, "The World was removed while it was being projected")
             return {"CANCELLED"}
-        return self._finish(self._world, self._reading, job.result)
-
-    def _show(self, context):
-        if context.workspace is not None:
-            context.workspace.status_text_set(f"Basis Lighting: projecting {self._reading.light.image_name}, "
-                                              f"{100 * self._job.fraction:.0f} % (Esc to cancel)")
-
-    def _end(self, context):
-        _running.remove(self._job)
-        wm = context.window_manager
-        wm.event_timer_remove(self._timer)
-        wm.progress_end()
-        if context.workspace is not None:
-            context.workspace.status_text_set(None)
-
-
-_running = []  # the job a modal projection polls: one at a time, so results cannot cross
+        return self._finish(self._world, self._reading, outcome)

@@ -44,12 +44,15 @@ class BASISLIGHT_PT_world(WorldPanel, bpy.types.Panel):
 def _shown(settings):
     """The settings that matter for the chosen method and sizing."""
     method, auto = value(settings, "method"), value(settings, "auto")
-    glossy = ("specular", "min_roughness") if value(settings, "specular") else ("specular",)
     if method == "AUTO":
-        return ("tolerance", "face_size", "rule") + glossy
-    if method == "SH":
-        return (("auto", "tolerance") if auto else ("auto", "bands", "window")) + glossy
-    return (("auto", "tolerance", "face_size", "rule") if auto else ("auto", "terms", "face_size", "rule")) + glossy
+        shown = ("tolerance", "face_size", "rule")
+    elif method == "SH":
+        shown = ("auto", "tolerance") if auto else ("auto", "bands", "window")
+    else:
+        shown = ("auto", "tolerance", "face_size", "rule") if auto else ("auto", "terms", "face_size", "rule")
+    if not value(settings, "specular"):
+        return shown + ("specular",)
+    return shown + ("specular", "min_roughness") + (() if "tolerance" in shown else ("tolerance",))
 
 
 def _setting(layout, settings, name):

@@ -9,7 +9,7 @@ from ..core.record import storage
 from . import inputs, nodes
 from . import world as world_io
 
-__all__ = ["Reading", "read", "start", "run", "store"]
+__all__ = ["Reading", "read", "loaded", "start", "run", "store"]
 
 
 @dataclass
@@ -25,13 +25,20 @@ def read(world, background=False):
     return Reading(world_io.read_world(world, render_here=not background), inputs.digests(world))
 
 
+def loaded(light, report=None):
+    """Finishes what read(background=True) left for the job (a render or a decode), reporting its
+    progress; gives the report for the rest of the job."""
+    if light.pixels is None:
+        light.pixels, light.render_s = light.pending.wait(progress.span(report, 0.0, 0.5))
+        return progress.span(report, 0.5, 1.0)
+    return report
+
+
 def _work(reading, params):
     light = reading.light
 
     def work(report=None):
-        if light.pixels is None:
-            light.pixels, light.render_s = light.pending.wait(progress.span(report, 0.0, 0.5))
-            report = progress.span(report, 0.5, 1.0)
+        report = loaded(light, report)
         outcome = choose.project(params, light.pixels, light.layout, light.strength, light.image_from_world,
                                  light.image_name, report)
         if outcome[0].method == "HAAR":  # its irradiance map too, here rather than on Blender's thread

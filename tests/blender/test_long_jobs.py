@@ -53,3 +53,20 @@ def test_a_job_reports_progress_and_gives_what_execute_gives(extension):
     expected = fit.project_sh(light.pixels, light.layout, 17)
     np.testing.assert_array_equal(result.coeffs, expected.coeffs)
     assert result.bands == 17 and choice is None
+
+
+def test_an_export_job_reports_progress_and_writes_what_execute_writes(extension, tmp_path):
+    world = environment_world(load_bundled("forest"), name="Export job world")
+    assert bpy.ops.basis_lighting.project_world(bands=3) == {"FINISHED"}
+    path = str(tmp_path / "forest.gltf")
+    job = extension_module("addon.blender.exporting").start(world, world["basis_lighting"].to_dict(), "gltf",
+                                                            str(tmp_path / "forest.json"))
+    seen = []
+    while not job.done:
+        seen.append(job.fraction)
+        time.sleep(0.002)
+    assert job.error is None and job.fraction == 1.0
+    assert seen == sorted(seen) and len(set(seen)) > 3  # the prefilter's levels and chunks, never backwards
+    # The operator without a window exports here and now: the same bytes.
+    assert bpy.ops.basis_lighting.export(filepath=str(tmp_path / "again.gltf"), kind="GLTF") == {"FINISHED"}
+    assert open(path).read() == open(tmp_path / "again.gltf").read()

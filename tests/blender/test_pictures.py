@@ -97,7 +97,7 @@ def test_export_every_format(extension, hdris, tmp_path):
     assert bpy.ops.basis_lighting.project_world(bands=3) == {"FINISHED"}
     group = world["basis_lighting"].to_dict()
     base = str(tmp_path / "forest")
-    for kind in ("JSON", "GLTF", "THREEJS", "FILAMENT", "EXR"):
+    for kind in ("JSON", "GLTF", "THREEJS", "FILAMENT", "KTX", "EXR"):
         assert bpy.ops.basis_lighting.export(filepath=base + ".json", kind=kind) == {"FINISHED"}
     assert json.loads(open(base + ".json").read()) == json.loads(json.dumps(group))
     d_yup = np.random.default_rng(3).normal(size=(200, 3))
@@ -106,6 +106,7 @@ def test_export_every_format(extension, hdris, tmp_path):
     np.testing.assert_allclose(babylon_irradiance(json.load(open(base + ".gltf")), d_yup),
                                irradiance.evaluate(coefficients(world), blender), **FLOAT32_IMAGE)
     assert len(open(base + ".sh.txt").read().splitlines()) == 9
+    assert open(base + "_ibl.ktx", "rb").read(12) == b"\xabKTX 11\xbb\r\n\x1a\n"  # Filament reads it: test_consumers
     assert json.load(open(base + ".lightprobe.json"))["object"]["type"] == "LightProbe"
     inp = oiio.ImageInput.open(base + ".error.exr")
     assert json.loads(inp.spec().getattribute("basis_lighting"))["sh"] == group["sh"]

@@ -3,6 +3,8 @@ Roughness input (clamped to the lowest roughness served). From the roughness whe
 meets the tolerance (specular_sh_from), the SH band sums at the reflection times the lobe's
 factors, each a polynomial in roughness; below it, the prefiltered lat-long maps sampled by
 direction, two neighbouring levels mixed linearly in roughness as engines mix mips (model.glossy)."""
+import bpy
+
 from ...core.basis import specular
 from ...core.model import glossy
 from .common import float_image, level_image, write_image
@@ -26,7 +28,13 @@ def _level_of(roughness):
 
 
 def write_maps(world, levels):
-    """Stores the prefiltered maps [(roughness, lat-long top row first)] as the world's images."""
+    """Stores the prefiltered maps [(roughness, lat-long top row first)] as the world's images and
+    removes its maps of other levels (a model without specular keeps none)."""
+    kept = {_level_of(roughness) for roughness, _ in levels}
+    for k in range(len(LADDER)):
+        image = level_image(world, k)
+        if image is not None and k not in kept:
+            bpy.data.images.remove(image)
     for roughness, rgb in levels:
         image = float_image(f"Basis Lighting Specular {roughness:.2f} ({world.name})", world, rgb.shape[1],
                             rgb.shape[0], level=_level_of(roughness))
