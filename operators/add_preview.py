@@ -3,6 +3,7 @@ import bpy
 
 from ..addon.blender import nodes
 from ..addon.core.record import storage
+from .common import model_group
 
 
 class BASISLIGHT_OT_add_preview(bpy.types.Operator):
@@ -20,11 +21,8 @@ class BASISLIGHT_OT_add_preview(bpy.types.Operator):
         return True
 
     def execute(self, context):
-        world = context.scene.world
-        try:
-            tree = nodes.ensure_model_group(world)
-        except storage.StorageError as err:
-            self.report({"ERROR"}, f"World '{getattr(world, 'name', '')}': {err}; run Project World Lighting first")
+        tree = model_group(self, context.scene.world)
+        if tree is None:
             return {"CANCELLED"}
         mat = nodes.preview.ensure(tree)
         meshes = [o for o in context.selected_objects if o.type == "MESH"]

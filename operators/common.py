@@ -1,6 +1,6 @@
 """What several operators share: their polls, the errors they report, the preview objects, and
 the modal loop of a background job."""
-from ..addon.blender import properties
+from ..addon.blender import nodes, properties
 from ..addon.blender import world as world_io
 from ..addon.core.image import pixels
 from ..addon.core.record import storage
@@ -26,6 +26,15 @@ def stored_poll(cls, context):
         cls.poll_message_set("Project the world first: no usable coefficients are stored")
         return False
     return True
+
+
+def model_group(op, world):
+    """The node group of the world's stored model, or None after `op` reported that nothing usable is stored."""
+    try:
+        return nodes.ensure_model_group(world)
+    except storage.StorageError as err:
+        op.report({"ERROR"}, f"World '{getattr(world, 'name', '')}': {err}; run Project World Lighting first")
+        return None
 
 
 def preview_objects(scene):

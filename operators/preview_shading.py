@@ -4,6 +4,7 @@ from bpy.props import EnumProperty
 
 from ..addon.blender import nodes
 from ..addon.core.record import storage
+from .common import model_group
 
 
 class BASISLIGHT_OT_preview_shading(bpy.types.Operator):
@@ -25,10 +26,8 @@ class BASISLIGHT_OT_preview_shading(bpy.types.Operator):
 
     def execute(self, context):
         world = context.scene.world
-        try:
-            tree = nodes.ensure_model_group(world)
-        except storage.StorageError as err:
-            self.report({"ERROR"}, f"World '{world.name}': {err}; run Project World Lighting first")
+        tree = model_group(self, world)
+        if tree is None:
             return {"CANCELLED"}
         nodes.preview.ensure(tree, self.shading)
         if self.shading != "DIFFUSE" and "specular_min_roughness" not in world[storage.KEY]:
