@@ -103,3 +103,20 @@ def test_both_adds_diffuse_and_specular(glossy):
         bpy.ops.basis_lighting.preview_shading(shading="SPECULAR")
     want = irradiance.evaluate(coefficients(world), n) / math.pi + expected_specular(world, 0.85, r)
     assert np.sqrt(np.mean((got - want) ** 2)) <= EEVEE_SPECULAR * np.sqrt(np.mean(want**2))
+
+
+def test_a_haar_model_has_maps_at_every_level_and_a_plain_model_none(extension):
+    world = environment_world(load_bundled("sunset"), name="Glossy Haar world")
+    assert bpy.ops.basis_lighting.project_world(method="HAAR", terms=64, specular=True) == {"FINISHED"}
+    group = world["basis_lighting"].to_dict()
+    # No SH to serve any roughness, so maps at all four levels, 0 to 1.
+    assert "specular_sh_from" not in group and group["specular_levels"] == pytest.approx([0, 1 / 3, 2 / 3, 1])
+    tree = model_group(world, "HAAR")
+    levels = [n.image.get("basis_lighting_level") for n in tree.nodes if n.type == "TEX_ENVIRONMENT"]
+    assert sorted(k for k in levels if k is not None) == [0, 1, 2, 3]
+    assert tree.nodes["Group Output"].inputs["Specular"].is_linked
+    # Projected again without Specular: the maps go, and so do the group's specular nodes.
+    assert bpy.ops.basis_lighting.project_world(method="HAAR", terms=64) == {"FINISHED"}
+    assert not [im for im in bpy.data.images if im.get("basis_lighting_model") == world
+                and im.get("basis_lighting_level") is not None]
+    assert not tree.nodes["Group Output"].inputs["Specular"].is_linked

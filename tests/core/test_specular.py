@@ -1,5 +1,6 @@
 """Prefiltered specular mip chains against a brute-force GGX convolution of the HDRI itself."""
 import math
+import os
 
 import numpy as np
 import pytest
@@ -137,3 +138,16 @@ def test_auto_sizes_sh_for_the_minimum_roughness(forest):
     assert rel(bands) <= 0.012
     smaller = max(b for b in choose.SPECULAR_BANDS if b < bands)
     assert rel(smaller) > 0.01
+
+
+def test_the_batch_records_where_sh_serves_specular(tmp_path):
+    from basis_lighting.addon.core.record import conversion
+    path = bundled_hdris()["sunset"]
+    opts = {"method": "SH", "bands": 9, "window": "NONE", "auto": False, "tolerance": 0.01, "terms": 128,
+            "face_size": 64, "rule": "IRRADIANCE", "specular": True, "min_roughness": 0.5, "out": str(tmp_path),
+            "exports": [], "map_height": 32, "layout": None, "part": None, "root": os.path.dirname(path)}
+    record = conversion.convert_image(path, opts)
+    # Sunset at 9 bands serves roughness 0.5 within 1 % (docs/specular.md: it needs 9 there).
+    assert record["specular_sh_from"] == 0.5 and "specular_levels" not in record
+    assert record["specular_checked"] == pytest.approx([0.5, 2 / 3, 1.0]) and max(record["specular_errors"]) <= 0.01
+    assert record["parameters"]["specular"] and record["parameters"]["min_roughness"] == 0.5
