@@ -109,12 +109,13 @@ def test_the_preview_maps_and_checks_match_brute_force(forest):
     # serves from 2/3 and maps 0, 1/3 and 2/3 below it.
     assert found.sh_from == pytest.approx(2 / 3)
     assert [r for r, _ in found.maps] == pytest.approx([0.0, 1 / 3, 2 / 3])
-    dirs = sphere.fibonacci(glossy.CHECKS)
-    for r, e in found.errors:
-        s = specular.sh_radiance(c[:49], dirs, specular.band_factors(r, 7))
-        truth = ggx_reference(rgb, dirs, r)
-        # The checks' own truth is the coarse-plus-hot sum: within 0.2 % of the relative error.
-        assert e["rel_rms"] == pytest.approx(np.sqrt(np.mean((s - truth) ** 2) / np.mean(truth**2)), abs=2e-3)
+    # The checks' truth (the coarse-plus-hot sum at 512 directions) against brute force at 64 of them.
+    checks = glossy.Checks(*fit.specular_source(rgb, "EQUIRECTANGULAR"), 0.0)
+    assert [(r, e["rel_rms"]) for r, e in checks.errors(c[:49])] == [(r, e["rel_rms"]) for r, e in found.errors]
+    pick = np.random.default_rng(4).choice(glossy.CHECKS, DIRECTIONS, replace=False)
+    for r, truth in checks.truth:
+        want = ggx_reference(rgb, checks.dirs[pick], r)
+        assert np.sqrt(np.mean((truth[pick] - want) ** 2)) <= PREFILTER * np.sqrt(np.mean(want**2)), r
     rng = np.random.default_rng(3)
     for r, m in found.maps[1:]:
         dirs, _ = sphere.equirect_grid(*m.shape[:2])
