@@ -12,7 +12,7 @@ from . import settings
 from .reference import estimate_errors
 from .results import HaarResult, SHResult
 
-__all__ = ["project_sh", "project_haar", "world_cube", "specular_source", "prefilter"]
+__all__ = ["project_sh", "project_haar", "world_cube", "TOP_PER_TEXEL", "specular_source", "prefilter"]
 
 
 def project_sh(pixels, layout="EQUIRECTANGULAR", bands=3, window_kind="NONE", strength=1.0,
@@ -44,14 +44,20 @@ def project_sh(pixels, layout="EQUIRECTANGULAR", bands=3, window_kind="NONE", st
     return SHResult(coeffs * strength, bands, window_kind, band_weights, errors, timings, notes)
 
 
-def world_cube(rgb, layout, face_size, image_from_world=None, progress=None):
-    """Cube map (6, N, N, 3) in world axes of an image in any layout (energy-exact resampling)."""
+def world_cube(rgb, layout, face_size, image_from_world=None, progress=None, per_texel=4):
+    """Cube map (6, N, N, 3) in world axes of an image in any layout (energy-exact resampling;
+    per_texel: how finely a pixel's footprint is cut, cubemap.from_equirect)."""
     if layout == "EQUIRECTANGULAR":
-        return cubemap.from_equirect(rgb, face_size, image_from_world, progress=progress)
+        return cubemap.from_equirect(rgb, face_size, image_from_world, per_texel, progress=progress)
     dirs, weights = layouts.grid(layout, *rgb.shape[:2])
     if image_from_world is not None:
         dirs = dirs @ np.asarray(image_from_world)
-    return cubemap.from_grid(rgb, dirs, weights, face_size)
+    return cubemap.from_grid(rgb, dirs, weights, face_size, per_texel)
+
+
+# A specular level 0 (a mirror's view) cuts footprints at 2 pieces per texel, not 4: as exact in
+# energy, and a 1k lat-long's first 128^2 cube takes 0.46 s instead of 2.4 s (its resampling plan).
+TOP_PER_TEXEL = 2
 
 
 def project_haar(pixels, layout="EQUIRECTANGULAR", terms=settings.HAAR_DEFAULT_TERMS, face_size=64,
@@ -93,6 +99,6 @@ def prefilter(pixels, layout="EQUIRECTANGULAR", size=128, strength=1.0, image_fr
     where they are."""
     rgb, _ = px.sanitize(pixels, name)
     source, hot = specular_source(rgb, layout, image_from_world)
-    top = world_cube(rgb, layout, size, image_from_world, pg.span(progress, 0.0, 0.2))
+    top = world_cube(rgb, layout, size, image_from_world, pg.span(progress, 0.0, 0.2), TOP_PER_TEXEL)
     levels = specular.chain(top, source, hot, lowest, pg.span(progress, 0.2, 1.0))
     return [(roughness, cube * strength) for roughness, cube in levels]

@@ -65,7 +65,7 @@ def _lat_long(rgb, layout, size, roughness, source, hot, image_from_world, progr
     dirs, _ = sphere.equirect_grid(2 * size, 4 * size)
     if roughness > 0:
         return specular.convolve(source, dirs, roughness, hot, progress=progress).reshape(dirs.shape)
-    top = fit.world_cube(rgb, layout, size, image_from_world, progress)  # the radiance itself
+    top = fit.world_cube(rgb, layout, size, image_from_world, progress, fit.TOP_PER_TEXEL)  # the radiance itself
     return top[cubemap.texel_of(dirs, size)]
 
 
