@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from basis_lighting.addon.core.basis import irradiance, specular
-from tests.blender.scene import (coefficients, environment_world, load_bundled, model_group, preview_material,
-                                 preview_scene, render, unit)
+from tests.blender.scene import (coefficients, environment_world, extension_module, load_bundled, model_group,
+                                 preview_material, preview_scene, render, unit)
 
 VIEW = np.array([0.0, 1.0, 0.0])  # the preview camera looks along +Y (orthographic)
 # The issue's bound: EEVEE's Specular within 1 % relative RMS of numpy. Its own error sources: the
@@ -120,3 +120,38 @@ def test_a_haar_model_has_maps_at_every_level_and_a_plain_model_none(extension):
     assert not [im for im in bpy.data.images if im.get("basis_lighting_model") == world
                 and im.get("basis_lighting_level") is not None]
     assert not tree.nodes["Group Output"].inputs["Specular"].is_linked
+
+
+class Layout:
+    """A stand-in for a panel's UILayout that records what it is asked to draw."""
+
+    def __init__(self, log):
+        self.log, self.use_property_split, self.use_property_decorate, self.enabled = log, False, False, True
+
+    def __getattr__(self, name):  # row, column, box, grid_flow: nested layouts
+        return lambda *a, **k: Layout(self.log)
+
+    def operator(self, idname, **kw):
+        self.log.append((idname, kw.get("text"), kw.get("depress")))
+        return type("Properties", (), {})()
+
+    def prop(self, data, name, **kw):
+        self.log.append(("prop", name, kw.get("text")))
+
+
+def test_the_preview_panel_offers_the_shadings_and_the_roughness(glossy):
+    panel = extension_module("ui.panel")
+    log = []
+    panel.BASISLIGHT_PT_preview.draw(type("Panel", (), {"layout": Layout(log)})(), bpy.context)
+    shadings = [(text, depress) for idname, text, depress in log if idname == "basis_lighting.preview_shading"]
+    assert shadings == [("Diffuse", False), ("Specular", True), ("Both", False)]  # the fixture shows Specular
+    assert ("prop", "default_value", "Roughness") in log
+    log.clear()
+    settings = bpy.context.scene.basis_lighting_settings
+    settings.specular = True
+    try:
+        panel.BASISLIGHT_PT_model.draw(type("Panel", (), {"layout": Layout(log)})(), bpy.context)
+    finally:
+        settings.property_unset("specular")
+    shown = [name for kind, name, _ in log if kind == "prop"]
+    assert {"specular", "min_roughness", "tolerance"} <= set(shown)
