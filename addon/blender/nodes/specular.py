@@ -42,6 +42,7 @@ def write_maps(world, levels):
 
 
 def _node(tree, kind, op=None, at=(0, 0), **inputs):
+    """A new node with inputs given as i<index>=value: a number sets the socket, a socket links into it."""
     node = tree.nodes.new(kind)
     if op:
         node.operation = op
