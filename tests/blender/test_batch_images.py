@@ -304,8 +304,8 @@ def test_exports_and_exr_maps(hdris, tmp_path):
     result = run_convert("--export", "all", "--map-height", "32", "--out", str(tmp_path), hdris["sunset"], cwd=tmp_path)
     assert result.returncode == 0, result.stderr
     record = json.loads((tmp_path / "sunset.json").read_text())
-    assert record["exports"] == ["exr", "filament", "gltf", "threejs"]
-    for suffix in (".gltf", ".lightprobe.json", ".sh.txt"):
+    assert record["exports"] == ["exr", "filament", "gltf", "ktx", "threejs"]
+    for suffix in (".gltf", ".lightprobe.json", ".sh.txt", "_ibl.ktx"):
         assert (tmp_path / f"sunset{suffix}").stat().st_size > 100
     dirs, _ = sphere.equirect_grid(32, 64)
     truth = maps.truth(read_exr(hdris["sunset"]), "EQUIRECTANGULAR", 32)
