@@ -50,7 +50,7 @@ def chart(table, out_dir):
     ax.set_yscale("log", base=2)
     ax.set_xlabel("roughness (perceptual; GGX alpha = roughness²)")
     ax.set_ylabel("SH bands for ≤ 1 % specular error")
-    ax.set_title("Specular from SH: bands needed against roughness (above the line: more than 64)")
+    ax.set_title("SH bands needed for specular (above the dotted line: more than 64)", fontsize=10)
     ax.legend(fontsize=8, ncol=2)
     fig.tight_layout()
     for ext in ("png", "svg"):
