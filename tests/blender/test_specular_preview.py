@@ -140,6 +140,7 @@ class Layout:
 
 
 def test_the_preview_panel_offers_the_shadings_and_the_roughness(glossy):
+    bpy.context.scene.world = glossy[0]  # the panel shows the scene's world, which other tests change
     panel = extension_module("ui.panel")
     log = []
     panel.BASISLIGHT_PT_preview.draw(type("Panel", (), {"layout": Layout(log)})(), bpy.context)
