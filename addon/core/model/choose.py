@@ -69,7 +69,7 @@ def choose(pixels, layout="EQUIRECTANGULAR", method="AUTO", tolerance=0.01, stre
     sh_end = 0.65 if method == "AUTO" else 1.0
     if method in ("SH", "AUTO"):
         checks = specular[2] if specular else None
-        sizes = [b for b in (SPECULAR_BANDS if checks else SH_BANDS) if b <= max(max_bands, 33 if checks else 0)]
+        sizes = list(SPECULAR_BANDS) if checks else [b for b in SH_BANDS if b <= max_bands]
         found += _sh_candidates(rgb, layout, image_from_world, normals, truth, tolerance, sizes, checks,
                                 strength, pg.span(progress, 0.3, sh_end))
     if method in ("HAAR", "AUTO"):
