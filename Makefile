@@ -1,4 +1,4 @@
-# Basis Lighting: make demo | make test | make test-core | make test-all | make bench | make zip
+# Basis Lighting: make demo | make test | make test-core | make test-all | make soak | make bench | make zip
 # BLENDER picks the Blender line: each has its bpy wheel, its Python and its own venv.
 BLENDER ?= 5.3
 LINES := $(sort $(basename $(notdir $(wildcard requirements/[0-9]*.txt))))
@@ -9,7 +9,7 @@ PY := $(VENV)/bin/python
 BLENDER_EXT = $(PY) $$($(PY) -c "import bpy; print(bpy.utils.system_resource('SCRIPTS', path='addons_core/bl_pkg/cli'))")/blender_ext.py
 FOREST = $$($(PY) -c "import bpy, os; print(os.path.join(bpy.utils.system_resource('DATAFILES', path='studiolights/world'), 'forest.exr'))")
 
-.PHONY: demo test test-core test-all bench zip clean
+.PHONY: demo test test-core test-all soak bench zip clean
 
 $(VENV)/.installed: $(wildcard requirements/$(BLENDER).txt)
 	@tools/make-venv $(BLENDER) $(VENV) $(PYTHON)
@@ -40,6 +40,11 @@ test-all:  ## the whole suite on every tested line, each in its own venv; all ru
 	@failed=""; for line in $(LINES); do echo "=== Blender $$line"; \
 	  $(MAKE) --no-print-directory test BLENDER=$$line PYTHON= || failed="$$failed $$line"; done; \
 	if [ -n "$$failed" ]; then echo "FAILED on Blender$$failed"; exit 1; fi; echo "passed on Blender $(LINES)"
+
+SEQUENCES ?= 40
+STEPS ?= 20
+soak: $(VENV)/.installed wheels/.fetched  ## the stateful test of artist actions at length: SEQUENCES sequences of STEPS steps
+	BASIS_LIGHTING_SEQUENCES=$(SEQUENCES) BASIS_LIGHTING_STEPS=$(STEPS) $(PY) -m pytest -q -s tests/blender/test_stateful.py
 
 bench: $(VENV)/.bench  ## speed, accuracy, live update, trade-off, batch, library, world, Haar, specular and specular-bands benchmarks (bench/out/)
 	$(PY) bench/projection.py --out bench/out

@@ -61,7 +61,7 @@ class BASISLIGHT_OT_export(BackgroundJob, bpy.types.Operator, ExportHelper):
 
     def execute(self, context):
         world = context.scene.world
-        group = properties.read(world)
+        group = properties.current(world)
         path = self._path = with_suffix(self.filepath, self.kind)
         self._what = f"{self.kind} of world '{world.name}'"
         try:

@@ -2,6 +2,7 @@
 import bpy
 
 from ..addon.blender import projecting
+from ..addon.blender import world as world_io
 from ..addon.blender.settings import rna_property, to_core
 from ..addon.core.image.pixels import Minor
 from ..addon.core.model.settings import SETTINGS
@@ -57,8 +58,17 @@ class BASISLIGHT_OT_project_world(BackgroundJob, bpy.types.Operator):
         self.report({"INFO"}, storage.summary(group) + f"; node group '{tree.name}' {action} ({len(tree.nodes)} nodes)")
         return {"FINISHED"}
 
+    def _refused(self, world):
+        """Reports why the world's model could not be kept, if so (a linked World)."""
+        why = world_io.not_saved(world)
+        if why:
+            self.report({"ERROR"}, why)
+        return why is not None
+
     def execute(self, context):
         world = context.scene.world
+        if self._refused(world):
+            return {"CANCELLED"}
         try:
             reading = projecting.read(world)
             outcome = projecting.run(reading, self._params())
@@ -72,6 +82,8 @@ class BASISLIGHT_OT_project_world(BackgroundJob, bpy.types.Operator):
         if context.window is None:
             return self.execute(context)
         self._world = context.scene.world
+        if self._refused(self._world):
+            return {"CANCELLED"}
         try:
             self._reading = projecting.read(self._world, background=True)
         except ERRORS as err:

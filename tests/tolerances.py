@@ -20,3 +20,12 @@ SAME_HAAR = dict(rtol=1e-5, atol=1e-7)
 # A map through a float32 image (Blender's image buffer, an EXR): 2^-24 relative per value, plus
 # float32 evaluation of the model at the pixel directions.
 FLOAT32_IMAGE = dict(rtol=1e-5, atol=1e-5)
+
+# EEVEE's emission equals the shader's value to 0.03 % (DESIGN.md): the median pixel stays under 0.05 %.
+EEVEE_MEDIAN = 5e-4
+
+# A preview render against its own model's numpy prediction, as relative RMS over the covered
+# pixels: EEVEE's 0.03 %, the half-float Normal pass (0.1 % at worst on the sphere), and the
+# bilinear lookup of a Haar or specular map between its texels (0.45 % at worst for forest, see
+# haar_group.MAP_SIZE) stay under 0.5 %; a preview that lost its lighting is off by 40 % or more.
+PREVIEW_RMS = 5e-3

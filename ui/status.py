@@ -15,13 +15,14 @@ def status_lines(world):
     except world_io.WorldError as err:
         return [str(err)]
     group = properties.read(world)
+    unsaved = [world_io.not_saved(world)] if world_io.not_saved(world) else []
     try:
         storage.validate(group)
     except storage.StorageError as err:
-        return lines + ["Not projected yet" if group is None else f"Stored coefficients unusable: {err}"]
+        return lines + ["Not projected yet" if group is None else f"Stored coefficients unusable: {err}"] + unsaved
     glossy = storage.specular_text(group)
     return lines + [f"Model: {storage.describe(group)}", f"Irradiance error: {storage.accuracy(group)}"] + (
-        [glossy[0].upper() + glossy[1:]] if glossy else []) + [_timing(group)] + stale_lines(world)
+        [glossy[0].upper() + glossy[1:]] if glossy else []) + [_timing(group)] + stale_lines(world) + unsaved
 
 
 def _timing(group):
@@ -42,6 +43,8 @@ def stale_lines(world):
         how = "Auto Update projects it again when the edits pause"
     elif state is not None:
         how = f"Auto Update failed: {state}"
+    elif world_io.not_saved(world):
+        how = "Auto Update leaves it: see below"
     elif not auto_update.enabled(world):
         how = "Auto Update is off: Update projects it again"
     else:

@@ -37,9 +37,23 @@ HOT_SHARE = 1e-4  # a pixel with this share of all the energy is refined (~13x t
 REFINE_PIXELS = 1 << 18  # the most sub-pixels one refinement renders (4M samples, about 1.5 s)
 
 
-def _masked_copy(world):
-    """A copy of the world in which camera rays see what every other ray sees."""
+def _still_copy(world):
+    """A copy of the world holding the values it has now, without its keyframes and drivers (the
+    scene that renders it is at another frame, or in another process, where they would give
+    others) and without custom properties (a copy with the stored model would look stale to the
+    render's own Auto Update flush, and be projected in turn)."""
     copy = world.copy()
+    for key in list(copy.keys()):
+        del copy[key]
+    for data in (copy, copy.node_tree):
+        if data is not None:
+            data.animation_data_clear()
+    return copy
+
+
+def _masked_copy(world):
+    """A still copy of the world in which camera rays see what every other ray sees."""
+    copy = _still_copy(world)
     tree = copy.node_tree
     for node in [n for n in tree.nodes if n.type == "LIGHT_PATH"]:
         for link in list(node.outputs["Is Camera Ray"].links):
@@ -145,14 +159,19 @@ def radiance(world, width=WIDTH):
 class Render:
     """radiance() of a world in a Blender process of its own, for a background job: made on
     Blender's thread (it saves the world and what it uses to a temporary .blend), then wait()
-    may run on any thread, after `before()` if given. Unsaved pixel edits of its images do not travel."""
+    may run on any thread, after `before()` if given. Unsaved pixel edits of its images do not
+    travel; animated values travel as they are at the current frame."""
 
     def __init__(self, world, before=None):
         self.world, self.before = world.name, before
         self.folder = tempfile.mkdtemp(prefix="basis_lighting_")
         self.blend = os.path.join(self.folder, "world.blend")
-        bpy.data.libraries.write(self.blend, {world}, path_remap="ABSOLUTE", fake_user=True)
-        worker = [WORKER, self.blend, self.world, os.path.join(self.folder, "world.npy")]
+        still = _still_copy(world)
+        try:
+            bpy.data.libraries.write(self.blend, {still}, path_remap="ABSOLUTE", fake_user=True)
+            worker = [WORKER, self.blend, still.name, os.path.join(self.folder, "world.npy")]
+        finally:
+            bpy.data.worlds.remove(still)
         blender = bpy.app.binary_path  # empty for the bpy module, whose Python imports bpy itself
         self.command = ([blender, "--background", "--factory-startup", "--python"] + worker[:1] + ["--"] + worker[1:]
                         if blender else [sys.executable] + worker)

@@ -16,13 +16,15 @@ __all__ = ["Reading", "read", "loaded", "start", "run", "store"]
 class Reading:
     light: world_io.WorldLight
     digests: dict  # inputs.digests() when it was read: what the stored model will say it came from
+    live_strength: bool  # whether the node group applies the strength live (world.live_strength)
 
 
 def read(world, background=False):
     """The world's lighting and its input digests; a WorldError when it cannot be read. With
     `background`, the slow parts wait for the job: a Cycles render (in another process) or an
     image file's decode."""
-    return Reading(world_io.read_world(world, render_here=not background), inputs.digests(world))
+    light = world_io.read_world(world, render_here=not background)
+    return Reading(light, inputs.digests(world), world_io.live_strength(world) is not None)
 
 
 def loaded(light, report=None):
@@ -64,6 +66,8 @@ def store(world, reading, outcome):
     group = storage.group(result, source=reading.light.image_name)
     group[storage.MAPPING_ROTATION] = [float(a) for a in reading.light.mapping_euler]  # drives live rotation
     group[storage.INPUTS] = reading.digests
+    if reading.live_strength:
+        group[storage.STRENGTH] = float(reading.light.strength)
     if reading.light.render_s:
         group[storage.RENDER_TIME] = reading.light.render_s
     tree, rebuilt = nodes.store(world, group, result.specular.maps if result.specular else ())

@@ -213,6 +213,33 @@ def direct(world):
     return env, shader, mapping
 
 
+def not_saved(world):
+    """Why data written on the world would not be saved with this file, or None: a World linked
+    from a library keeps its own data there, and a library override keeps no custom property."""
+    if world.library is not None:
+        how = f"linked from '{world.library.filepath}'"
+    elif world.override_library is not None:
+        how = "a library override of a linked World"
+    else:
+        return None
+    return (f"World '{world.name}' is {how}: coefficients stored on it would not be saved in this file. "
+            "Make it local first (Outliner: right-click the World, Make Local), then project it")
+
+
+def live_strength(world):
+    """The Background or Emission whose Strength the node groups apply live, or None: an
+    unlinked, non-zero Strength of a world read directly or lit by one colour. A zero strength
+    is left to a projection, since no factor brings back lighting projected as zero."""
+    if world is None or not versions.uses_nodes(world):
+        return None
+    try:
+        found = direct(world)
+        shader = found[1] if found else (surface_shader(world) if constant_colour(world) is not None else None)
+    except WorldError:
+        return None
+    return shader if shader is not None and _strength(shader) != 0 else None
+
+
 def _rotation_only(node):
     """Whether a Mapping node only turns directions; any other mapping is left to the Cycles render."""
     inputs = node.inputs

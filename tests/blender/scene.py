@@ -122,6 +122,40 @@ def preview_scene(size=96):
     return sphere
 
 
+def look_along(camera, view, target=(0.0, 0.0, 0.0), distance=20.0, scale=None):
+    """Points an orthographic camera along the unit direction `view` at `target`."""
+    import mathutils
+    view = mathutils.Vector(view).normalized()
+    camera.location = mathutils.Vector(target) - distance * view
+    camera.rotation_euler = view.to_track_quat("-Z", "Y").to_euler()
+    if scale is not None:
+        camera.data.ortho_scale = scale
+
+
+def plane_facing(normal, location, size=1.0, name="Plane"):
+    """A plane object whose face normal is `normal`, linked to the scene."""
+    import mathutils
+    bpy.ops.mesh.primitive_plane_add(size=size, location=location)
+    plane = bpy.context.active_object
+    plane.name = name
+    plane.rotation_mode = "QUATERNION"
+    plane.rotation_quaternion = mathutils.Vector((0.0, 0.0, 1.0)).rotation_difference(mathutils.Vector(normal))
+    return plane
+
+
+def select_only(*objects):
+    for obj in bpy.context.scene.objects:
+        obj.select_set(obj in objects)
+    if objects:
+        bpy.context.view_layer.objects.active = objects[0]
+
+
+def camera_view(scene):
+    """The unit direction an orthographic camera looks along (camera to scene)."""
+    m = np.array(scene.camera.matrix_world)[:3, :3]
+    return unit(-m[:, 2])
+
+
 def white_diffuse_sphere():
     """The preview stage with a white Lambert sphere, set for a Cycles Diffuse Direct pass: the
     irradiance / pi at each pixel, ground truth for the world's lighting."""
@@ -185,8 +219,8 @@ def extension_module(name):
     return importlib.import_module(f"{MODULE}.{name}")
 
 
-def model_group(world, method="SH"):
-    return extension_module("addon.blender.nodes").common.model_group(world, method)
+def model_group(world):
+    return extension_module("addon.blender.nodes").common.model_group(world)
 
 
 def preview_material(world):

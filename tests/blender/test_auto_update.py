@@ -14,7 +14,7 @@ from basis_lighting.addon.core.basis import irradiance
 from tests.blender.scene import (coefficients, environment_world, extension_module, load_bundled, preview_scene,
                                  render, unit)
 from tests.data import write_image
-from tests.tolerances import FLOAT32_VALUE, SAME_SH
+from tests.tolerances import EEVEE_MEDIAN, FLOAT32_VALUE, SAME_SH
 
 
 def auto_update():
@@ -54,10 +54,19 @@ def graded(world):
     tree.links.new(gamma.outputs[0], tree.nodes["Background"].inputs["Color"])
 
 
+def strength(world):
+    return world.node_tree.nodes["Background"].inputs["Strength"]
+
+
+def swap(world):
+    """Another image behind the Environment Texture: sunset, or forest when it shows sunset."""
+    env = env_of(world)
+    env.image = load_bundled("forest" if env.image.name.startswith("sunset") else "sunset")
+
+
 EDITS = {  # what the artist does -> the aspects the stored model says changed
-    "strength": (lambda w: setattr(w.node_tree.nodes["Background"].inputs["Strength"], "default_value", 2.0),
-                 ["strength"]),
-    "image swapped": (lambda w: setattr(env_of(w), "image", load_bundled("sunset")), ["image"]),
+    "strength to zero": (lambda w: setattr(strength(w), "default_value", 0.0), ["strength"]),
+    "image swapped": (swap, ["image"]),
     "mapping added": (mapped, ["mapping", "nodes"]),
     "projection": (lambda w: setattr(env_of(w), "projection", "MIRROR_BALL"), ["projection"]),
     "colour space": (lambda w: setattr(env_of(w).image.colorspace_settings, "name", "Non-Color"), ["colour space"]),
@@ -97,8 +106,8 @@ def test_each_edit_is_named_and_followed(projected, edit):
     again = extension_module("addon.blender.settings").again(world["basis_lighting"].to_dict())
     assert bpy.ops.basis_lighting.project_world(**again) == {"FINISHED"}
     assert auto_update().stale(world) == []
-    world.node_tree.nodes["Background"].inputs["Strength"].default_value *= 1.5  # stale again
-    assert auto_update().stale(world) == ["strength"]
+    env_of(world).projection = "MIRROR_BALL" if env_of(world).projection == "EQUIRECTANGULAR" else "EQUIRECTANGULAR"
+    assert auto_update().stale(world) == ["projection"]  # stale again
     # On: one update later the model is what a new projection gives, and nothing is stale.
     setattr(world, auto_update().PROPERTY, True)
     auto_update().flush()
@@ -110,7 +119,7 @@ def test_each_edit_is_named_and_followed(projected, edit):
 def test_auto_update_keeps_a_haar_model_haar(projected):
     world = projected
     assert bpy.ops.basis_lighting.project_world(method="HAAR", terms=64, face_size="32", rule="AREA") == {"FINISHED"}
-    world.node_tree.nodes["Background"].inputs["Strength"].default_value = 2.0
+    swap(world)
     auto_update().flush()
     group = world["basis_lighting"].to_dict()
     assert (group["method"], len(group["haar_index"]), group["face_size"], group["rule"]) == ("HAAR", 64, 32, "AREA")
@@ -131,35 +140,54 @@ def test_a_reloaded_file_is_an_image_change(extension, tmp_path):
     np.testing.assert_allclose(coefficients(world)[0], 2.0 * math.sqrt(4 * math.pi), rtol=FLOAT32_VALUE)
 
 
-def test_a_burst_of_strength_changes_starts_one_projection(projected):
-    """A slider drag: 30 changes 20 ms apart, each with its depsgraph update and a timer tick."""
+def test_a_burst_of_edits_starts_one_projection(projected):
+    """Edits in quick succession: 30 image swaps 20 ms apart, each with its depsgraph update and a
+    timer tick."""
     world, updater = projected, auto_update()
-    strength = world.node_tree.nodes["Background"].inputs["Strength"]
     started = updater.started[0]
     for i in range(30):
-        strength.default_value = 1.0 + 0.1 * (i + 1)
+        swap(world)
         bpy.context.view_layer.update()
         time.sleep(0.02)
         assert updater.tick() is not None  # waits for the edits to pause
     assert updater.started[0] == started
     updater.flush()
-    assert updater.started[0] - started == 1  # the last value's projection, and only that one
+    assert updater.started[0] - started == 1  # the last image's projection, and only that one
     np.testing.assert_allclose(coefficients(world), fresh(world), **SAME_SH)
-    assert strength.default_value == pytest.approx(4.0)
+    assert env_of(world).image.name.startswith("forest")
+
+
+def test_a_strength_drag_is_live_and_projects_nothing(projected, tmp_path):
+    """The strength is an exact factor in the group (now over projected): no projection, no
+    stale line, and the render shows the new strength."""
+    world, updater = projected, auto_update()
+    preview_scene(32)
+    bpy.context.scene.eevee.taa_render_samples = 1
+    assert bpy.ops.basis_lighting.add_preview() == {"FINISHED"}
+    started, before = updater.started[0], coefficients(world)
+    for i in range(30):
+        strength(world).default_value = 1.0 + 0.1 * (i + 1)
+        bpy.context.view_layer.update()
+    updater.flush()
+    assert updater.started[0] == started and updater.stale(world) == []
+    np.testing.assert_array_equal(coefficients(world), before)
+    passes, mask = render(str(tmp_path / "brighter.exr"))
+    expected = 4.0 * irradiance.evaluate(before, unit(passes["Normal"][mask].astype(np.float64))) / math.pi
+    assert abs(np.median(passes["Combined"][mask] / expected) - 1) < EEVEE_MEDIAN
 
 
 def test_undo_restores_the_world_with_its_coefficients(projected):
     world = projected
     bpy.ops.ed.undo_push(message="Project World Lighting")  # background mode pushes none itself
     first = coefficients(world)
-    world.node_tree.nodes["Background"].inputs["Strength"].default_value = 3.0
-    bpy.ops.ed.undo_push(message="Strength")
+    swap(world)
+    bpy.ops.ed.undo_push(message="Image")
     auto_update().flush()
-    np.testing.assert_allclose(coefficients(world), 3.0 * first, rtol=1e-5)
+    assert np.abs(coefficients(world) - first).max() > 0.1 * np.abs(first).max()
     name = world.name
     bpy.ops.ed.undo()
     world = bpy.data.worlds[name]
-    assert world.node_tree.nodes["Background"].inputs["Strength"].default_value == 1.0
+    assert env_of(world).image.name.startswith("forest")
     np.testing.assert_array_equal(coefficients(world), first)
     assert auto_update().stale(world) == []
 
@@ -167,15 +195,16 @@ def test_undo_restores_the_world_with_its_coefficients(projected):
 def test_a_file_saved_stale_opens_stale(projected, tmp_path):
     world = projected
     setattr(world, auto_update().PROPERTY, False)
-    world.node_tree.nodes["Background"].inputs["Strength"].default_value = 2.0
+    env_of(world).projection = "MIRROR_BALL"
     path, name = str(tmp_path / "stale.blend"), world.name
     bpy.ops.wm.save_as_mainfile(filepath=path)
     bpy.ops.wm.open_mainfile(filepath=path)
     world = bpy.data.worlds[name]
-    assert auto_update().stale(world) == ["strength"]
-    assert "Stale: the strength changed since the projection" in status(world)
-    world.node_tree.nodes["Background"].inputs["Strength"].default_value = 1.0
-    assert auto_update().stale(world) == []  # back as it was: the saved digests still match
+    assert auto_update().stale(world) == ["projection"]
+    assert world.basis_lighting_stale == "projection"  # the public way to ask
+    assert "Stale: the projection changed since the projection" in status(world)
+    env_of(world).projection = "EQUIRECTANGULAR"
+    assert auto_update().stale(world) == [] and world.basis_lighting_stale == ""  # the saved digests match again
 
 
 def test_the_preview_renders_the_swapped_image(projected, tmp_path):

@@ -13,7 +13,8 @@ from tests.tolerances import SAME_SH
 EXPECTED = {bpy.types.Operator: ["BASIS_LIGHTING_OT_project_world", "BASIS_LIGHTING_OT_add_preview",
                                   "BASIS_LIGHTING_OT_remove_preview", "BASIS_LIGHTING_OT_toggle_preview",
                                   "BASIS_LIGHTING_OT_error_table", "BASIS_LIGHTING_OT_make_pictures",
-                                  "BASIS_LIGHTING_OT_export", "BASIS_LIGHTING_OT_scene_setting"],
+                                  "BASIS_LIGHTING_OT_export", "BASIS_LIGHTING_OT_scene_setting",
+                                  "BASIS_LIGHTING_OT_preview_shading", "BASIS_LIGHTING_OT_update_world"],
             bpy.types.Panel: ["BASISLIGHT_PT_world", "BASISLIGHT_PT_model", "BASISLIGHT_PT_preview",
                               "BASISLIGHT_PT_pictures", "BASISLIGHT_PT_error_table", "BASISLIGHT_PT_export"],
             bpy.types.PropertyGroup: ["BASISLIGHT_PG_settings"],
@@ -41,13 +42,15 @@ def test_installed_and_enabled(extension):
 
 def test_unregister_leaves_nothing_and_register_again(extension):
     handlers = our_handlers()
-    # Haar map sync (both), Auto Update (depsgraph)
-    assert sorted(h for h, _ in handlers) == ["depsgraph_update_post", "depsgraph_update_post", "render_pre"]
+    # Haar map sync (depsgraph, render), Auto Update (depsgraph, frame change, render)
+    assert sorted(h for h, _ in handlers) == ["depsgraph_update_post", "depsgraph_update_post", "frame_change_post",
+                                              "render_pre", "render_pre"]
     assert hasattr(bpy.types.World, "basis_lighting_auto_update")
     bpy.ops.preferences.addon_disable(module=MODULE)
     assert registered_names() == set()
     assert not hasattr(bpy.types.Scene, "basis_lighting_settings")
     assert not hasattr(bpy.types.World, "basis_lighting_auto_update")
+    assert not hasattr(bpy.types.World, "basis_lighting_stale")
     assert "project_world" not in dir(bpy.ops.basis_lighting)
     assert our_handlers() == []
     bpy.ops.preferences.addon_enable(module=MODULE)

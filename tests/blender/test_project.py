@@ -305,13 +305,13 @@ def test_panel_status_lines(extension):
 def test_node_group_has_only_what_the_model_needs(extension):
     from basis_lighting.addon.core.basis import shader_program
     world = environment_world(load_bundled("forest"), name="Sizes")
-    fixed = 11  # group in/out, normal selection and normalisation (7), albedo and 1/pi (2)
+    fixed = 13  # group in/out, normal selection and normalisation (7), albedo and 1/pi (2), live strength (2)
     for bands in (3, 4, 5, 9):
         assert project(bands=bands) == {"FINISHED"}
         tree = model_group(world)
         prog = shader_program.build(bands)
         assert len(tree.nodes) == fixed + len(prog.ops) + len(prog.terms)
-        assert len(tree.animation_data.drivers) == 3 * len(prog.terms)
+        assert len(tree.animation_data.drivers) == 3 * len(prog.terms) + 1  # and the strength's
     assert len(shader_program.build(4).terms) == len(shader_program.build(3).terms)
 
 
@@ -322,15 +322,14 @@ def test_every_driver_is_a_simple_expression(extension):
     assert common.driver_expression(np.float64(0.5)) == "v*0.5"
     assert common.driver_expression(np.float32(-2.0)) == "-v*2.0"
     world = environment_world(load_bundled("sunset"), name="Simple drivers", rotation=(0.1, 0.2, 0.3))
-    drivers = []
+    from basis_lighting.addon.core.basis import shader_program
+    coefficients = {"bands": 3 * len(shader_program.build(9).terms), "method": 0}
     for kw in ({"bands": 9}, {"method": "HAAR", "terms": 16, "face_size": "16"}):
         assert project(**kw) == {"FINISHED"}
-        tree = model_group(world, kw.get("method", "SH"))
-        drivers += [fc.driver for fc in tree.animation_data.drivers]
-    from basis_lighting.addon.core.basis import shader_program
-    assert len(drivers) == 3 * len(shader_program.build(9).terms) + 2 * 6  # coefficients, both turns
-    for driver in drivers:
-        assert driver.is_simple_expression and "np." not in driver.expression, driver.expression
+        drivers = [fc.driver for fc in model_group(world).animation_data.drivers]  # the group is rebuilt in place
+        assert len(drivers) == coefficients[next(iter(kw))] + 6 + 1  # coefficients, both turns, the strength
+        for driver in drivers:
+            assert driver.is_simple_expression and "np." not in driver.expression, driver.expression
 
 
 def test_auto_size_stores_the_chosen_model(extension, hdris):

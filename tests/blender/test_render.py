@@ -11,12 +11,11 @@ from basis_lighting.addon.core.model import metrics
 from tests.blender.scene import (coefficients, environment_world, fp16_normal_budget, load_bundled, preview_scene,
                                  render, reopened_without_auto_run, unit, white_diffuse_sphere)
 from tests.data import read_exr
+from tests.tolerances import EEVEE_MEDIAN
 
 
 # An edited coefficient's change against the model: EEVEE's half-float normals and shading, 0.2 % of the peak.
 EDIT_STEP = 2e-3
-# EEVEE's emission equals the shader's value to 0.03 % (DESIGN.md): the median pixel stays under 0.05 %.
-EEVEE_MEDIAN = 5e-4
 # A green-only edit leaves red and blue: their change is render noise, under 0.1 % of the peak.
 EEVEE_OTHER_CHANNELS = 1e-3
 # The median of Cycles over numpy: noise averages out, so a bias (axes, rotation, scale) shows above 0.5 %.

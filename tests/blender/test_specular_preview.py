@@ -6,7 +6,8 @@ import bpy
 import numpy as np
 import pytest
 
-from basis_lighting.addon.core.basis import irradiance, specular
+from basis_lighting.addon.core.basis import irradiance
+from tests.blender import model
 from tests.blender.scene import (coefficients, environment_world, extension_module, load_bundled, model_group,
                                  preview_material, preview_scene, render, unit)
 
@@ -28,50 +29,12 @@ def glossy(extension, tmp_path_factory):
     return world, tmp_path_factory.mktemp("glossy")
 
 
-def image_rgb(image):
-    w, h = image.size
-    buf = np.empty(w * h * 4, np.float32)
-    image.pixels.foreach_get(buf)
-    return buf.reshape(h, w, 4)[..., :3].astype(np.float64)  # bottom row first, as Blender keeps it
-
-
-def bilinear(rgb, d):
-    """A lat-long (bottom row first) sampled at unit directions as a GPU's linear filter does:
-    texel centres at (i + 0.5) / size, wrapping in u, clamped in v."""
-    h, w, _ = rgb.shape
-    u = (0.5 - np.arctan2(d[:, 1], d[:, 0]) / (2 * math.pi)) * w - 0.5
-    v = np.clip((0.5 + np.arcsin(np.clip(d[:, 2], -1, 1)) / math.pi) * h - 0.5, 0, h - 1)
-    u0, v0 = np.floor(u).astype(int), np.minimum(np.floor(v).astype(int), h - 2)
-    fu, fv = (u - u0)[:, None], (v - v0)[:, None]
-    at = lambda r, c: rgb[r, c % w]
-    return ((1 - fv) * ((1 - fu) * at(v0, u0) + fu * at(v0, u0 + 1))
-            + fv * ((1 - fu) * at(v0 + 1, u0) + fu * at(v0 + 1, u0 + 1)))
-
-
-def expected_specular(world, roughness, r):
-    """What the Specular output computes, in numpy: SH with the factor polynomials from
-    specular_sh_from, the stored maps mixed linearly between neighbouring levels below it."""
-    group = world["basis_lighting"].to_dict()
-    low, sh_from = group["specular_min_roughness"], group["specular_sh_from"]
-    roughness = max(roughness, low)
-    if roughness >= sh_from:
-        c = coefficients(world)
-        polys = specular.factor_polynomials(group["bands"], sh_from)
-        return specular.sh_radiance(c, r, specular.polynomial_factors(polys, roughness, sh_from))
-    levels = group["specular_levels"]
-    images = {im["basis_lighting_level"]: im for im in bpy.data.images if im.get("basis_lighting_model") == world}
-    k = max(i for i, level in enumerate(levels) if level <= roughness)
-    t = (roughness - levels[k]) / (levels[k + 1] - levels[k])
-    sample = lambda i: bilinear(image_rgb(images[round(levels[i] * 3)]), r)
-    return (1 - t) * sample(k) + t * sample(k + 1)
-
-
 def render_at(world, folder, roughness, name):
     node = next(n for n in preview_material(world).node_tree.nodes if n.type == "GROUP")
     node.inputs["Roughness"].default_value = roughness
     passes, mask = render(str(folder / f"{name}.exr"))
     n = unit(passes["Normal"][mask].astype(np.float64))
-    return passes["Combined"][mask], n, unit(VIEW - 2 * (n @ VIEW)[:, None] * n)
+    return passes["Combined"][mask], n, model.reflections(n, VIEW)
 
 
 def test_the_stored_model_says_where_sh_serves(glossy):
@@ -90,7 +53,7 @@ def test_eevee_specular_matches_numpy(glossy, roughness):
     world, folder = glossy
     got, n, r = render_at(world, folder, roughness, f"specular-{roughness}")
     assert len(got) > 5000
-    want = expected_specular(world, roughness, r)
+    want = model.glossy(world, roughness, r)
     assert np.sqrt(np.mean((got - want) ** 2)) <= EEVEE_SPECULAR * np.sqrt(np.mean(want**2))
 
 
@@ -101,7 +64,7 @@ def test_both_adds_diffuse_and_specular(glossy):
         got, n, r = render_at(world, folder, 0.85, "both")
     finally:
         bpy.ops.basis_lighting.preview_shading(shading="SPECULAR")
-    want = irradiance.evaluate(coefficients(world), n) / math.pi + expected_specular(world, 0.85, r)
+    want = irradiance.evaluate(coefficients(world), n) / math.pi + model.glossy(world, 0.85, r)
     assert np.sqrt(np.mean((got - want) ** 2)) <= EEVEE_SPECULAR * np.sqrt(np.mean(want**2))
 
 
@@ -111,7 +74,7 @@ def test_a_haar_model_has_maps_at_every_level_and_a_plain_model_none(extension):
     group = world["basis_lighting"].to_dict()
     # No SH to serve any roughness, so maps at all four levels, 0 to 1.
     assert "specular_sh_from" not in group and group["specular_levels"] == pytest.approx([0, 1 / 3, 2 / 3, 1])
-    tree = model_group(world, "HAAR")
+    tree = model_group(world)
     levels = [n.image.get("basis_lighting_level") for n in tree.nodes if n.type == "TEX_ENVIRONMENT"]
     assert sorted(k for k in levels if k is not None) == [0, 1, 2, 3]
     assert tree.nodes["Group Output"].inputs["Specular"].is_linked

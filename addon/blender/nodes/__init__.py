@@ -1,7 +1,8 @@
-"""The node groups ("Basis Lighting SH/Haar (<world>)") and preview materials of each World.
+"""The node group ("Basis Lighting (<world>)") and preview material of each World.
 
 Every world has its own group and preview material, found by a tag naming the world (names
-follow renames only loosely), so two scenes with different worlds each preview their own.
+follow renames only loosely), so two scenes with different worlds each preview their own. The
+group's sockets never change; a new model (SH or Haar, any size) rebuilds only its inside.
 
     common      drivers, the live-rotated lookup normal, sockets, tags
     sh_group    SH as Math nodes whose coefficients drivers read from the World
@@ -26,11 +27,13 @@ def store(world, group, maps=()):
     if group["method"] == "HAAR":
         tree, rebuilt = haar_group.ensure(world, group)
         properties.write(world, group)
+        common.revalidate(tree)
         haar_group.sync(world)
     else:
         tree, rebuilt = sh_group.ensure(world, group)
         properties.write(world, group)
         common.revalidate(tree)
+    preview.follow(tree)
     return tree, rebuilt
 
 

@@ -1,17 +1,25 @@
 """What both node groups share: drivers that read the World without Python, the lookup normal
-and reflection turned live by the world's Mapping rotation, the group's sockets, the float
-images they sample, and the tags that tie each group to its world (names follow renames only
-loosely, so groups are found by tag)."""
+and reflection turned live by the world's Mapping rotation, the strength applied live, the
+group's sockets, the lat-long lookups and float images they sample, and the tags that tie each
+group to its world (names follow renames only loosely, so groups are found by tag).
+
+Each world has one group whatever its model: its sockets are built once and kept, and a new
+model rebuilds only the inside, so no projection can drop a link that a material made to it."""
 import math
 
 import bpy
 import numpy as np
 
-from ...core.record.storage import KEY, LEVEL_KEY, MAPPING_ROTATION, MODEL_TAG
+from ...core.record.storage import KEY, LEVEL_KEY, MAPPING_ROTATION, MODEL_TAG, STRENGTH
 from .. import world as world_io
 
-__all__ = ["driver_expression", "drive", "start", "reflection", "finish", "mapping_key", "tag_of", "model_group",
-           "tree_for", "revalidate", "level_image", "float_image", "write_image"]
+__all__ = ["SOCKETS", "driver_expression", "drive", "start", "reflection", "latlong", "finish", "live_key", "tag_of",
+           "model_group", "tree_for", "revalidate", "level_image", "float_image", "write_image"]
+
+# The group's interface, what materials link to: (name, in_out, socket type).
+SOCKETS = (("Normal", "INPUT", "NodeSocketVector"), ("Albedo", "INPUT", "NodeSocketColor"),
+           ("Roughness", "INPUT", "NodeSocketFloat"), ("Irradiance", "OUTPUT", "NodeSocketColor"),
+           ("Diffuse", "OUTPUT", "NodeSocketColor"), ("Specular", "OUTPUT", "NodeSocketColor"))
 
 
 def driver_expression(k):
@@ -21,16 +29,20 @@ def driver_expression(k):
     return f"v*{k!r}" if k >= 0 else f"-v*{-k!r}"
 
 
-def drive(socket, channel, world, data_path, k=1.0):
-    """socket.default_value[channel] = k * (the World property at data_path), without Python."""
-    driver = socket.driver_add("default_value", channel).driver
+def drive(socket, channel, world, data_path, k=1.0, per=None):
+    """socket.default_value[channel] (channel None: a float socket) = k * (the World property at
+    data_path), or with `per` that value over the World property at `per`, without Python."""
+    fcurve = socket.driver_add("default_value") if channel is None else socket.driver_add("default_value", channel)
+    driver = fcurve.driver
     driver.type = "SCRIPTED"
-    driver.expression = driver_expression(k)
-    var = driver.variables.new()
-    var.name, var.type = "v", "SINGLE_PROP"
-    var.targets[0].id_type = "WORLD"
-    var.targets[0].id = world
-    var.targets[0].data_path = data_path
+    driver.expression = "v/s" if per else driver_expression(k)
+    for name, path in (("v", data_path), ("s", per)):
+        if path:
+            var = driver.variables.new()
+            var.name, var.type = name, "SINGLE_PROP"
+            var.targets[0].id_type = "WORLD"
+            var.targets[0].id = world
+            var.targets[0].data_path = path
 
 
 def _live_rotation(tree, world, normal, y=-250):
@@ -39,7 +51,7 @@ def _live_rotation(tree, world, normal, y=-250):
     the current M1 is the stored one at M0^T M1 n (POINT/VECTOR; M = R^T for TEXTURE)."""
     mapping = _mapping(world)
     if mapping is None:
-        return normal, ""
+        return normal
     texture = mapping.vector_type == "TEXTURE"
     current, stored = tree.nodes.new("ShaderNodeVectorRotate"), tree.nodes.new("ShaderNodeVectorRotate")
     for node, invert, x in ((current, texture, 0), (stored, not texture, 1)):
@@ -50,26 +62,28 @@ def _live_rotation(tree, world, normal, y=-250):
     for i in range(3):
         drive(current.inputs["Rotation"], i, world, f'node_tree.nodes["{mapping.name}"].inputs["Rotation"].default_value[{i}]')
         drive(stored.inputs["Rotation"], i, world, f'["{KEY}"]["{MAPPING_ROTATION}"][{i}]')
-    return stored.outputs["Vector"], f"{mapping.name}:{mapping.vector_type}"
+    return stored.outputs["Vector"]
 
 
 def _interface(tree):
+    """Builds the sockets when the group has other ones (a new group); otherwise keeps them, and
+    with them every link materials made."""
+    have = {(i.name, i.in_out, i.socket_type) for i in tree.interface.items_tree if i.item_type == "SOCKET"}
+    if have == set(SOCKETS):  # in any order: Blender lists the outputs first
+        return
     tree.interface.clear()
-    normal = tree.interface.new_socket("Normal", in_out="INPUT", socket_type="NodeSocketVector")
-    normal.default_value = (0.0, 0.0, 0.0)  # zero (unlinked) stands for the shading normal
-    normal.hide_value = True
-    albedo = tree.interface.new_socket("Albedo", in_out="INPUT", socket_type="NodeSocketColor")
-    albedo.default_value = (1.0, 1.0, 1.0, 1.0)
-    roughness = tree.interface.new_socket("Roughness", in_out="INPUT", socket_type="NodeSocketFloat")
+    made = {name: tree.interface.new_socket(name, in_out=io, socket_type=kind) for name, io, kind in SOCKETS}
+    made["Normal"].default_value = (0.0, 0.0, 0.0)  # zero (unlinked) stands for the shading normal
+    made["Normal"].hide_value = True
+    made["Albedo"].default_value = (1.0, 1.0, 1.0, 1.0)
+    roughness = made["Roughness"]
     roughness.default_value, roughness.min_value, roughness.max_value = 0.5, 0.0, 1.0
-    tree.interface.new_socket("Irradiance", in_out="OUTPUT", socket_type="NodeSocketColor")
-    tree.interface.new_socket("Diffuse", in_out="OUTPUT", socket_type="NodeSocketColor")
-    tree.interface.new_socket("Specular", in_out="OUTPUT", socket_type="NodeSocketColor")  # black without maps or SH
+    # Specular is black without maps or SH.
 
 
 def start(tree, world):
-    """Clears the group and builds its inputs: (group input, group output, lookup normal, mapping
-    key, the shading normal before the world's rotation)."""
+    """Clears the group's inside (not its sockets) and builds its inputs: (group input, group
+    output, lookup normal, the shading normal before the world's rotation)."""
     tree.nodes.clear()
     tree.animation_data_clear()
     _interface(tree)
@@ -95,7 +109,7 @@ def start(tree, world):
     links.new(pick.outputs["Vector"], normalize.inputs[0])
     for x, node in enumerate((length, unset, geometry, use_geometry, pick, normalize)):
         node.location = (-600 + 130 * x, 200 if node is geometry else 0)
-    return (inp, out) + _live_rotation(tree, world, normalize.outputs["Vector"]) + (normalize.outputs["Vector"],)
+    return inp, out, _live_rotation(tree, world, normalize.outputs["Vector"]), normalize.outputs["Vector"]
 
 
 def reflection(tree, world, normal):
@@ -111,12 +125,54 @@ def reflection(tree, world, normal):
     tree.links.new(normal, mirror.inputs[1])
     for x, node in enumerate((geometry, towards, mirror)):
         node.location = (-300 + 130 * x, -450)
-    return _live_rotation(tree, world, mirror.outputs["Vector"], y=-450)[0]
+    return _live_rotation(tree, world, mirror.outputs["Vector"], y=-450)
 
 
-def finish(tree, inp, out, irradiance):
-    """Irradiance and Diffuse = albedo * E / pi outputs."""
+def latlong(tree, image, direction, at):
+    """The colour of a lat-long image along `direction` (an Environment Texture, bilinear). From
+    Blender 5.0 a direction with an exactly zero component reads one wrong texel (any axis-aligned
+    floor or wall), while 1e-30 reads right: adding 1e-20 to each component moves no component
+    above 1e-13 in float32, and lifts the exact zeros off that case."""
+    lift = tree.nodes.new("ShaderNodeVectorMath")
+    lift.operation, lift.location = "ADD", (at[0] - 170, at[1])
+    lift.inputs[1].default_value = (1e-20, 1e-20, 1e-20)
+    tree.links.new(direction, lift.inputs[0])
+    env = tree.nodes.new("ShaderNodeTexEnvironment")
+    env.image, env.interpolation, env.projection, env.location = image, "Linear", "EQUIRECTANGULAR", at
+    tree.links.new(lift.outputs["Vector"], env.inputs["Vector"])
+    return env.outputs["Color"]
+
+
+def _strength_factor(tree, world, group):
+    """The world's strength now over the strength the stored model was projected under, as a
+    socket (None when the strength is not live): a keyframed or edited strength needs no projection."""
+    shader = world_io.live_strength(world) if STRENGTH in group else None
+    if shader is None:
+        return None
+    value = tree.nodes.new("ShaderNodeValue")
+    value.location, value.label = (2900, 400), "Strength now / projected"
+    drive(value.outputs[0], None, world, f'node_tree.nodes["{shader.name}"].inputs["Strength"].default_value',
+          per=f'["{KEY}"]["{STRENGTH}"]')
+    return value.outputs[0]
+
+
+def _scaled(tree, colour, factor, at):
+    if factor is None:
+        return colour
+    node = tree.nodes.new("ShaderNodeVectorMath")
+    node.operation, node.location = "SCALE", at
+    tree.links.new(colour, node.inputs[0])
+    tree.links.new(factor, node.inputs["Scale"])
+    return node.outputs["Vector"]
+
+
+def finish(tree, world, group, inp, out, irradiance, specular=None):
+    """The outputs: Irradiance, Diffuse = albedo * E / pi and Specular, each times the live strength."""
     nodes, links = tree.nodes, tree.links
+    factor = _strength_factor(tree, world, group)
+    irradiance = _scaled(tree, irradiance, factor, (3000, 200))
+    if specular is not None:
+        links.new(_scaled(tree, specular, factor, (3000, -200)), out.inputs["Specular"])
     diffuse = nodes.new("ShaderNodeVectorMath")
     diffuse.operation = "MULTIPLY"
     per_pi = nodes.new("ShaderNodeVectorMath")
@@ -140,9 +196,12 @@ def _mapping(world):
     return found[2] if found else None
 
 
-def mapping_key(world):
+def live_key(world, group):
+    """What the live nodes of a group for `group` follow in this world: its Mapping node and the
+    shader whose strength is applied live, as a tag value."""
     mapping = _mapping(world)
-    return f"{mapping.name}:{mapping.vector_type}" if mapping else ""
+    shader = world_io.live_strength(world) if STRENGTH in group else None
+    return (f"{mapping.name}:{mapping.vector_type}" if mapping else "") + (f"|{shader.name}" if shader else "")
 
 
 def tag_of(data):
@@ -150,18 +209,14 @@ def tag_of(data):
     return tag.to_dict() if hasattr(tag, "to_dict") else {}
 
 
-def model_group(world, method):
-    """The world's existing node group for `method` ("SH" or "HAAR"), or None."""
-    return next((g for g in bpy.data.node_groups
-                 if tag_of(g).get("world") == world and tag_of(g).get("method") == method), None)
+def model_group(world):
+    """The world's existing node group, or None."""
+    return next((g for g in bpy.data.node_groups if tag_of(g).get("world") == world), None)
 
 
-def tree_for(world, method):
-    tree = model_group(world, method)
-    if tree is None:
-        tree = bpy.data.node_groups.new(f"Basis Lighting {'SH' if method == 'SH' else 'Haar'} ({world.name})",
-                                        "ShaderNodeTree")
-    return tree
+def tree_for(world):
+    """The world's node group, made (empty) if it has none."""
+    return model_group(world) or bpy.data.node_groups.new(f"Basis Lighting ({world.name})", "ShaderNodeTree")
 
 
 def revalidate(tree):

@@ -1,7 +1,7 @@
 """The Haar node group. A term's irradiance has no closed form, so nodes cannot evaluate it
 cheaply: instead a float lat-long irradiance map is computed from the stored terms (inverse Haar,
 then the cosine sum by tiles, irradiance.over_cube: 0.44 s at face size 64) and sampled by normal through an
-Environment Texture node. sync_all() brings a map up to date whenever its world's terms change;
+Environment Texture node (common.latlong). sync_all() brings a map up to date whenever its world's terms change;
 the extension calls it before every render and after depsgraph updates (live.py).
 
 Recent maps are kept with their terms, so the common cases cost little on Blender's thread: a
@@ -16,7 +16,7 @@ from ...core.record import storage
 from ...core.record.storage import HASH_KEY, KEY, MODEL_TAG
 from .. import properties
 from . import specular
-from .common import finish, float_image, mapping_key, reflection, start, tag_of, tree_for, write_image
+from .common import finish, float_image, latlong, live_key, reflection, start, tag_of, tree_for, write_image
 
 __all__ = ["MAP_SIZE", "map_image", "prepare", "sync", "sync_all", "ensure"]
 
@@ -105,19 +105,16 @@ def sync_all():
 
 
 def ensure(world, group):
-    """The Haar group sampling this world's irradiance map: (tree, rebuilt)."""
-    tree = tree_for(world, "HAAR")
+    """The world's group, sampling its Haar irradiance map: (tree, rebuilt)."""
+    tree = tree_for(world)
     image = map_image(world)
     tag = tag_of(tree)
-    if tag.get("mapping") == mapping_key(world) and tag.get("specular", "") == specular.key(group) and len(tree.nodes):
+    if (tag.get("method") == "HAAR" and tag.get("live") == live_key(world, group)
+            and tag.get("specular", "") == specular.key(group) and len(tree.nodes)):
         return tree, False
-    inp, out, normal, mapping, raw_normal = start(tree, world)
-    env = tree.nodes.new("ShaderNodeTexEnvironment")
-    env.image, env.interpolation, env.projection = image, "Linear", "EQUIRECTANGULAR"
-    env.location = (250, 0)
-    tree.links.new(normal, env.inputs["Vector"])
-    finish(tree, inp, out, env.outputs["Color"])
-    if "specular_min_roughness" in group:
-        specular.build(tree, world, group, inp, out, reflection(tree, world, raw_normal))
-    tree[MODEL_TAG] = {"world": world, "method": "HAAR", "mapping": mapping, "specular": specular.key(group)}
+    inp, out, normal, raw_normal = start(tree, world)
+    glossy = "specular_min_roughness" in group
+    finish(tree, world, group, inp, out, latlong(tree, image, normal, (250, 0)),
+           specular.build(tree, world, group, inp, reflection(tree, world, raw_normal)) if glossy else None)
+    tree[MODEL_TAG] = {"world": world, "method": "HAAR", "live": live_key(world, group), "specular": specular.key(group)}
     return tree, True

@@ -7,7 +7,7 @@ from ...core.record.storage import MODEL_TAG
 from .. import versions
 from .common import tag_of
 
-__all__ = ["SHADINGS", "SHADING_KEY", "world_of", "material", "shading_of", "group_node", "ensure"]
+__all__ = ["SHADINGS", "SHADING_KEY", "world_of", "material", "shading_of", "group_node", "ensure", "follow"]
 
 SHADINGS = (("DIFFUSE", "Diffuse", "albedo * E / pi: a white diffuse surface"),
             ("SPECULAR", "Specular", "The prefiltered radiance along the reflection, at the Roughness"),
@@ -64,3 +64,12 @@ def ensure(tree, shading=None):
     links.new(emission.outputs["Emission"], output.inputs["Surface"])
     emission.location, output.location = (350, 0), (550, 0)
     return mat
+
+
+def follow(tree):
+    """Points the world's preview material at `tree` when it shows another group (a file saved
+    before each world had one group), keeping its shading and Roughness."""
+    mat = material(tag_of(tree)["world"])
+    node = group_node(mat)
+    if mat is not None and (node is None or node.node_tree != tree):
+        ensure(tree)

@@ -11,7 +11,7 @@ import numpy as np
 from ...core.basis import irradiance, sh, shader_program
 from ...core.record.storage import KEY, MODEL_TAG
 from . import specular
-from .common import drive, finish, mapping_key, reflection, start, tag_of, tree_for
+from .common import drive, finish, live_key, reflection, start, tag_of, tree_for
 
 __all__ = ["build", "ensure"]
 
@@ -94,7 +94,7 @@ def _diffuse_and_band_sums(tree, world, bands, normal, turned_reflection):
 
 def build(tree, world, group):
     bands = int(group["bands"])
-    inp, out, normal, mapping, raw_normal = start(tree, world)
+    inp, out, normal, raw_normal = start(tree, world)
     glossy = "specular_min_roughness" in group
     if glossy and group.get("specular_sh_from") is not None:
         turned = reflection(tree, world, raw_normal)
@@ -104,19 +104,18 @@ def build(tree, world, group):
         e = _sum(tree, prog.terms, _basis(tree, prog, normal, (180, 0)), _driven(world), (2400, 0))
         sums = None
         turned = reflection(tree, world, raw_normal) if glossy else None
-    finish(tree, inp, out, e)
-    if glossy:
-        specular.build(tree, world, group, inp, out, turned, sums)
-    tree[MODEL_TAG] = {"world": world, "method": "SH", "bands": bands, "mapping": mapping,
+    finish(tree, world, group, inp, out, e, specular.build(tree, world, group, inp, turned, sums) if glossy else None)
+    tree[MODEL_TAG] = {"world": world, "method": "SH", "bands": bands, "live": live_key(world, group),
                        "specular": specular.key(group)}
 
 
 def ensure(world, group):
-    """The world's SH group for the stored group's model: (tree, rebuilt). Kept as is when it matches."""
-    tree = tree_for(world, "SH")
+    """The world's group, showing the stored group's SH model: (tree, rebuilt). Kept as is when it matches."""
+    tree = tree_for(world)
     tag = tag_of(tree)
-    if (tag.get("bands") == int(group["bands"]) and tag.get("mapping") == mapping_key(world)
-            and tag.get("specular", "") == specular.key(group) and len(tree.nodes)):
+    if (tag.get("method") == "SH" and tag.get("bands") == int(group["bands"])
+            and tag.get("live") == live_key(world, group) and tag.get("specular", "") == specular.key(group)
+            and len(tree.nodes)):
         return tree, False
     build(tree, world, group)
     return tree, True

@@ -7,7 +7,7 @@ import bpy
 
 from ...core.basis import specular
 from ...core.model import glossy
-from .common import float_image, level_image, write_image
+from .common import float_image, latlong, level_image, write_image
 
 __all__ = ["key", "write_maps", "build"]
 
@@ -88,10 +88,7 @@ def _maps(tree, world, group, direction, rough, at):
     """The maps at the reflection, mixed: level k + t_k (level k+1 - it) along the ladder."""
     acc, prev = None, None
     for i, roughness in enumerate(group["specular_levels"]):
-        env = _node(tree, "ShaderNodeTexEnvironment", at=(at[0], at[1] - 300 * i), i0=direction)
-        env.image, env.interpolation, env.projection = level_image(world, _level_of(roughness)), "Linear", \
-            "EQUIRECTANGULAR"
-        color = env.outputs["Color"]
+        color = latlong(tree, level_image(world, _level_of(roughness)), direction, (at[0], at[1] - 300 * i))
         if acc is None:
             acc = color
         else:
@@ -103,9 +100,9 @@ def _maps(tree, world, group, direction, rough, at):
     return acc
 
 
-def build(tree, world, group, inp, out, direction, sums=None, at=(0, -1500)):
-    """Links the Specular output: `direction` the turned reflection, `sums` the SH band sums
-    [S_l] there (None for Haar)."""
+def build(tree, world, group, inp, direction, sums=None, at=(0, -1500)):
+    """The Specular output's value (None when nothing serves it): `direction` the turned
+    reflection, `sums` the SH band sums [S_l] there (None for Haar)."""
     low, sh_from = group["specular_min_roughness"], group.get("specular_sh_from")
     rough = _node(tree, "ShaderNodeMath", "MAXIMUM", at, i0=inp.outputs["Roughness"], i1=low)
     rough.use_clamp = True
@@ -120,5 +117,4 @@ def build(tree, world, group, inp, out, direction, sums=None, at=(0, -1500)):
             gap = _node(tree, "ShaderNodeVectorMath", "SUBTRACT", (at[0] + 3150, at[1]), i0=mapped, i1=value)
             value = _node(tree, "ShaderNodeVectorMath", "MULTIPLY_ADD", (at[0] + 3300, at[1]),
                           i0=gap.outputs["Vector"], i1=below.outputs[0], i2=value).outputs["Vector"]
-    if value is not None:
-        tree.links.new(value, out.inputs["Specular"])
+    return value

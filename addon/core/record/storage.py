@@ -11,12 +11,13 @@ import numpy as np
 from ..basis import sh
 from ..model.metrics import NEGATIVE
 
-__all__ = ["KEY", "MAPPING_ROTATION", "INPUTS", "RENDER_TIME", "TABLE_KEY", "MATERIALS_KEY", "MODEL_TAG", "PICTURE_TAG", "LEVEL_KEY", "HASH_KEY",
+__all__ = ["KEY", "MAPPING_ROTATION", "STRENGTH", "INPUTS", "RENDER_TIME", "TABLE_KEY", "MATERIALS_KEY", "MODEL_TAG", "PICTURE_TAG", "LEVEL_KEY", "HASH_KEY",
            "FORMAT_VERSION", "StorageError", "group", "specular_fields", "sh_group", "haar_group", "haar_terms", "sh_coefficients",
-           "validate", "model_digest", "params_of", "describe", "accuracy", "specular_text", "summary"]
+           "validate", "at_strength", "model_digest", "params_of", "describe", "accuracy", "specular_text", "summary"]
 
 KEY = "basis_lighting"  # World: the stored model (this module's groups), the contract
 MAPPING_ROTATION = "mapping_rotation"  # field of KEY: the Mapping rotation it was projected under
+STRENGTH = "strength"  # field of KEY: the live (non-zero) world strength its coefficients include
 INPUTS = "inputs"  # field of KEY: {aspect: digest} of the world inputs it was projected from
 RENDER_TIME = "render_time_s"  # field of KEY: the Cycles render a node-tree world needed first
 TABLE_KEY = "basis_lighting_table"  # World: the error table, a JSON list of candidates (derived)
@@ -118,6 +119,16 @@ def validate(group):
         haar_terms(group)
     else:
         sh_coefficients(group)
+
+
+def at_strength(group, strength):
+    """The group as projected under another live `strength`: radiance, and so every coefficient,
+    scales exactly with it. The group itself when it has no live strength or the same one."""
+    stored = group.get(STRENGTH)
+    if stored is None or strength is None or strength == stored:
+        return group
+    key = "haar_rgb" if group.get("method") == "HAAR" else "sh"
+    return dict(group, **{key: [strength / stored * v for v in group[key]], STRENGTH: float(strength)})
 
 
 def model_digest(group):

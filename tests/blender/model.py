@@ -1,0 +1,115 @@
+"""What a preview material should show, in numpy, from the stored model alone: the Diffuse and
+Specular outputs of a world's node group at rendered normals, with the world's live Mapping
+rotation and strength applied as the group applies them."""
+import math
+
+import bpy
+import numpy as np
+
+from basis_lighting.addon.core.basis import haar, irradiance, rotation, specular
+from basis_lighting.addon.core.record import storage
+from tests.blender.scene import unit
+
+
+def image_rgb(image):
+    w, h = image.size
+    buf = np.empty(w * h * 4, np.float32)
+    image.pixels.foreach_get(buf)
+    return buf.reshape(h, w, 4)[..., :3].astype(np.float64)  # bottom row first, as Blender keeps it
+
+
+def bilinear(rgb, d):
+    """A lat-long (bottom row first) sampled at unit directions as a GPU's linear filter does:
+    texel centres at (i + 0.5) / size, wrapping in u, clamped in v."""
+    h, w, _ = rgb.shape
+    u = (0.5 - np.arctan2(d[:, 1], d[:, 0]) / (2 * math.pi)) * w - 0.5
+    v = np.clip((0.5 + np.arcsin(np.clip(d[:, 2], -1, 1)) / math.pi) * h - 0.5, 0, h - 1)
+    u0, v0 = np.floor(u).astype(int), np.minimum(np.floor(v).astype(int), h - 2)
+    fu, fv = (u - u0)[:, None], (v - v0)[:, None]
+    at = lambda r, c: rgb[r, c % w]
+    return ((1 - fv) * ((1 - fu) * at(v0, u0) + fu * at(v0, u0 + 1))
+            + fv * ((1 - fu) * at(v0 + 1, u0) + fu * at(v0 + 1, u0 + 1)))
+
+
+def _mapping(world):
+    found = [n for n in world.node_tree.nodes if n.type == "MAPPING"] if world.node_tree else []
+    return found[0] if found else None
+
+
+def _matrix(node, euler):
+    m = rotation.euler_xyz(np.asarray(euler, dtype=np.float64))
+    return m.T if node.vector_type == "TEXTURE" else m
+
+
+def to_stored(world, d):
+    """World directions d (N, 3) in the frame the stored model was projected in: M0^T M1 d."""
+    group, node = world[storage.KEY].to_dict(), _mapping(world)
+    if node is None:
+        return d
+    m0 = _matrix(node, group.get(storage.MAPPING_ROTATION, (0.0, 0.0, 0.0)))
+    m1 = _matrix(node, node.inputs["Rotation"].default_value)
+    return d @ (m0.T @ m1).T
+
+
+def strength_factor(world):
+    """The world's strength now over the one the model was projected under (1 when not live)."""
+    stored = world[storage.KEY].get(storage.STRENGTH)
+    if stored is None:
+        return 1.0
+    shader = next(n for n in world.node_tree.nodes if n.type in {"BACKGROUND", "EMISSION"})
+    return shader.inputs["Strength"].default_value / stored
+
+
+def irradiance_of(group, d):
+    """E at directions d (N, 3) of a stored group of either method, in its own frame."""
+    if group["method"] == "HAAR":
+        size, index, rgb = storage.haar_terms(group)
+        return haar.irradiance_of(index, rgb, size, d)
+    return irradiance.evaluate(storage.sh_coefficients(group), d)
+
+
+def diffuse(world, n):
+    """albedo 1 * E(n) / pi of the stored model."""
+    group = world[storage.KEY].to_dict()
+    return strength_factor(world) * irradiance_of(group, to_stored(world, n)) / math.pi
+
+
+def glossy(world, roughness, r):
+    """The Specular output: SH with the factor polynomials from specular_sh_from, the stored maps
+    mixed linearly between neighbouring levels below it."""
+    group = world[storage.KEY].to_dict()
+    low, sh_from = group["specular_min_roughness"], group.get("specular_sh_from")
+    roughness, d = max(roughness, low), to_stored(world, r)
+    if sh_from is not None and roughness >= sh_from:
+        polys = specular.factor_polynomials(group["bands"], sh_from)
+        out = specular.sh_radiance(storage.sh_coefficients(group), d,
+                                   specular.polynomial_factors(polys, roughness, sh_from))
+        return strength_factor(world) * out
+    levels = group["specular_levels"]
+    images = {im["basis_lighting_level"]: im for im in bpy.data.images
+              if im.get("basis_lighting_model") == world and im.get("basis_lighting_level") is not None}
+    k = max(i for i, level in enumerate(levels) if level <= roughness + 1e-9)
+    sample = lambda i: bilinear(image_rgb(images[round(levels[i] * 3)]), d)
+    if k + 1 == len(levels):
+        return strength_factor(world) * sample(k)
+    t = (roughness - levels[k]) / (levels[k + 1] - levels[k])
+    return strength_factor(world) * ((1 - t) * sample(k) + t * sample(k + 1))
+
+
+def reflections(n, view):
+    """reflect(view, n): the view direction (camera to surface) mirrored about each normal."""
+    return unit(view - 2 * (n @ view)[:, None] * n)
+
+
+def shown(world, shading, roughness, n, view):
+    """What the preview material emits for `shading` (DIFFUSE, SPECULAR or BOTH)."""
+    out = np.zeros_like(n)
+    if shading in {"DIFFUSE", "BOTH"}:
+        out = out + diffuse(world, n)
+    if shading in {"SPECULAR", "BOTH"} and "specular_min_roughness" in world[storage.KEY]:
+        out = out + glossy(world, roughness, reflections(n, view))
+    return out
+
+
+def rel_rms(got, want):
+    return float(np.sqrt(np.mean((got - want) ** 2) / np.mean(want**2)))

@@ -1,0 +1,255 @@
+"""Sequences of artist actions drawn by Hypothesis (a RuleBasedStateMachine): projections with
+random settings, previews added to new and existing objects and removed, shading and camera
+changes, world edits, broken images, undo, save and reopen. After every step each object that
+shows the preview renders as its stored model predicts, a settled model is what a new projection
+of the world gives, and the panel's stale line says exactly when it is not.
+
+BASIS_LIGHTING_SEQUENCES and BASIS_LIGHTING_STEPS size the run (`make soak` runs a long one);
+the sequence it draws is fixed by its seed, so CI runs the same one every time."""
+import math
+import os
+
+import bpy
+import numpy as np
+from hypothesis import HealthCheck, settings
+from hypothesis import strategies as st
+from hypothesis.stateful import RuleBasedStateMachine, invariant, precondition, rule, run_state_machine_as_test
+
+from basis_lighting.addon.core.image import sphere
+from tests.blender import model
+from tests.blender.scene import (camera_view, environment_world, extension_module, load_bundled, look_along,
+                                 plane_facing, preview_material, preview_scene, render, select_only, unit)
+from tests.data import write_image
+from tests.tolerances import PREVIEW_RMS, SAME_SH
+
+SEQUENCES = int(os.environ.get("BASIS_LIGHTING_SEQUENCES", "3"))
+STEPS = int(os.environ.get("BASIS_LIGHTING_STEPS", "8"))
+WORLD = "Artist's world"
+IMAGES = ("forest", "sunset", "city")
+# A settled model against a new projection, as irradiance at 200 directions: the same pixels
+# projected again agree to SAME_SH; a live strength and an SH rotation are exact in float64.
+SETTLED = 1e-4
+
+directions = st.tuples(*[st.floats(-1, 1)] * 3).filter(lambda v: 0.2 < math.hypot(*v))
+
+
+def ext(name):
+    return extension_module(name)
+
+
+class Artist(RuleBasedStateMachine):
+    ran = {"sequences": 0, "steps": 0}
+
+    def __init__(self):
+        super().__init__()
+        Artist.ran["sequences"] += 1
+        self.folder = bpy.app.tempdir or "/tmp"
+        self.objects, self.count = [], 0
+        environment_world(load_bundled("forest"), name=WORLD)
+        preview_scene(24)
+        bpy.context.scene.eevee.taa_render_samples = 1
+        ball = next(o for o in bpy.context.scene.objects if o.type == "MESH")
+        self.objects.append(ball.name)
+        bpy.ops.ed.undo_push(message="start")
+
+    @property
+    def world(self):
+        return bpy.data.worlds[WORLD]
+
+    def step(self, name):
+        Artist.ran["steps"] += 1
+        bpy.ops.ed.undo_push(message=name)  # background mode pushes none itself
+
+    # --- the model -------------------------------------------------------------------------
+    @rule(method=st.sampled_from(["SH", "HAAR"]), size=st.sampled_from([2, 3, 5]), specular=st.booleans(),
+          auto=st.booleans(), window=st.sampled_from(["NONE", "HANN", "AUTO"]))
+    def project(self, method, size, specular, auto, window):
+        kw = dict(method=method, specular=specular)
+        if method == "SH":
+            kw.update(auto=auto and not specular, bands=size, window=window)
+        else:
+            kw.update(terms=16 * size, face_size="32")
+        before = self.stored()
+        try:
+            assert bpy.ops.basis_lighting.project_world(**kw) == {"FINISHED"}
+        except RuntimeError as err:  # a broken world fails by name and keeps the model
+            assert "could not be loaded" in str(err) or "truncated" in str(err), err
+            assert self.stored() == before
+        self.step("project")
+
+    def stored(self):
+        group = self.world.get("basis_lighting")
+        return group.to_dict() if group is not None else None
+
+    # --- objects and previews -------------------------------------------------------------
+    @rule(kind=st.sampled_from(["plane", "cube", "sphere"]), normal=directions, preview=st.booleans())
+    def add_object(self, kind, normal, preview):
+        self.count += 1
+        location = (2.5 * math.cos(self.count), 2.5 * math.sin(self.count), -0.5)
+        if kind == "plane":
+            obj = plane_facing(np.array(normal) / math.hypot(*normal), location, 1.5, f"Plane {self.count}")
+        else:
+            add = bpy.ops.mesh.primitive_cube_add if kind == "cube" else bpy.ops.mesh.primitive_uv_sphere_add
+            add(location=location)
+            obj = bpy.context.active_object
+            obj.name = f"{kind} {self.count}"
+            obj.rotation_euler = normal
+        self.objects.append(obj.name)
+        if preview:
+            self.add_preview(obj.name)
+        self.step("add object")
+
+    @precondition(lambda self: self.objects)
+    @rule(data=st.data())
+    def preview_existing(self, data):
+        self.add_preview(data.draw(st.sampled_from(self.objects)))
+        self.step("add preview")
+
+    def add_preview(self, name):
+        obj = bpy.data.objects.get(name)
+        if obj is None:
+            return
+        select_only(obj)
+        stored = self.world.get("basis_lighting") is not None
+        if stored:
+            assert bpy.ops.basis_lighting.add_preview() == {"FINISHED"}
+
+    @rule()
+    def remove_preview(self):
+        if ext("operators.common").preview_objects(bpy.context.scene):
+            assert bpy.ops.basis_lighting.remove_preview() == {"FINISHED"}
+        self.step("remove preview")
+
+    @rule()
+    def toggle(self):
+        if ext("operators.common").preview_objects(bpy.context.scene) and preview_material(self.world):
+            assert bpy.ops.basis_lighting.toggle_preview() == {"FINISHED"}
+        self.step("toggle")
+
+    @rule(shading=st.sampled_from(["DIFFUSE", "SPECULAR", "BOTH"]), roughness=st.sampled_from([0.1, 0.4, 0.8]))
+    def shading(self, shading, roughness):
+        if preview_material(self.world) is not None:
+            assert bpy.ops.basis_lighting.preview_shading(shading=shading) == {"FINISHED"}
+            self.group_node().inputs["Roughness"].default_value = roughness
+        self.step("shading")
+
+    @rule(view=directions)
+    def move_camera(self, view):
+        look_along(bpy.context.scene.camera, view, scale=9)
+        self.step("camera")
+
+    # --- the world ------------------------------------------------------------------------
+    def env(self):
+        return next(n for n in self.world.node_tree.nodes if n.type == "TEX_ENVIRONMENT")
+
+    @rule(strength=st.sampled_from([0.5, 2.0, 3.0]))
+    def strength(self, strength):
+        self.world.node_tree.nodes["Background"].inputs["Strength"].default_value = strength
+        self.step("strength")
+
+    @rule(name=st.sampled_from(IMAGES))
+    def swap_image(self, name):
+        self.env().image = load_bundled(name)
+        self.step("image")
+
+    @rule(degrees=st.sampled_from([0, 30, 90, 200]), remove=st.booleans())
+    def mapping(self, degrees, remove):
+        tree = self.world.node_tree
+        found = next((n for n in tree.nodes if n.type == "MAPPING"), None)
+        if remove and found is not None:
+            tree.nodes.remove(found)
+        elif found is None:
+            coords, found = tree.nodes.new("ShaderNodeTexCoord"), tree.nodes.new("ShaderNodeMapping")
+            tree.links.new(coords.outputs["Generated"], found.inputs["Vector"])
+            tree.links.new(found.outputs["Vector"], self.env().inputs["Vector"])
+        if not remove:
+            found.inputs["Rotation"].default_value = (0.0, 0.0, math.radians(degrees))
+        self.step("mapping")
+
+    @rule()
+    def broken_image(self):
+        path = os.path.join(self.folder, f"broken-{self.count}.exr")
+        write_image(path, np.ones((8, 16, 3), np.float32))
+        with open(path, "r+b") as f:
+            f.truncate(200)
+        before = self.stored()
+        self.env().image = bpy.data.images.load(path)
+        ext("addon.blender.auto_update").flush()
+        assert self.stored() == before
+        self.step("broken image")
+
+    # --- the file -------------------------------------------------------------------------
+    @rule()
+    def undo(self):
+        Artist.ran["steps"] += 1
+        bpy.ops.ed.undo()
+
+    @rule()
+    def save_and_reopen(self):
+        path = os.path.join(self.folder, "artist.blend")
+        bpy.ops.wm.save_as_mainfile(filepath=path)
+        bpy.ops.wm.open_mainfile(filepath=path)
+        self.step("reopen")
+
+    # --- what must hold after every step --------------------------------------------------
+    def group_node(self):
+        return next(n for n in preview_material(self.world).node_tree.nodes if n.type == "GROUP")
+
+    def showing(self):
+        """The scene's mesh objects that show this world's preview material."""
+        mat = preview_material(self.world)
+        return [o for o in bpy.context.scene.objects
+                if o.type == "MESH" and mat is not None and any(s.material == mat for s in o.material_slots)]
+
+    @invariant()
+    def settled_and_said(self):
+        updater = ext("addon.blender.auto_update")
+        updater.flush()
+        world = self.world
+        stale = updater.stale(world)
+        lines = ext("ui.status").status_lines(world)
+        assert any(line.startswith("Stale:") for line in lines) == bool(stale), (stale, lines)
+        if world.get("basis_lighting") is None or stale:
+            return
+        group = world["basis_lighting"].to_dict()
+        if group["method"] == "HAAR" and model._mapping(world) is not None and not np.allclose(
+                model._mapping(world).inputs["Rotation"].default_value, group["mapping_rotation"]):
+            return  # Haar does not rotate: a turned Haar model is the stored one seen turned, not a new one
+        projecting, storage = ext("addon.blender.projecting"), ext("addon.core.record.storage")
+        fresh, _ = projecting.run(projecting.read(world), storage.params_of(group))
+        n = sphere.fibonacci(200)
+        want = model.irradiance_of(storage.group(fresh), n)  # projected under the current turn and strength
+        got = model.diffuse(world, n) * math.pi
+        assert np.abs(got - want).max() <= SETTLED * np.abs(want).max() + SAME_SH["atol"]
+
+    @invariant()
+    def previews_show_their_model(self):
+        shown = self.showing()
+        if not shown:
+            return
+        hidden = [o for o in bpy.context.scene.objects if o.type == "MESH" and o not in shown and not o.hide_render]
+        for o in hidden:
+            o.hide_render = True
+        try:
+            passes, mask = render(os.path.join(self.folder, "step.exr"))
+        finally:
+            for o in hidden:
+                o.hide_render = False
+        if mask.sum() < 20:
+            return  # out of the camera's view
+        mat = preview_material(self.world)
+        n = unit(passes["Normal"][mask].astype(np.float64))
+        shading, roughness = mat.get("basis_lighting_shading", "DIFFUSE"), self.group_node().inputs["Roughness"].default_value
+        want = model.shown(self.world, shading, roughness, n, camera_view(bpy.context.scene))
+        error = model.rel_rms(passes["Combined"][mask][:, :3], want)
+        assert error < 2 * PREVIEW_RMS, f"preview {100 * error:.2f} % RMS off its stored model"
+
+
+def test_artist_sequences(extension):
+    try:
+        run_state_machine_as_test(Artist, settings=settings(
+            max_examples=SEQUENCES, stateful_step_count=STEPS, deadline=None, database=None, derandomize=True,
+            suppress_health_check=list(HealthCheck)))
+    finally:
+        print(f"\nartist sequences: {Artist.ran['sequences']} sequences, {Artist.ran['steps']} steps "
+              f"(asked for {SEQUENCES} of up to {STEPS})")
