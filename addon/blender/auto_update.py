@@ -22,7 +22,7 @@ import bpy
 from bpy.app.handlers import persistent
 
 from ..core.record import storage
-from . import inputs, projecting, properties
+from . import inputs, keyframes, projecting, properties
 from . import world as world_io
 
 __all__ = ["PROPERTY", "STALE_PROPERTY", "DEBOUNCE", "enabled", "stale", "state", "tick", "flush", "register",
@@ -170,7 +170,9 @@ def _on_frame(scene, *_args):
 
 @persistent
 def _before_render(scene, *_args):
-    flush([scene.world])
+    if scene.world is not None and scene.world.get(storage.KEY) is not None and enabled(scene.world):
+        keyframes.pose(scene.world, scene.frame_current + scene.frame_subframe)
+        flush([scene.world])
 
 
 _HANDLERS = ((bpy.app.handlers.depsgraph_update_post, _on_depsgraph), (bpy.app.handlers.frame_change_post, _on_frame),

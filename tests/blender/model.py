@@ -102,13 +102,13 @@ def reflections(n, view):
 
 
 def shown(world, shading, roughness, n, view):
-    """What the preview material emits for `shading` (DIFFUSE, SPECULAR or BOTH)."""
+    """What the preview material shows for `shading` (DIFFUSE, SPECULAR or BOTH)."""
     out = np.zeros_like(n)
     if shading in {"DIFFUSE", "BOTH"}:
         out = out + diffuse(world, n)
     if shading in {"SPECULAR", "BOTH"} and "specular_min_roughness" in world[storage.KEY]:
         out = out + glossy(world, roughness, reflections(n, view))
-    return out
+    return np.maximum(out, 0.0)  # an emission that rings below zero renders black
 
 
 def rel_rms(got, want):

@@ -175,7 +175,8 @@ def test_a_script_edits_the_world_and_renders(extension, tmp_path):
     assert np.abs(coefficients(world) - first).max() > 0.1 * np.abs(first).max()
 
 
-SKY_FRAMES = 24
+# 24 frames on the current release; each re-renders the sky with Cycles, so fewer on the others.
+SKY_FRAMES = 24 if bpy.app.version >= (5, 3, 0) else 6
 
 
 def test_a_keyframed_sky_renders_each_frame_with_its_own_lighting(extension, tmp_path):
@@ -213,7 +214,7 @@ def test_a_keyframed_sky_renders_each_frame_with_its_own_lighting(extension, tmp
         normal = np.stack([parts[f"ViewLayer.Normal.{a}"] for a in "XYZ"], -1)
         mask = (parts["ViewLayer.Combined.A"] > 0.999) & (np.linalg.norm(normal, axis=-1) > 0.5)
         got = np.stack([parts[f"ViewLayer.Combined.{a}"] for a in "RGB"], -1)[mask]
-        want = irradiance.evaluate(c, unit(normal[mask].astype(np.float64))) / math.pi
+        want = np.maximum(irradiance.evaluate(c, unit(normal[mask].astype(np.float64))) / math.pi, 0)  # rings black
         assert model.rel_rms(got, want) < PREVIEW_RMS, frame
     # The sun rose: a frame's model is far from another's, so a stale one would show.
     assert np.abs(stored[SKY_FRAMES][0] - stored[1][0]).max() > 0.3 * np.abs(stored[SKY_FRAMES][0]).max()

@@ -13,7 +13,8 @@ import bpy
 import numpy as np
 from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
-from hypothesis.stateful import RuleBasedStateMachine, invariant, precondition, rule, run_state_machine_as_test
+from hypothesis.stateful import (RuleBasedStateMachine, initialize, invariant, precondition, rule,
+                                 run_state_machine_as_test)
 
 from basis_lighting.addon.core.image import sphere
 from tests.blender import model
@@ -22,8 +23,10 @@ from tests.blender.scene import (camera_view, environment_world, extension_modul
 from tests.data import write_image
 from tests.tolerances import PREVIEW_RMS, SAME_SH
 
-SEQUENCES = int(os.environ.get("BASIS_LIGHTING_SEQUENCES", "3"))
-STEPS = int(os.environ.get("BASIS_LIGHTING_STEPS", "8"))
+# CI: 3 sequences of 8 steps on the current release, 2 of 6 on the other lines (each step renders).
+CURRENT = bpy.app.version >= (5, 3, 0)
+SEQUENCES = int(os.environ.get("BASIS_LIGHTING_SEQUENCES", "3" if CURRENT else "2"))
+STEPS = int(os.environ.get("BASIS_LIGHTING_STEPS", "8" if CURRENT else "6"))
 WORLD = "Artist's world"
 IMAGES = ("forest", "sunset", "city")
 # A settled model against a new projection, as irradiance at 200 directions: the same pixels
@@ -38,13 +41,15 @@ def ext(name):
 
 
 class Artist(RuleBasedStateMachine):
-    ran = {"sequences": 0, "steps": 0}
+    ran = {"sequences": 0, "steps": 0, "renders": 0}
 
     def __init__(self):
         super().__init__()
         Artist.ran["sequences"] += 1
         self.folder = bpy.app.tempdir or "/tmp"
-        self.objects, self.count = [], 0
+        self.objects, self.count, self.undoable = [], 0, 0
+        for old in [w for w in bpy.data.worlds if w.name.startswith(WORLD)]:
+            bpy.data.worlds.remove(old)
         environment_world(load_bundled("forest"), name=WORLD)
         preview_scene(24)
         bpy.context.scene.eevee.taa_render_samples = 1
@@ -58,7 +63,15 @@ class Artist(RuleBasedStateMachine):
 
     def step(self, name):
         Artist.ran["steps"] += 1
+        self.undoable += 1
         bpy.ops.ed.undo_push(message=name)  # background mode pushes none itself
+
+    @initialize(bands=st.sampled_from([2, 3]))
+    def first_preview(self, bands):
+        """Where an artist starts: the world projected and the sphere given the preview."""
+        assert bpy.ops.basis_lighting.project_world(bands=bands) == {"FINISHED"}
+        self.add_preview(self.objects[0])
+        self.step("first preview")
 
     # --- the model -------------------------------------------------------------------------
     @rule(method=st.sampled_from(["SH", "HAAR"]), size=st.sampled_from([2, 3, 5]), specular=st.booleans(),
@@ -179,9 +192,11 @@ class Artist(RuleBasedStateMachine):
         self.step("broken image")
 
     # --- the file -------------------------------------------------------------------------
+    @precondition(lambda self: self.undoable)  # never past this sequence's start
     @rule()
     def undo(self):
         Artist.ran["steps"] += 1
+        self.undoable -= 1
         bpy.ops.ed.undo()
 
     @rule()
@@ -189,6 +204,7 @@ class Artist(RuleBasedStateMachine):
         path = os.path.join(self.folder, "artist.blend")
         bpy.ops.wm.save_as_mainfile(filepath=path)
         bpy.ops.wm.open_mainfile(filepath=path)
+        self.undoable = -1  # a file opens with an empty undo history
         self.step("reopen")
 
     # --- what must hold after every step --------------------------------------------------
@@ -237,6 +253,7 @@ class Artist(RuleBasedStateMachine):
                 o.hide_render = False
         if mask.sum() < 20:
             return  # out of the camera's view
+        Artist.ran["renders"] += 1
         mat = preview_material(self.world)
         n = unit(passes["Normal"][mask].astype(np.float64))
         shading, roughness = mat.get("basis_lighting_shading", "DIFFUSE"), self.group_node().inputs["Roughness"].default_value
@@ -251,5 +268,5 @@ def test_artist_sequences(extension):
             max_examples=SEQUENCES, stateful_step_count=STEPS, deadline=None, database=None, derandomize=True,
             suppress_health_check=list(HealthCheck)))
     finally:
-        print(f"\nartist sequences: {Artist.ran['sequences']} sequences, {Artist.ran['steps']} steps "
-              f"(asked for {SEQUENCES} of up to {STEPS})")
+        print(f"\nartist sequences: {Artist.ran['sequences']} sequences, {Artist.ran['steps']} steps, "
+              f"{Artist.ran['renders']} renders checked (asked for {SEQUENCES} of up to {STEPS} steps)")
