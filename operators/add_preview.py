@@ -3,7 +3,7 @@ import bpy
 
 from ..addon.blender import nodes
 from ..addon.core.record import storage
-from .common import model_group
+from .common import model_group, show_preview
 
 
 class BASISLIGHT_OT_add_preview(bpy.types.Operator):
@@ -30,9 +30,6 @@ class BASISLIGHT_OT_add_preview(bpy.types.Operator):
             if storage.MATERIALS_KEY not in obj:  # remember the object's own materials once (empty slots omitted)
                 saved = {str(i): s.material for i, s in enumerate(obj.material_slots) if s.material}
                 obj[storage.MATERIALS_KEY] = dict(saved, count=len(obj.material_slots))
-            if not obj.material_slots:
-                obj.data.materials.append(None)
-            for slot in obj.material_slots:
-                slot.material = mat
+            show_preview(obj, mat)
         self.report({"INFO"}, f"Preview material '{mat.name}' on {len(meshes)} object(s)")
         return {"FINISHED"}

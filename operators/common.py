@@ -50,12 +50,22 @@ def preview_poll(cls, context):
     return True
 
 
+def show_preview(obj, mat):
+    """Puts the preview material in every slot of the object, making one when it has none
+    (restore() takes that slot away again)."""
+    if not obj.material_slots:
+        obj.data.materials.append(None)
+    for slot in obj.material_slots:
+        slot.material = mat
+
+
 def restore(obj):
     """Gives a preview object its own materials back (the saved record stays)."""
     saved = obj[storage.MATERIALS_KEY]
     for i, slot in enumerate(obj.material_slots):
         slot.material = saved.get(str(i))
-    while len(obj.material_slots) > saved["count"]:  # the slot add_preview had to create
+    # The slot add_preview had to create; counted first, since 4.2 shrinks material_slots only later.
+    for _ in range(len(obj.material_slots) - saved["count"]):
         obj.data.materials.pop()
 
 

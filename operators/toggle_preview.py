@@ -2,7 +2,7 @@
 import bpy
 
 from ..addon.blender import nodes
-from .common import preview_objects, preview_poll, restore
+from .common import preview_objects, preview_poll, restore, show_preview
 
 
 class BASISLIGHT_OT_toggle_preview(bpy.types.Operator):
@@ -26,7 +26,6 @@ class BASISLIGHT_OT_toggle_preview(bpy.types.Operator):
             if showing_basis:
                 restore(obj)
             else:
-                for slot in obj.material_slots:
-                    slot.material = mat
+                show_preview(obj, mat)
         self.report({"INFO"}, "Showing the real world lighting" if showing_basis else "Showing the basis lighting")
         return {"FINISHED"}

@@ -86,12 +86,13 @@ def test_two_world_blend_is_converted_and_reopens_with_both(extension, hdris, tm
     again = subprocess.run([sys.executable, CONVERT, "--skip-existing", "--out", str(tmp_path), path],
                            capture_output=True, text=True, timeout=300)
     assert "up to date, skipped" in again.stdout
-    # Edited after its projection and saved stale (Auto Update off): the batch projects it again.
+    # Edited after its projection and saved (Auto Update off): the batch projects it again. The
+    # strength is live, so the preview followed it without being stale, but the file changed.
     world = bpy.data.worlds[sunset]
     world.basis_lighting_auto_update = False
     world.node_tree.nodes["Background"].inputs["Strength"].default_value = 3.0
     auto_update = extension_module("addon.blender.auto_update")
-    assert auto_update.stale(world) == ["strength"]
+    assert auto_update.stale(world) == []
     bpy.ops.wm.save_mainfile()
     third = subprocess.run([sys.executable, CONVERT, "--skip-existing", "--out", str(tmp_path), path],
                            capture_output=True, text=True, timeout=300)

@@ -94,6 +94,24 @@ def test_undo_and_redo_across_methods(extension, tmp_path):
     check_preview(world, tmp_path / "redone.exr")
 
 
+def test_toggle_and_remove_on_an_object_without_slots(extension):
+    """Found by the stateful test on 4.2: an object with no material slot of its own got one from
+    Add Preview, and giving it back failed on 4.2 ('Index out of range': its material_slots shrink
+    only after the operator, so a loop until they had popped once too often);
+    and switched back to the basis it showed nothing, having no slot to show it in."""
+    environment_world(load_bundled("city"), name="No slots")
+    assert project(bands=2) == {"FINISHED"}
+    ball = preview_scene(16)
+    assert len(ball.material_slots) == 0 and bpy.ops.basis_lighting.add_preview() == {"FINISHED"}
+    assert [s.material for s in ball.material_slots] == [preview_material(bpy.context.scene.world)]
+    assert bpy.ops.basis_lighting.toggle_preview() == {"FINISHED"}  # the real lighting: its own (no) slots
+    assert len(ball.material_slots) == 0
+    assert bpy.ops.basis_lighting.toggle_preview() == {"FINISHED"}  # the basis again, in a slot made for it
+    assert [s.material for s in ball.material_slots] == [preview_material(bpy.context.scene.world)]
+    assert bpy.ops.basis_lighting.remove_preview() == {"FINISHED"}
+    assert len(ball.material_slots) == 0 and "basis_lighting_materials" not in ball
+
+
 # Faces in the six axis directions, and turned about one axis and two: any exactly zero
 # component of a normal or reflection read the wrong texel from Blender 5.0 (90-94 % off). The
 # face turned about x alone reflects the y-z view to the horizon with x exactly 0 (tilted the
@@ -155,6 +173,31 @@ def test_specular_on_faces_in_every_direction(faces, tmp_path, roughness):
             check_preview(world, tmp_path / f"specular-{roughness}-{i}.exr", "SPECULAR", roughness, rms=0.01)
     finally:
         bpy.ops.basis_lighting.preview_shading(shading="DIFFUSE")
+
+
+@pytest.mark.parametrize("kw", [dict(method="HAAR", terms=128, face_size="64"), dict(bands=5)], ids=["Haar", "SH"])
+def test_a_floor_with_objects_on_it(extension, tmp_path, kw):
+    """The issue's scene: a ground plane, a sphere resting on it and a cube, under sunrise; the
+    floor was dark brown under Haar (the nadir texel) and right under SH."""
+    world = environment_world(load_bundled("sunrise"), name="Floor world")
+    preview_scene(48)
+    scene = bpy.context.scene
+    scene.eevee.taa_render_samples = 1
+    ball = next(o for o in scene.objects if o.type == "MESH")
+    ball.location = (0.0, 0.0, 1.0)
+    floor = plane_facing((0, 0, 1), (0, 0, 0), 8.0, "Floor")
+    bpy.ops.mesh.primitive_cube_add(size=1.2, location=(2.0, 1.0, 0.6))
+    cube = bpy.context.active_object
+    look_along(scene.camera, (0.3, 1.0, -0.6), target=(0.5, 0.5, 0.5), scale=7)
+    assert project(**kw) == {"FINISHED"}
+    select_only(floor, ball, cube)
+    assert bpy.ops.basis_lighting.add_preview() == {"FINISHED"}
+    passes, mask, _ = check_preview(world, tmp_path / "floor.exr")
+    n = unit(passes["Normal"][mask].astype(np.float64))
+    up = n[:, 2] > 0.9999  # the floor and the cube's top
+    assert up.sum() > 300
+    got, want = passes["Combined"][mask][up][:, :3], model.diffuse(world, n[up])
+    assert np.abs(got - want).max() <= 0.01 * want.max()  # was 90 % off under Haar
 
 
 # A render from a script follows the world with no call of ours: the issue's 50 % and 71 %.

@@ -11,7 +11,7 @@ import os
 
 import bpy
 import numpy as np
-from hypothesis import HealthCheck, settings
+from hypothesis import HealthCheck, Phase, settings
 from hypothesis import strategies as st
 from hypothesis.stateful import (RuleBasedStateMachine, initialize, invariant, precondition, rule,
                                  run_state_machine_as_test)
@@ -20,7 +20,6 @@ from basis_lighting.addon.core.image import sphere
 from tests.blender import model
 from tests.blender.scene import (camera_view, environment_world, extension_module, load_bundled, look_along,
                                  plane_facing, preview_material, preview_scene, render, select_only, unit)
-from tests.data import write_image
 from tests.tolerances import PREVIEW_RMS, SAME_SH
 
 # CI: 3 sequences of 8 steps on the current release, 2 of 6 on the other lines (each step renders).
@@ -77,6 +76,7 @@ class Artist(RuleBasedStateMachine):
     @rule(method=st.sampled_from(["SH", "HAAR"]), size=st.sampled_from([2, 3, 5]), specular=st.booleans(),
           auto=st.booleans(), window=st.sampled_from(["NONE", "HANN", "AUTO"]))
     def project(self, method, size, specular, auto, window):
+        """Project World Lighting; a broken world fails by name and keeps the model."""
         kw = dict(method=method, specular=specular)
         if method == "SH":
             kw.update(auto=auto and not specular, bands=size, window=window)
@@ -85,8 +85,8 @@ class Artist(RuleBasedStateMachine):
         before = self.stored()
         try:
             assert bpy.ops.basis_lighting.project_world(**kw) == {"FINISHED"}
-        except RuntimeError as err:  # a broken world fails by name and keeps the model
-            assert "could not be loaded" in str(err) or "truncated" in str(err), err
+        except RuntimeError as err:
+            assert "file not found" in str(err), err
             assert self.stored() == before
         self.step("project")
 
@@ -135,8 +135,12 @@ class Artist(RuleBasedStateMachine):
 
     @rule()
     def toggle(self):
-        if ext("operators.common").preview_objects(bpy.context.scene) and preview_material(self.world):
+        objects, mat = ext("operators.common").preview_objects(bpy.context.scene), preview_material(self.world)
+        if objects and mat:
+            to_basis = not any(s.material == mat for o in objects for s in o.material_slots)
             assert bpy.ops.basis_lighting.toggle_preview() == {"FINISHED"}
+            shows = [any(s.material == mat for s in o.material_slots) for o in objects]
+            assert all(shows) if to_basis else not any(shows), (to_basis, shows)
         self.step("toggle")
 
     @rule(shading=st.sampled_from(["DIFFUSE", "SPECULAR", "BOTH"]), roughness=st.sampled_from([0.1, 0.4, 0.8]))
@@ -181,14 +185,17 @@ class Artist(RuleBasedStateMachine):
 
     @rule()
     def broken_image(self):
-        path = os.path.join(self.folder, f"broken-{self.count}.exr")
-        write_image(path, np.ones((8, 16, 3), np.float32))
-        with open(path, "r+b") as f:
-            f.truncate(200)
+        """The image's file gone (a truncated one is the batch fuzz test's: Blender 4.2's own
+        loader hangs on it in images.load, before the extension can say anything)."""
         before = self.stored()
-        self.env().image = bpy.data.images.load(path)
-        ext("addon.blender.auto_update").flush()
+        image = bpy.data.images.new(f"gone {self.count}", 4, 2, float_buffer=True)
+        image.source, image.filepath = "FILE", os.path.join(self.folder, "gone", "sky.exr")
+        self.env().image = image
+        updater = ext("addon.blender.auto_update")
+        updater.flush()
         assert self.stored() == before
+        if before is not None:
+            assert "file not found" in (updater.state(self.world) or ""), updater.state(self.world)
         self.step("broken image")
 
     # --- the file -------------------------------------------------------------------------
@@ -264,9 +271,9 @@ class Artist(RuleBasedStateMachine):
 
 def test_artist_sequences(extension):
     try:
-        run_state_machine_as_test(Artist, settings=settings(
+        run_state_machine_as_test(Artist, settings=settings(  # no shrinking: each replayed step renders
             max_examples=SEQUENCES, stateful_step_count=STEPS, deadline=None, database=None, derandomize=True,
-            suppress_health_check=list(HealthCheck)))
+            phases=[Phase.explicit, Phase.generate], suppress_health_check=list(HealthCheck)))
     finally:
         print(f"\nartist sequences: {Artist.ran['sequences']} sequences, {Artist.ran['steps']} steps, "
               f"{Artist.ran['renders']} renders checked (asked for {SEQUENCES} of up to {STEPS} steps)")

@@ -132,7 +132,8 @@ def test_light_path_backplate_is_not_what_lights(extension):
     world = world_of(build, "Backplate")
     assert project(bands=3) == {"FINISHED"}
     c = coefficients(world)
-    np.testing.assert_allclose(c[0], [0, 0, math.sqrt(4 * math.pi)], atol=FLOAT32_VALUE)
+    # FLOAT32_VALUE is relative: Cycles films a constant 1.0 as 1.0000005 here (4.8e-7, 8 float32 steps).
+    np.testing.assert_allclose(c[0], [0, 0, math.sqrt(4 * math.pi)], rtol=FLOAT32_VALUE, atol=FLOAT32_VALUE)
     np.testing.assert_allclose(c[1:], 0, atol=FLOAT32_VALUE)
     # The world itself is untouched: its Light Path still feeds the mix.
     assert world.node_tree.nodes["Light Path"].outputs["Is Camera Ray"].is_linked
