@@ -53,7 +53,7 @@ def preview_poll(cls, context):
 def show_preview(obj, mat):
     """Puts the preview material in every slot of the object, making one when it has none
     (restore() takes that slot away again)."""
-    if not obj.material_slots:
+    if not obj.data.materials:
         obj.data.materials.append(None)
     for slot in obj.material_slots:
         slot.material = mat
@@ -64,8 +64,9 @@ def restore(obj):
     saved = obj[storage.MATERIALS_KEY]
     for i, slot in enumerate(obj.material_slots):
         slot.material = saved.get(str(i))
-    # The slot add_preview had to create; counted first, since 4.2 shrinks material_slots only later.
-    for _ in range(len(obj.material_slots) - saved["count"]):
+    # The slot add_preview had to create, counted on the mesh: popping its material leaves the
+    # object's empty slot listed, so a count of material_slots never falls.
+    for _ in range(len(obj.data.materials) - saved["count"]):
         obj.data.materials.pop()
 
 

@@ -16,6 +16,8 @@ from tests.data import bundled_hdris, extension_package, read_exr  # noqa: E402
 # bpy reads its user folders (extensions, config) from HOME when first imported: use a fresh one
 # so tests install the extension as a user would, without touching the real user's Blender.
 os.environ["HOME"] = tempfile.mkdtemp(prefix="basis-lighting-home-")
+# Hypothesis' own files (.hypothesis/) go there too, not into the repository, which is the extension's zip.
+os.environ.setdefault("HYPOTHESIS_STORAGE_DIRECTORY", os.path.join(os.environ["HOME"], ".hypothesis"))
 extension_package()
 
 

@@ -96,20 +96,21 @@ def test_undo_and_redo_across_methods(extension, tmp_path):
 
 def test_toggle_and_remove_on_an_object_without_slots(extension):
     """Found by the stateful test on 4.2: an object with no material slot of its own got one from
-    Add Preview, and giving it back failed on 4.2 ('Index out of range': its material_slots shrink
-    only after the operator, so a loop until they had popped once too often);
-    and switched back to the basis it showed nothing, having no slot to show it in."""
+    Add Preview, and giving it back failed on 4.2 ('Index out of range': popping the mesh's
+    material leaves the object's empty slot listed, so a loop until material_slots shrank popped
+    once too often); and switched back to the basis it showed nothing, having no slot to show it in."""
     environment_world(load_bundled("city"), name="No slots")
     assert project(bands=2) == {"FINISHED"}
     ball = preview_scene(16)
     assert len(ball.material_slots) == 0 and bpy.ops.basis_lighting.add_preview() == {"FINISHED"}
     assert [s.material for s in ball.material_slots] == [preview_material(bpy.context.scene.world)]
-    assert bpy.ops.basis_lighting.toggle_preview() == {"FINISHED"}  # the real lighting: its own (no) slots
-    assert len(ball.material_slots) == 0
-    assert bpy.ops.basis_lighting.toggle_preview() == {"FINISHED"}  # the basis again, in a slot made for it
-    assert [s.material for s in ball.material_slots] == [preview_material(bpy.context.scene.world)]
+    for _ in range(2):  # twice: the second time starts from the first one's leftovers
+        assert bpy.ops.basis_lighting.toggle_preview() == {"FINISHED"}  # the real lighting: its own (no) materials
+        assert len(ball.data.materials) == 0 and not any(s.material for s in ball.material_slots)
+        assert bpy.ops.basis_lighting.toggle_preview() == {"FINISHED"}  # the basis again, in a slot made for it
+        assert [s.material for s in ball.material_slots] == [preview_material(bpy.context.scene.world)]
     assert bpy.ops.basis_lighting.remove_preview() == {"FINISHED"}
-    assert len(ball.material_slots) == 0 and "basis_lighting_materials" not in ball
+    assert len(ball.data.materials) == 0 and "basis_lighting_materials" not in ball
 
 
 # Faces in the six axis directions, and turned about one axis and two: any exactly zero
