@@ -16,8 +16,9 @@ class BASISLIGHT_OT_update_world(bpy.types.Operator):
         done = auto_update.flush()
         for world in bpy.data.worlds:
             state = auto_update.state(world)
-            if state not in (None, "pending", "updating"):
-                self.report({"ERROR"}, f"World '{world.name}' could not be updated: {state}")
+            if state not in (None, "pending", "updating"):  # an error only for the world this scene renders
+                level = {"ERROR"} if world == context.scene.world else {"WARNING"}
+                self.report(level, f"World '{world.name}' could not be updated: {state}")
             elif auto_update.stale(world):
                 self.report({"WARNING"}, f"World '{world.name}' stays stale ({', '.join(auto_update.stale(world))} "
                                          "changed): Auto Update is off or its model is not saved with this file")

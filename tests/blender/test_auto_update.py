@@ -12,7 +12,7 @@ import pytest
 
 from basis_lighting.addon.core.basis import irradiance
 from tests.blender.scene import (coefficients, environment_world, extension_module, load_bundled, preview_scene,
-                                 render, unit)
+                                 render, unit, with_nodes)
 from tests.data import write_image
 from tests.tolerances import EEVEE_MEDIAN, FLOAT32_VALUE, SAME_SH
 
@@ -222,3 +222,46 @@ def test_the_preview_renders_the_swapped_image(projected, tmp_path):
     ratio = passes["Combined"][mask] / expected
     # EEVEE against numpy is 0.03 % (DESIGN.md); half-float normals add about 0.1 %.
     assert abs(np.median(ratio) - 1) < 5e-3 and np.percentile(np.abs(ratio - 1), 99) < 5e-3
+
+
+def test_playback_follows_a_keyframed_world(extension):
+    """A frame change starts Auto Update's wait as an edit does: a keyframed colour, red at frame 1
+    and blue at frame 10, is followed once the frames pause, without any render."""
+    world = bpy.context.scene.world = with_nodes(bpy.data.worlds.new("Keyed colour"))
+    colour = world.node_tree.nodes["Background"].inputs["Color"]
+    for frame, rgb in ((1, (1.0, 0.0, 0.0, 1.0)), (10, (0.0, 0.0, 1.0, 1.0))):
+        colour.default_value = rgb
+        colour.keyframe_insert("default_value", frame=frame)
+    bpy.context.scene.frame_set(1)
+    assert bpy.ops.basis_lighting.project_world(bands=2) == {"FINISHED"}
+    updater = auto_update()
+    started = updater.started[0]
+    bpy.context.scene.frame_set(10)  # playback reaching frame 10 (frame_change_post)
+    assert updater.stale(world) == ["colour"]
+    assert updater.tick() is not None and updater.started[0] == started  # waits for the frames to pause
+    time.sleep(updater.DEBOUNCE)
+    while updater.tick() is not None:
+        time.sleep(updater.POLL)
+    assert updater.started[0] == started + 1 and updater.stale(world) == []
+    np.testing.assert_allclose(coefficients(world)[0], [0, 0, math.sqrt(4 * math.pi)], rtol=FLOAT32_VALUE,
+                               atol=FLOAT32_VALUE)
+
+
+def test_update_world_projects_what_changed_and_names_what_failed(projected):
+    """The script API: a broken other world is a warning, and the update of this one goes on;
+    the scene's own world failing is an error (the operator call raises)."""
+    world = projected
+    other = environment_world(load_bundled("city"), name="Broken other")
+    assert bpy.ops.basis_lighting.project_world(bands=2) == {"FINISHED"}
+    gone = bpy.data.images.new("gone other", 4, 2, float_buffer=True)
+    gone.source, gone.filepath = "FILE", "/nonexistent/other.exr"
+    env_of(other).image = gone
+    bpy.context.scene.world = world
+    swap(world)
+    assert world.basis_lighting_stale == "image"
+    assert bpy.ops.basis_lighting.update_world() == {"FINISHED"}
+    assert world.basis_lighting_stale == "" and "file not found" in auto_update().state(other)
+    bpy.context.scene.world = other
+    with pytest.raises(RuntimeError, match="could not be updated: .*file not found"):
+        bpy.ops.basis_lighting.update_world()
+    bpy.data.worlds.remove(other)
