@@ -29,3 +29,13 @@ EEVEE_MEDIAN = 5e-4
 # bilinear lookup of a Haar or specular map between its texels (0.45 % at worst for forest, see
 # haar_group.MAP_SIZE) stay under 0.5 %; a preview that lost its lighting is off by 40 % or more.
 PREVIEW_RMS = 5e-3
+
+# EEVEE's Specular output against numpy, relative RMS: the half-float Normal pass that the
+# reflections are rebuilt from (twice as sensitive as the normal) and the maps' bilinear
+# sampling on the GPU.
+EEVEE_SPECULAR = 0.01
+
+# One pixel of a diffuse preview against its model's exact irradiance, relative to the peak. The
+# largest part is a Haar model's 128 x 128 map interpolated bilinearly, 0.45 % at worst for forest
+# (haar_group.MAP_SIZE); SH is exact to EEVEE's 0.03 %. The wrong texel put whole faces 90 % off.
+PREVIEW_PIXEL = 0.01

@@ -31,7 +31,8 @@ def bilinear(rgb, d):
             + fv * ((1 - fu) * at(v0 + 1, u0) + fu * at(v0 + 1, u0 + 1)))
 
 
-def _mapping(world):
+def mapping(world):
+    """The world's Mapping node, or None."""
     found = [n for n in world.node_tree.nodes if n.type == "MAPPING"] if world.node_tree else []
     return found[0] if found else None
 
@@ -43,7 +44,7 @@ def _matrix(node, euler):
 
 def to_stored(world, d):
     """World directions d (N, 3) in the frame the stored model was projected in: M0^T M1 d."""
-    group, node = world[storage.KEY].to_dict(), _mapping(world)
+    group, node = world[storage.KEY].to_dict(), mapping(world)
     if node is None:
         return d
     m0 = _matrix(node, group.get(storage.MAPPING_ROTATION, (0.0, 0.0, 0.0)))

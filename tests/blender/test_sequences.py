@@ -11,8 +11,9 @@ import pytest
 from basis_lighting.addon.core.basis import irradiance
 from tests.blender import model
 from tests.blender.scene import (camera_view, coefficients, environment_world, extension_module, load_bundled,
-                                 look_along, plane_facing, preview_material, preview_scene, render, select_only, unit)
-from tests.tolerances import PREVIEW_RMS, SAME_SH
+                                 look_along, plane_facing, preview_material, preview_scene, read_parts, render,
+                                 select_only, unit)
+from tests.tolerances import EEVEE_SPECULAR, PREVIEW_PIXEL, PREVIEW_RMS, SAME_SH
 
 
 def project(**kw):
@@ -155,7 +156,7 @@ def test_haar_diffuse_on_faces_in_every_direction(faces, tmp_path):
         # Each face on its own: the wrong texel put whole faces 90 % off.
         n = unit(passes["Normal"][mask].astype(np.float64))
         got, want = passes["Combined"][mask][:, :3], model.diffuse(world, n)
-        assert np.percentile(np.abs(got - want).max(-1) / want.max(-1), 99.5) < 0.01
+        assert np.percentile(np.abs(got - want).max(-1) / want.max(-1), 99.5) < PREVIEW_PIXEL
 
 
 @pytest.mark.parametrize("roughness", [0.2, 0.9])  # the maps, then SH
@@ -171,7 +172,7 @@ def test_specular_on_faces_in_every_direction(faces, tmp_path, roughness):
     try:
         for i, view in enumerate(VIEWS):
             shown_from(view, planes)
-            check_preview(world, tmp_path / f"specular-{roughness}-{i}.exr", "SPECULAR", roughness, rms=0.01)
+            check_preview(world, tmp_path / f"specular-{roughness}-{i}.exr", "SPECULAR", roughness, rms=EEVEE_SPECULAR)
     finally:
         bpy.ops.basis_lighting.preview_shading(shading="DIFFUSE")
 
@@ -198,7 +199,7 @@ def test_a_floor_with_objects_on_it(extension, tmp_path, kw):
     up = n[:, 2] > 0.9999  # the floor and the cube's top
     assert up.sum() > 300
     got, want = passes["Combined"][mask][up][:, :3], model.diffuse(world, n[up])
-    assert np.abs(got - want).max() <= 0.01 * want.max()  # was 90 % off under Haar
+    assert np.abs(got - want).max() <= PREVIEW_PIXEL * want.max()  # was 90 % off under Haar
 
 
 # A render from a script follows the world with no call of ours: the 50 % and 71 %.
@@ -210,7 +211,7 @@ def test_a_script_edits_the_world_and_renders(extension, tmp_path):
     assert bpy.ops.basis_lighting.add_preview() == {"FINISHED"}
     first = coefficients(world)
     world.node_tree.nodes["Background"].inputs["Strength"].default_value = 2.0  # live: nothing projected
-    _, _, error = check_preview(world, tmp_path / "strength.exr")
+    check_preview(world, tmp_path / "strength.exr")
     np.testing.assert_array_equal(coefficients(world), first)
     next(n for n in world.node_tree.nodes if n.type == "TEX_ENVIRONMENT").image = load_bundled("sunset")
     assert world.basis_lighting_stale == "image"  # the public way to ask
@@ -252,7 +253,6 @@ def test_a_keyframed_sky_renders_each_frame_with_its_own_lighting(extension, tmp
     finally:
         bpy.app.handlers.render_post.remove(record)
     assert sorted(stored) == list(range(1, SKY_FRAMES + 1))
-    from tests.blender.scene import read_parts
     for frame, c in stored.items():
         parts = read_parts(str(tmp_path / f"frame_{frame:04d}.exr"))
         normal = np.stack([parts[f"ViewLayer.Normal.{a}"] for a in "XYZ"], -1)

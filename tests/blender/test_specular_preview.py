@@ -10,12 +10,9 @@ from basis_lighting.addon.core.basis import irradiance
 from tests.blender import model
 from tests.blender.scene import (coefficients, environment_world, extension_module, load_bundled, model_group,
                                  preview_material, preview_scene, render, unit)
+from tests.tolerances import EEVEE_SPECULAR
 
 VIEW = np.array([0.0, 1.0, 0.0])  # the preview camera looks along +Y (orthographic)
-# The issue's bound: EEVEE's Specular within 1 % relative RMS of numpy. Its own error sources: the
-# half-float Normal pass the reflections are rebuilt from (twice as sensitive as the normal) and
-# the maps' bilinear sampling on the GPU.
-EEVEE_SPECULAR = 0.01
 
 
 @pytest.fixture(scope="module")

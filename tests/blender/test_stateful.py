@@ -235,8 +235,9 @@ class Artist(RuleBasedStateMachine):
         if world.get("basis_lighting") is None or stale:
             return
         group = world["basis_lighting"].to_dict()
-        if group["method"] == "HAAR" and model._mapping(world) is not None and not np.allclose(
-                model._mapping(world).inputs["Rotation"].default_value, group["mapping_rotation"]):
+        turned = model.mapping(world)
+        if group["method"] == "HAAR" and turned is not None and not np.allclose(
+                turned.inputs["Rotation"].default_value, group["mapping_rotation"]):
             return  # Haar does not rotate: a turned Haar model is the stored one seen turned, not a new one
         projecting, storage = ext("addon.blender.projecting"), ext("addon.core.record.storage")
         fresh, _ = projecting.run(projecting.read(world), storage.params_of(group))
@@ -266,6 +267,8 @@ class Artist(RuleBasedStateMachine):
         shading, roughness = mat.get("basis_lighting_shading", "DIFFUSE"), self.group_node().inputs["Roughness"].default_value
         want = model.shown(self.world, shading, roughness, n, camera_view(bpy.context.scene))
         error = model.rel_rms(passes["Combined"][mask][:, :3], want)
+        # Twice the suite's budget: 24 x 24 renders of small objects in any orientation leave few
+        # pixels, many at grazing normals, where the half-float Normal pass counts most.
         assert error < 2 * PREVIEW_RMS, f"preview {100 * error:.2f} % RMS off its stored model"
 
 

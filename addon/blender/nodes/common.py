@@ -14,7 +14,7 @@ from ...core.record.storage import KEY, LEVEL_KEY, MAPPING_ROTATION, MODEL_TAG, 
 from .. import world as world_io
 
 __all__ = ["SOCKETS", "driver_expression", "drive", "start", "reflection", "latlong", "finish", "live_key", "tag_of",
-           "model_group", "tree_for", "revalidate", "level_image", "float_image", "write_image"]
+           "built_for", "model_group", "tree_for", "revalidate", "level_image", "float_image", "write_image"]
 
 # The group's interface, what materials link to: (name, in_out, socket type).
 SOCKETS = (("Normal", "INPUT", "NodeSocketVector"), ("Albedo", "INPUT", "NodeSocketColor"),
@@ -207,6 +207,12 @@ def live_key(world, group):
 def tag_of(data):
     tag = data.get(MODEL_TAG)
     return tag.to_dict() if hasattr(tag, "to_dict") else {}
+
+
+def built_for(tree, wanted):
+    """Whether the group's inside was built for `wanted` (its tag's fields), so it can be kept."""
+    tag = tag_of(tree)
+    return len(tree.nodes) > 0 and all(tag.get(k) == v for k, v in wanted.items())
 
 
 def model_group(world):

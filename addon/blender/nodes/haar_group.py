@@ -16,7 +16,7 @@ from ...core.record import storage
 from ...core.record.storage import HASH_KEY, KEY, MODEL_TAG
 from .. import properties
 from . import specular
-from .common import finish, float_image, latlong, live_key, reflection, start, tag_of, tree_for, write_image
+from .common import built_for, finish, float_image, latlong, live_key, reflection, start, tree_for, write_image
 
 __all__ = ["MAP_SIZE", "map_image", "prepare", "sync", "sync_all", "ensure"]
 
@@ -108,13 +108,12 @@ def ensure(world, group):
     """The world's group, sampling its Haar irradiance map: (tree, rebuilt)."""
     tree = tree_for(world)
     image = map_image(world)
-    tag = tag_of(tree)
-    if (tag.get("method") == "HAAR" and tag.get("live") == live_key(world, group)
-            and tag.get("specular", "") == specular.key(group) and len(tree.nodes)):
+    wanted = {"method": "HAAR", "live": live_key(world, group), "specular": specular.key(group)}
+    if built_for(tree, wanted):
         return tree, False
     inp, out, normal, raw_normal = start(tree, world)
     glossy = "specular_min_roughness" in group
     finish(tree, world, group, inp, out, latlong(tree, image, normal, (250, 0)),
            specular.build(tree, world, group, inp, reflection(tree, world, raw_normal)) if glossy else None)
-    tree[MODEL_TAG] = {"world": world, "method": "HAAR", "live": live_key(world, group), "specular": specular.key(group)}
+    tree[MODEL_TAG] = dict(wanted, world=world)
     return tree, True

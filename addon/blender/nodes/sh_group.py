@@ -11,7 +11,7 @@ import numpy as np
 from ...core.basis import irradiance, sh, shader_program
 from ...core.record.storage import KEY, MODEL_TAG
 from . import specular
-from .common import drive, finish, live_key, reflection, start, tag_of, tree_for
+from .common import built_for, drive, finish, live_key, reflection, start, tree_for
 
 __all__ = ["build", "ensure"]
 
@@ -105,17 +105,19 @@ def build(tree, world, group):
         sums = None
         turned = reflection(tree, world, raw_normal) if glossy else None
     finish(tree, world, group, inp, out, e, specular.build(tree, world, group, inp, turned, sums) if glossy else None)
-    tree[MODEL_TAG] = {"world": world, "method": "SH", "bands": bands, "live": live_key(world, group),
-                       "specular": specular.key(group)}
+    tree[MODEL_TAG] = dict(_wanted(world, group), world=world)
+
+
+def _wanted(world, group):
+    """What the group is built for: its tag."""
+    return {"method": "SH", "bands": int(group["bands"]), "live": live_key(world, group),
+            "specular": specular.key(group)}
 
 
 def ensure(world, group):
     """The world's group, showing the stored group's SH model: (tree, rebuilt). Kept as is when it matches."""
     tree = tree_for(world)
-    tag = tag_of(tree)
-    if (tag.get("method") == "SH" and tag.get("bands") == int(group["bands"])
-            and tag.get("live") == live_key(world, group) and tag.get("specular", "") == specular.key(group)
-            and len(tree.nodes)):
+    if built_for(tree, _wanted(world, group)):
         return tree, False
     build(tree, world, group)
     return tree, True
