@@ -5,8 +5,9 @@ Cancelled to stop the work. None means nobody listens. Job runs work in a thread
 UI stays responsive while numpy (which releases the GIL) does the heavy part.
 """
 import threading
+import time
 
-__all__ = ["Cancelled", "span", "report", "Job"]
+__all__ = ["Cancelled", "span", "report", "drain", "Job", "Steps"]
 
 
 class Cancelled(Exception):
@@ -23,6 +24,15 @@ def span(progress, lo, hi):
 def report(progress, fraction):
     if progress is not None:
         progress(fraction)
+
+
+def drain(steps, progress=None):
+    """Runs a generator of fractions done to its end, reporting them; gives what it returns."""
+    while True:
+        try:
+            report(progress, next(steps))
+        except StopIteration as stop:
+            return stop.value
 
 
 class Job:
@@ -59,4 +69,33 @@ class Job:
 
     def wait(self, timeout=None):
         self._thread.join(timeout)
+        return self.done
+
+
+class Steps:
+    """A Job's face for work that must stay on Blender's thread (it calls bpy): a generator of
+    fractions done, advanced by the caller's event loop a time slice at a time."""
+
+    def __init__(self, steps):
+        self.fraction, self.result, self.error, self.cancelled, self.done = 0.0, None, None, False, False
+        self._steps = steps
+
+    def advance(self, seconds):
+        """Runs steps for about `seconds` (at least one), unless done."""
+        end = time.monotonic() + seconds
+        while not self.done:
+            try:
+                self.fraction = next(self._steps)
+            except StopIteration as stop:
+                self.result, self.fraction, self.done = stop.value, 1.0, True
+            except Exception as err:  # reported by the caller, as a Job's
+                self.error, self.done = err, True
+            if time.monotonic() > end:
+                return
+
+    def cancel(self):
+        self._steps.close()
+        self.cancelled = self.done = True
+
+    def wait(self, timeout=None):
         return self.done
