@@ -12,8 +12,8 @@ def register():
     global _cli
     _register_classes()
     ui.register()
+    auto_update.register()  # first: before a render, its update of the world runs before live's relight
     live.register()
-    auto_update.register()
     _cli = bpy.utils.register_cli_command("basis_lighting", batch.command)
 
 
@@ -22,7 +22,7 @@ def unregister():
     if _cli is not None:
         bpy.utils.unregister_cli_command(_cli)
         _cli = None
-    auto_update.unregister()
     live.unregister()
+    auto_update.unregister()
     ui.unregister()
     _unregister_classes()

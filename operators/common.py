@@ -70,8 +70,11 @@ def restore(obj):
         obj.data.materials.pop()
 
 
+STEP_SECONDS = 0.25  # work per timer tick of a job that must stay on Blender's thread
+
+
 class BackgroundJob:
-    """Mixin of an operator that runs a progress.Job from the UI: a timer polls it, the progress
+    """Mixin of an operator that runs a progress.Job (or Steps) from the UI: a timer polls it, the progress
     bar and the status bar show it, Esc cancels it. Subclasses give `job_text()` (what the status
     bar says it does), `job_cancelled()` and `job_finished(context, result)`."""
 
@@ -101,6 +104,8 @@ class BackgroundJob:
             return {"CANCELLED"}
         if event.type != "TIMER":
             return {"PASS_THROUGH"}  # the UI stays live while the job runs
+        if hasattr(job, "advance"):  # a progress.Steps: its work runs here, a slice per tick
+            job.advance(STEP_SECONDS)
         if not job.done:
             context.window_manager.progress_update(int(100 * job.fraction))
             self._show(context)

@@ -1,12 +1,12 @@
 """The World properties' Basis Lighting panel: the stored model's status on top, then collapsible
-sub-panels in the order an artist works (Model, Preview, Pictures, Error Table, Export)."""
+sub-panels in the order an artist works (Model, Preview, Shadows, Pictures, Error Table, Export)."""
 import bpy
 
 from ..addon.blender import auto_update, nodes, properties
 from ..addon.blender.settings import again
 from ..addon.core.model.settings import SETTINGS
 from .settings import own, preferences, value
-from .status import picture_lines, picture_thumbnails, preview_lines, status_lines, table_lines
+from .status import picture_lines, picture_thumbnails, preview_lines, shadow_lines, status_lines, table_lines
 
 
 class WorldPanel:
@@ -104,6 +104,19 @@ class BASISLIGHT_PT_preview(SubPanel, bpy.types.Panel):
             layout.label(text=line, icon="ERROR")
 
 
+class BASISLIGHT_PT_shadows(SubPanel, bpy.types.Panel):
+    bl_label = "Shadows"
+
+    def draw(self, context):
+        layout = self.layout
+        layout.operator("basis_lighting.bake_transfer", icon="LIGHT_SUN")
+        col = layout.column(align=True)
+        col.label(text="Baked meshes show the scene's shadows in Diffuse (SH only);")
+        col.label(text="Specular stays unshadowed.")
+        for line, stale in shadow_lines(context.scene):
+            layout.label(text=line, icon="ERROR" if stale else "CHECKMARK")
+
+
 class BASISLIGHT_PT_pictures(SubPanel, bpy.types.Panel):
     bl_label = "Pictures"
     bl_options = {"DEFAULT_CLOSED"}
@@ -145,5 +158,5 @@ class BASISLIGHT_PT_export(SubPanel, bpy.types.Panel):
         self.layout.operator("basis_lighting.export", text="Export...", icon="EXPORT")
 
 
-classes = (BASISLIGHT_PT_world, BASISLIGHT_PT_model, BASISLIGHT_PT_preview, BASISLIGHT_PT_pictures,
+classes = (BASISLIGHT_PT_world, BASISLIGHT_PT_model, BASISLIGHT_PT_preview, BASISLIGHT_PT_shadows, BASISLIGHT_PT_pictures,
            BASISLIGHT_PT_error_table, BASISLIGHT_PT_export)

@@ -1,7 +1,7 @@
 """What the World panel shows, as plain functions of the World (tests call them directly)."""
 import json
 
-from ..addon.blender import auto_update, nodes, pictures, properties
+from ..addon.blender import auto_update, nodes, pictures, properties, transfer
 from ..addon.blender import world as world_io
 from ..addon.core.model.metrics import NEGATIVE
 from ..addon.core.record import maps, storage
@@ -98,3 +98,16 @@ def picture_thumbnails(world):
     found = pictures.find(world) if world is not None else {}
     return [(kind.title(), found[kind].preview.icon_id) for kind in maps.KINDS
             if kind in found and found[kind].preview is not None]
+
+
+def shadow_lines(scene):
+    """(text, stale) per baked mesh of the scene: its bake, or what changed since."""
+    lines = []
+    for obj in sorted((o for o in scene.objects if o.type == "MESH" and transfer.record(o.data)), key=lambda o: o.name):
+        rec, why = transfer.record(obj.data), transfer.stale(obj)
+        if why:
+            lines.append((f"'{obj.name}' stale: {', '.join(why)}; Bake Transfer again", True))
+        else:
+            lines.append((f"'{obj.name}': {rec['vertices']} vertices, {rec['bands']} bands, {rec['rays']} rays, "
+                          f"{rec['seconds']:.1f} s", False))
+    return lines

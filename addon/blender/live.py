@@ -1,20 +1,26 @@
 """Handlers that keep derived data in step with the stored coefficients.
 
-SH needs none (its drivers read the World directly). A Haar irradiance map is resynced from its
-World's terms before every render and after depsgraph updates, so editing or zeroing a stored
-term shows up in the next render or viewport redraw without re-projecting the HDRI.
+SH needs none for unshadowed lighting (its drivers read the World directly). A Haar irradiance
+map is resynced from its World's terms, and baked meshes are relit (relight.py), before every
+render and after depsgraph updates, so editing a stored term or coefficient, turning the world
+or changing its strength shows up in the next render or viewport redraw without re-projecting
+the HDRI or baking again.
 """
 import bpy
 from bpy.app.handlers import persistent
 
+from . import relight, transfer
 from .nodes import haar_group
 
-_HANDLERS = (bpy.app.handlers.render_pre, bpy.app.handlers.depsgraph_update_post)
+_HANDLERS = (bpy.app.handlers.render_pre, bpy.app.handlers.depsgraph_update_post,
+             bpy.app.handlers.frame_change_post)
 
 
 @persistent
-def _sync(*_args):
+def _sync(scene=None, depsgraph=None):
+    transfer.forget(depsgraph)
     haar_group.sync_all()
+    relight.relight_all()
 
 
 def register():

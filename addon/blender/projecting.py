@@ -6,7 +6,7 @@ from dataclasses import dataclass
 from ..core import progress
 from ..core.model import choose
 from ..core.record import storage
-from . import inputs, nodes
+from . import inputs, nodes, relight
 from . import world as world_io
 
 __all__ = ["Reading", "read", "loaded", "start", "run", "store"]
@@ -71,4 +71,5 @@ def store(world, reading, outcome):
     if reading.light.render_s:
         group[storage.RENDER_TIME] = reading.light.render_s
     tree, rebuilt = nodes.store(world, group, result.specular.maps if result.specular else ())
+    relight.relight_all()  # now, not at the next depsgraph update: a script reads the meshes next
     return group, tree, rebuilt

@@ -251,12 +251,25 @@ def _rotation_only(node):
     return bool(np.allclose(scale, scale[0]) and scale[0] > 0)
 
 
-def _mapping_matrix(node):
-    """image direction = M @ world direction, from the Mapping node."""
+def _mapping_matrix(node, euler=None):
+    """image direction = M @ world direction, from the Mapping node (at another `euler` if given)."""
     if node is None:
         return np.eye(3)
-    m = rotation.euler_xyz(np.array(node.inputs["Rotation"].default_value, dtype=np.float64))
+    euler = node.inputs["Rotation"].default_value if euler is None else euler
+    m = rotation.euler_xyz(np.array(euler, dtype=np.float64))
     return m.T if node.vector_type == "TEXTURE" else m
+
+
+def lookup_rotation(world, projected_euler):
+    """What the node groups turn a world direction by to look up a model projected under the
+    Mapping rotation `projected_euler`: M0^T M1 with M1 the Mapping's rotation now (identity when
+    the world has no live Mapping)."""
+    try:
+        found = direct(world)
+    except WorldError:
+        found = None
+    node = found[2] if found else None
+    return _mapping_matrix(node, projected_euler).T @ _mapping_matrix(node)
 
 
 def _strength(shader):

@@ -10,16 +10,18 @@ import math
 import bpy
 import numpy as np
 
-from ...core.record.storage import KEY, LEVEL_KEY, MAPPING_ROTATION, MODEL_TAG, STRENGTH
+from ...core.record.storage import BAKED, KEY, LEVEL_KEY, MAPPING_ROTATION, MODEL_TAG, SHADOWED, STRENGTH
 from .. import world as world_io
 
-__all__ = ["SOCKETS", "driver_expression", "drive", "start", "reflection", "latlong", "finish", "live_key", "tag_of",
+__all__ = ["SOCKETS", "INSIDE", "driver_expression", "drive", "start", "reflection", "latlong", "finish", "live_key", "tag_of",
            "built_for", "model_group", "tree_for", "revalidate", "level_image", "float_image", "write_image"]
 
 # The group's interface, what materials link to: (name, in_out, socket type).
 SOCKETS = (("Normal", "INPUT", "NodeSocketVector"), ("Albedo", "INPUT", "NodeSocketColor"),
            ("Roughness", "INPUT", "NodeSocketFloat"), ("Irradiance", "OUTPUT", "NodeSocketColor"),
            ("Diffuse", "OUTPUT", "NodeSocketColor"), ("Specular", "OUTPUT", "NodeSocketColor"))
+
+INSIDE = 2  # what groups are built like: a group built otherwise (an older version) is rebuilt
 
 
 def driver_expression(k):
@@ -166,11 +168,32 @@ def _scaled(tree, colour, factor, at):
     return node.outputs["Vector"]
 
 
+def _shadowed(tree, irradiance):
+    """E, or on a baked mesh pi times its relit colour (relight.py), which is already at the
+    live strength and rotation: mix(E, pi * shadowed, baked), baked being 0 on other meshes."""
+    nodes, links = tree.nodes, tree.links
+    colour, baked = nodes.new("ShaderNodeAttribute"), nodes.new("ShaderNodeAttribute")
+    colour.attribute_name, baked.attribute_name = SHADOWED, BAKED
+    colour.location, baked.location = (2750, 700), (2750, 500)
+    times_pi = nodes.new("ShaderNodeVectorMath")
+    times_pi.operation, times_pi.location = "SCALE", (2950, 700)
+    times_pi.inputs["Scale"].default_value = math.pi
+    links.new(colour.outputs["Color"], times_pi.inputs[0])
+    mix = nodes.new("ShaderNodeMix")
+    mix.data_type, mix.location, mix.label = "VECTOR", (3100, 400), "Shadowed where baked"
+    vector = lambda sockets, name: next(s for s in sockets if s.name == name and s.type == "VECTOR")
+    links.new(baked.outputs["Fac"], mix.inputs["Factor"])
+    links.new(irradiance, vector(mix.inputs, "A"))
+    links.new(times_pi.outputs["Vector"], vector(mix.inputs, "B"))
+    return vector(mix.outputs, "Result")
+
+
 def finish(tree, world, group, inp, out, irradiance, specular=None):
-    """The outputs: Irradiance, Diffuse = albedo * E / pi and Specular, each times the live strength."""
+    """The outputs: Irradiance, Diffuse = albedo * E / pi and Specular, each times the live
+    strength; a baked mesh's Irradiance and Diffuse are shadowed. Specular is not."""
     nodes, links = tree.nodes, tree.links
     factor = _strength_factor(tree, world, group)
-    irradiance = _scaled(tree, irradiance, factor, (3000, 200))
+    irradiance = _shadowed(tree, _scaled(tree, irradiance, factor, (3000, 200)))
     if specular is not None:
         links.new(_scaled(tree, specular, factor, (3000, -200)), out.inputs["Specular"])
     diffuse = nodes.new("ShaderNodeVectorMath")
@@ -197,11 +220,12 @@ def _mapping(world):
 
 
 def live_key(world, group):
-    """What the live nodes of a group for `group` follow in this world: its Mapping node and the
-    shader whose strength is applied live, as a tag value."""
+    """What the live nodes of a group for `group` follow in this world (its Mapping node and the
+    shader whose strength is applied live), and how groups are built (INSIDE), as a tag value."""
     mapping = _mapping(world)
     shader = world_io.live_strength(world) if STRENGTH in group else None
-    return (f"{mapping.name}:{mapping.vector_type}" if mapping else "") + (f"|{shader.name}" if shader else "")
+    return (f"{INSIDE}|" + (f"{mapping.name}:{mapping.vector_type}" if mapping else "")
+            + (f"|{shader.name}" if shader else ""))
 
 
 def tag_of(data):

@@ -1,0 +1,215 @@
+"""Transfer bakes of meshes (core.transfer): what a bake sees (the selected meshes after their
+modifiers, in world space, and the scene's visible meshes as occluders), the record stored on
+each mesh, and what went stale since.
+
+A mesh's record (storage.TRANSFER_KEY) holds its transfer vectors (vertex-major float32, n*n
+per vertex), the band count and rays, the name of the scene baked in (whose world relights it), and digests of the mesh, its transform
+and each occluder, which tell the panel what changed."""
+import hashlib
+import time
+
+import bpy
+import numpy as np
+
+from ..core.basis import sh
+from ..core.record import storage
+from ..core.transfer import sh as sh_transfer
+from . import properties
+from .rays import Occluders
+
+__all__ = ["BakeError", "Geometry", "record", "transfer_of", "Bake", "stale", "forget"]
+
+OFFSET = 1e-4  # rays leave this fraction of the scene's size along the normal, off their own faces
+
+
+class BakeError(ValueError):
+    """A bake that cannot start, in words naming the object and what to do."""
+
+
+class Geometry:
+    """An object's evaluated mesh in world space: points, unit normals, triangles, and digests of
+    its shape and of its transform."""
+
+    def __init__(self, obj, depsgraph):
+        evaluated = obj.evaluated_get(depsgraph)
+        mesh = evaluated.to_mesh()
+        try:
+            n = len(mesh.vertices)
+            local, normals = np.empty(3 * n, np.float32), np.empty(3 * n, np.float32)
+            mesh.vertices.foreach_get("co", local)
+            mesh.vertices.foreach_get("normal", normals)
+            mesh.calc_loop_triangles()
+            triangles = np.empty(3 * len(mesh.loop_triangles), np.int32)
+            mesh.loop_triangles.foreach_get("vertices", triangles)
+        finally:
+            evaluated.to_mesh_clear()
+        matrix = np.array(obj.matrix_world, dtype=np.float64)
+        self.local, self.triangles = local.reshape(-1, 3), triangles.reshape(-1, 3)
+        self.points = self.local @ matrix[:3, :3].T + matrix[:3, 3]
+        turned = normals.reshape(-1, 3) @ np.linalg.inv(matrix[:3, :3])  # the inverse transpose
+        length = np.linalg.norm(turned, axis=1, keepdims=True)
+        lit = (length[:, 0] > 1e-12) & _on_a_face(self.points, self.triangles)
+        self.normals = np.where(lit[:, None], turned / np.maximum(length, 1e-30), 0.0)
+        self.shape = hashlib.sha1(self.local.tobytes() + self.triangles.tobytes()).hexdigest()[:16]
+        self.transform = hashlib.sha1(matrix.astype(np.float32).tobytes()).hexdigest()[:16]
+
+
+def _on_a_face(points, triangles):
+    """Whether each vertex belongs to a face of non-zero area: Blender gives the vertices of a
+    degenerate face a normal anyway, but there is no surface there to shadow."""
+    a, b, c = (points[triangles[:, k]] for k in range(3))
+    area = np.linalg.norm(np.cross(b - a, c - a), axis=1)
+    scale = np.maximum(np.linalg.norm(b - a, axis=1) * np.linalg.norm(c - a, axis=1), 1e-300)
+    on = np.zeros(len(points), bool)
+    on[triangles[area > 1e-9 * scale].ravel()] = True
+    return on
+
+
+def record(mesh):
+    """The mesh's bake record (an ID-property group), or None."""
+    found = mesh.get(storage.TRANSFER_KEY) if mesh is not None else None
+    return found if hasattr(found, "keys") else None
+
+
+def transfer_of(mesh):
+    """The stored transfer vectors (vertices, n*n) float32 (a view of the property), or None."""
+    rec = record(mesh)
+    if rec is None:
+        return None
+    flat = np.frombuffer(rec["transfer"], dtype=np.float32)
+    return flat.reshape(int(rec["vertices"]), -1)
+
+
+def _occluders(scene, targets):
+    """The meshes that cast shadows: every visible mesh object of the scene, and the targets."""
+    return [o for o in scene.objects if o.type == "MESH" and (o.visible_get() or o in targets)]
+
+
+def _check(obj, geometry):
+    """A BakeError naming what keeps `obj` from a bake."""
+    mesh = obj.data
+    sharing = [o.name for o in bpy.data.objects if o.data == mesh and o != obj]
+    if sharing:
+        raise BakeError(f"'{obj.name}' shares its mesh '{mesh.name}' with {', '.join(sharing)}: each place needs its "
+                        "own shadows. Make it single user (Object > Relations > Make Single User) first")
+    if len(geometry.points) != len(mesh.vertices):
+        changing = ", ".join(f"'{m.name}'" for m in obj.modifiers if m.show_viewport) or "its modifiers"
+        raise BakeError(f"'{obj.name}': {changing} change the vertex count ({len(mesh.vertices)} in the mesh, "
+                        f"{len(geometry.points)} after them), and the shadows are stored per mesh vertex: apply "
+                        "them, or keep only modifiers that deform")
+    if not len(geometry.triangles):
+        raise BakeError(f"'{obj.name}' has no faces: there is no surface to shadow")
+    if mesh.library is not None:
+        raise BakeError(f"'{obj.name}': its mesh is linked from '{mesh.library.filepath}'; make it local first")
+
+
+def _bands(world):
+    group = properties.read(world)
+    if group is None or group.get("method") != "SH":
+        raise BakeError(f"World '{getattr(world, 'name', '')}' has no SH model: project it with Spherical Harmonics "
+                        "first (shadows are SH only for now)")
+    return int(group["bands"])
+
+
+class Bake:
+    """One bake of `targets` in `scene`: gathered on creation (BakeError when it cannot run);
+    steps() casts the rays a chunk at a time and store() writes the records."""
+
+    def __init__(self, scene, targets, rays=256):
+        self.scene, self.rays, self.bands = scene, int(rays), _bands(scene.world)
+        if not targets:
+            raise BakeError("Select the mesh objects to bake")
+        depsgraph = bpy.context.evaluated_depsgraph_get()
+        self.occluders = {o.name: Geometry(o, depsgraph) for o in _occluders(scene, targets)}
+        self.targets = []
+        for obj in targets:
+            geometry = self.occluders.get(obj.name) or Geometry(obj, depsgraph)
+            _check(obj, geometry)
+            self.targets.append((obj, geometry))
+        corners = np.concatenate([g.points for g in self.occluders.values()])
+        self.offset = OFFSET * max(float(np.linalg.norm(np.ptp(corners, axis=0))), 1e-2)
+        self.vertices = sum(len(g.points) for _, g in self.targets)
+        self.seconds = 0.0
+
+    def steps(self):
+        """A generator of the fraction done; returns the transfer of each target, in order."""
+        start = time.perf_counter()
+        parts = list(self.occluders.values())
+        base = np.cumsum([0] + [len(g.points) for g in parts])[:-1]
+        occluders = Occluders(np.concatenate([g.points for g in parts]),
+                              np.concatenate([g.triangles + b for g, b in zip(parts, base)]))
+        try:
+            points = np.concatenate([g.points for _, g in self.targets])
+            normals = np.concatenate([g.normals for _, g in self.targets])
+            result = yield from sh_transfer.bake(points, normals, occluders.occluded, self.bands, self.rays, self.offset)
+        finally:
+            occluders.close()
+        self.seconds = time.perf_counter() - start
+        ends = np.cumsum([len(g.points) for _, g in self.targets])
+        return np.split(result, ends[:-1])
+
+    def store(self, transfers):
+        """Writes each target's record (replacing the old one whole)."""
+        seen = {name: f"{g.shape} {g.transform}" for name, g in self.occluders.items()}
+        for (obj, geometry), transfer in zip(self.targets, transfers):
+            obj.data[storage.TRANSFER_KEY] = {
+                "transfer": np.ascontiguousarray(transfer, np.float32).ravel(),
+                "vertices": len(transfer), "bands": self.bands, "rays": self.rays, "scene": self.scene.name,
+                "shape": geometry.shape, "transform": geometry.transform, "occluders": seen,
+                "dark": int((~np.any(geometry.normals, axis=1)).sum()), "seconds": self.seconds,
+                "rays_per_s": self.rays * self.vertices / max(self.seconds, 1e-9)}
+            obj.data.update_tag()
+
+    def summary(self):
+        return (f"{len(self.targets)} mesh{'es' if len(self.targets) > 1 else ''}, {self.vertices} vertices, "
+                f"{self.bands} bands ({sh.count(self.bands)} per vertex), {self.rays} rays each against "
+                f"{len(self.occluders)} occluder{'s' if len(self.occluders) > 1 else ''}, in {self.seconds:.2f} s "
+                f"({self.rays * self.vertices / max(self.seconds, 1e-9) / 1e6:.2f} M rays/s)")
+
+
+_seen = {}  # object name: Geometry, until the next depsgraph update that touches objects
+
+
+def forget(depsgraph=None):
+    """Drops the geometry cached for stale(), after updates that move or edit objects."""
+    if depsgraph is None or any(isinstance(u.id, (bpy.types.Object, bpy.types.Mesh)) for u in depsgraph.updates):
+        _seen.clear()
+
+
+def _now(obj):
+    if obj.name not in _seen:
+        _seen[obj.name] = Geometry(obj, bpy.context.evaluated_depsgraph_get())
+    return _seen[obj.name]
+
+
+def stale(obj):
+    """What changed since the object's bake, in words ([] when current, None without a bake)."""
+    rec = record(obj.data) if obj.type == "MESH" else None
+    if rec is None:
+        return None
+    why, scene = [], bpy.data.scenes.get(rec.get("scene", ""))
+    group = properties.read(scene.world) if scene is not None and scene.world else None
+    if group is None or group.get("method") != "SH":
+        why.append("the world has no SH model")
+    elif int(group["bands"]) != rec["bands"]:
+        why.append(f"bands {rec['bands']} -> {group['bands']}")
+    now = _now(obj)
+    if len(now.points) != rec["vertices"]:
+        return why + [f"{len(now.points)} vertices now, {rec['vertices']} baked"]
+    if now.shape != rec["shape"]:
+        why.append("mesh edited")
+    if now.transform != rec["transform"]:
+        why.append("moved")
+    if scene is not None:
+        baked, current = rec["occluders"].to_dict(), {o.name for o in _occluders(scene, [obj])}
+        for name in sorted(current - set(baked)):
+            why.append(f"occluder '{name}' added")
+        for name in sorted(set(baked) - current):
+            why.append(f"occluder '{name}' gone")
+        for name in sorted(current & set(baked)):
+            if name != obj.name:
+                g = _now(scene.objects[name])
+                shape, transform = baked[name].split()
+                if g.shape != shape or g.transform != transform:
+                    why.append(f"occluder '{name}' {'edited' if g.shape != shape else 'moved'}")
+    return why

@@ -1,0 +1,148 @@
+"""Transfer bakes and relights (shadows): rays per second of each ray caster considered, on the
+subdivided monkey; bake time and traced memory against the vertex count at 3 bands and 256 rays
+per vertex (targets: 10 k vertices in 5 s, 100 k in 60 s, memory bounded by chunks); the relight
+of 100 k vertices at 9 bands (target 20 ms).   make bench  (bench/out/transfer.md and .png)
+"""
+import argparse
+import math
+import os
+import platform
+import sys
+import tempfile
+import time
+import tracemalloc
+
+os.environ.setdefault("HOME", tempfile.mkdtemp(prefix="basis-lighting-bench-"))
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+from tests.data import extension_package  # noqa: E402
+
+extension_package()
+
+import bpy  # noqa: E402
+import numpy as np  # noqa: E402
+
+from timing import best_of  # noqa: E402
+from tests.blender import scene as blender_scene  # noqa: E402
+
+RAYS = 256
+
+
+def monkey():
+    bpy.ops.mesh.primitive_monkey_add()
+    obj = bpy.context.object
+    obj.modifiers.new("s", "SUBSURF").levels = 2
+    bpy.ops.object.modifier_apply(modifier="s")
+    return obj
+
+
+def casters(transfer, rays_module, obj):
+    """{name: rays/s} of Geometry Nodes' Raycast (the one used), mathutils' BVHTree from Python,
+    and embreex (when installed), on the same rays from the monkey's vertices."""
+    from mathutils import Vector
+    from mathutils.bvhtree import BVHTree
+    g = transfer.Geometry(obj, bpy.context.evaluated_depsgraph_get())
+    dirs = np.random.default_rng(0).normal(size=(1 << 20, 3))
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    origins = g.points[np.arange(len(dirs)) % len(g.points)] + 1e-4 * dirs
+    out = {}
+    occluders = rays_module.Occluders(g.points, g.triangles)
+    out["Geometry Nodes Raycast (chosen, every platform)"] = len(dirs) / best_of(
+        lambda: occluders.occluded(origins, dirs), 2)
+    occluders.close()
+    bvh = BVHTree.FromPolygons(g.points.tolist(), g.triangles.tolist())
+    few = 20000
+    t0 = time.perf_counter()
+    for o, d in zip(origins[:few].tolist(), dirs[:few].tolist()):
+        bvh.ray_cast(Vector(o), Vector(d))
+    out["mathutils BVHTree.ray_cast from Python"] = few / (time.perf_counter() - t0)
+    try:
+        from embreex import rtcore_scene, mesh_construction
+        scene = rtcore_scene.EmbreeScene()
+        mesh_construction.TriangleMesh(scene, g.points[g.triangles].astype(np.float32))
+        o32, d32 = origins.astype(np.float32), dirs.astype(np.float32)
+        out["embreex 4.4 OCCLUDED (no macOS wheel)"] = len(dirs) / best_of(
+            lambda: scene.run(o32, d32, query="OCCLUDED"), 2)
+    except ImportError:
+        pass
+    return out
+
+
+def grid_scene(vertices):
+    """A plane of about `vertices` vertices with a sphere resting on it (both baked)."""
+    for obj in list(bpy.context.scene.objects):
+        bpy.data.objects.remove(obj)
+    side = int(math.sqrt(vertices - 482)) - 1
+    bpy.ops.mesh.primitive_grid_add(x_subdivisions=side, y_subdivisions=side, size=5)
+    plane = bpy.context.object
+    bpy.ops.mesh.primitive_uv_sphere_add(radius=0.5, location=(0, 0, 0.5), segments=32, ring_count=16)
+    return [plane, bpy.context.object]
+
+
+def bake(transfer, progress, objects, bands=3):
+    """(vertices, seconds, peak traced MB) of one bake of `objects`."""
+    job = transfer.Bake(bpy.context.scene, objects, RAYS)
+    job.bands = bands
+    tracemalloc.start()
+    t0 = time.perf_counter()
+    progress.drain(job.steps())
+    seconds = time.perf_counter() - t0
+    peak = tracemalloc.get_traced_memory()[1] / 2**20
+    tracemalloc.stop()
+    return job.vertices, seconds, peak
+
+
+def relight_time(relight, transfer_mesh, bands=9):
+    t = np.random.default_rng(0).normal(size=(len(transfer_mesh.vertices), bands * bands)).astype(np.float32)
+    transfer_mesh["basis_lighting_transfer"] = {"transfer": t.ravel(), "vertices": len(t), "bands": bands,
+                                                "rays": RAYS, "scene": "", "shape": "", "seconds": 0.0}
+    coeffs = np.random.default_rng(1).normal(size=(bands * bands, 3))
+    return best_of(lambda: relight.relight(transfer_mesh, coeffs), 5)
+
+
+def chart(rows, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(6, 3.6))
+    v, s = [r[0] for r in rows], [r[1] for r in rows]
+    ax.plot(v, s, "o-", label=f"bake, 3 bands, {RAYS} rays per vertex")
+    ax.plot([1e4, 1e5], [5, 60], "rx", markersize=10, label="targets (10 k: 5 s, 100 k: 60 s)")
+    ax.set_xscale("log"), ax.set_yscale("log")
+    ax.set_xlabel("vertices"), ax.set_ylabel("seconds")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
+def main():
+    p = argparse.ArgumentParser()
+    p.add_argument("--out", default=os.path.join(ROOT, "bench", "out"))
+    args = p.parse_args()
+    os.makedirs(args.out, exist_ok=True)
+    blender_scene.install_extension(tempfile.mkdtemp())
+    module = blender_scene.extension_module
+    transfer, rays_module, relight = module("addon.blender.transfer"), module("addon.blender.rays"), \
+        module("addon.blender.relight")
+    progress = module("addon.core.progress")
+    blender_scene.environment_world(blender_scene.load_bundled("forest"))
+    assert bpy.ops.basis_lighting.project_world(bands=3) == {"FINISHED"}
+    speeds = casters(transfer, rays_module, monkey())
+    rows = [bake(transfer, progress, grid_scene(n)) for n in (3_000, 10_000, 30_000, 100_000)]
+    relit = relight_time(relight, grid_scene(100_000)[0].data)
+    machine = f"Blender {bpy.app.version_string}, {platform.machine()}, {os.cpu_count()} cores"
+    text = ("| ray caster | rays/s |\n|---|---|\n"
+            + "".join(f"| {name} | {r / 1e6:.2f} M |\n" for name, r in speeds.items())
+            + f"\n| vertices | bake (3 bands, {RAYS} rays) | rays/s overall | peak traced memory |\n|---|---|---|---|\n"
+            + "".join(f"| {v} | {s:.2f} s | {v * RAYS / s / 1e6:.2f} M | {mb:.0f} MB |\n" for v, s, mb in rows)
+            + "\nRelight of 100 k vertices at 9 bands "
+              f"(L . T and the colour attribute written): {1e3 * relit:.1f} ms.\n\n{machine}.\n")
+    with open(os.path.join(args.out, "transfer.md"), "w") as f:
+        f.write(text)
+    chart(rows, os.path.join(args.out, "transfer.png"))
+    print(text)
+
+
+if __name__ == "__main__":
+    main()

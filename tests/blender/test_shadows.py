@@ -1,0 +1,261 @@
+"""Shadows by precomputed transfer, as an artist gets them: a plane with a sphere resting on it
+and a monkey, baked, previewed in EEVEE and compared with Cycles; the relight following
+coefficient edits, strength and Mapping turns without a new bake; what goes stale; save, reopen
+and undo; and the meshes a bake refuses or gives a named result for."""
+import math
+
+import bpy
+import numpy as np
+import pytest
+
+from basis_lighting.addon.core.basis import rotation
+from basis_lighting.addon.core.transfer import sh as sh_transfer
+from tests.blender import model
+from tests.blender.scene import (coefficients, environment_world, extension_module, load_bundled, look_along,
+                                 preview_scene, render, reopened_without_auto_run, select_only, with_nodes)
+
+SHADOWED, BAKED, KEY = "basis_lighting_shadowed", "basis_lighting_baked", "basis_lighting_transfer"
+# The relit colours are float32 products of a float32 transfer and the coefficients: 1e-5 relative.
+FLOAT32_RELIGHT = dict(rtol=1e-5, atol=1e-6)
+# Preview against Cycles beyond the 3-band truncation error: the issue's 1 %, plus the noise of
+# Cycles at 256 samples on these 64 x 64 pixels (about 1.5 % RMS, DESIGN.md) and of 256 rays per
+# vertex; a preview without its shadows is 20-40 % off in the contact regions.
+BEYOND_TRUNCATION = 0.01 + 0.015
+
+
+def transfer_module():
+    return extension_module("addon.blender.transfer")
+
+
+def clear_scene():
+    for obj in list(bpy.context.scene.objects):
+        if obj.type != "CAMERA":
+            bpy.data.objects.remove(obj)
+
+
+def shadow_scene(hdri, name):
+    """The issue's test scene under `hdri`: a 5 x 5 plane (65 x 65 vertices), a sphere resting on it
+    and a subdivided monkey, seen from above at an angle by an orthographic camera."""
+    clear_scene()
+    world = environment_world(load_bundled(hdri), name=name)
+    bpy.data.objects.remove(preview_scene(64))
+    bpy.ops.mesh.primitive_grid_add(x_subdivisions=64, y_subdivisions=64, size=5)
+    plane = bpy.context.object
+    bpy.ops.mesh.primitive_uv_sphere_add(radius=0.5, location=(-0.7, 0.3, 0.5), segments=48, ring_count=24)
+    ball = bpy.context.object
+    bpy.ops.object.shade_smooth()
+    bpy.ops.mesh.primitive_monkey_add(size=1.0, location=(0.8, -0.2, 0.45), rotation=(0.5, 0.0, 0.6))
+    monkey = bpy.context.object
+    monkey.modifiers.new("Subdivision", "SUBSURF").levels = 2
+    bpy.ops.object.modifier_apply(modifier="Subdivision")
+    bpy.ops.object.shade_smooth()
+    camera = bpy.context.scene.camera
+    camera.data.type = "ORTHO"
+    look_along(camera, (-1.0, 1.0, -1.1), scale=5.0)
+    bpy.context.scene.eevee.taa_render_samples = 1
+    select_only(plane, ball, monkey)
+    return world, (plane, ball, monkey)
+
+
+def shown(objects):
+    """The relit colours the preview reads, all objects' vertices in order."""
+    out = []
+    for obj in objects:
+        data = obj.data.attributes[SHADOWED].data
+        rgba = np.empty(4 * len(data), np.float32)
+        data.foreach_get("color", rgba)
+        out.append(rgba.reshape(-1, 4)[:, :3])
+    return np.concatenate(out)
+
+
+def stored_transfer(obj):
+    rec = obj.data[KEY]
+    return np.array(rec["transfer"], np.float32).reshape(rec["vertices"], -1)
+
+
+def bake(bands, objects):
+    assert bpy.ops.basis_lighting.project_world(method="SH", bands=bands) == {"FINISHED"}
+    select_only(*objects)
+    assert bpy.ops.basis_lighting.bake_transfer(rays=256) == {"FINISHED"}
+    return shown(objects)
+
+
+def white_diffuse(objects):
+    mat = with_nodes(bpy.data.materials.new("White diffuse"))
+    tree = mat.node_tree
+    tree.nodes.remove(tree.nodes["Principled BSDF"])
+    bsdf = tree.nodes.new("ShaderNodeBsdfDiffuse")
+    tree.links.new(bsdf.outputs[0], tree.nodes["Material Output"].inputs["Surface"])
+    for obj in objects:
+        for slot in obj.material_slots:
+            slot.material = mat
+    scene = bpy.context.scene
+    scene.cycles.device, scene.cycles.samples, scene.cycles.seed = "CPU", 256, 1
+    scene.cycles.use_denoising = False
+    scene.view_layers[0].use_pass_diffuse_direct = True
+
+
+def rel_rms(a, b):
+    return float(np.sqrt(((a - b) ** 2).mean() / (b ** 2).mean()))
+
+
+@pytest.mark.parametrize("hdri", ["forest", "studio", "sunrise"])
+def test_baked_preview_shows_the_shadows_cycles_renders(extension, tmp_path, hdri):
+    world, objects = shadow_scene(hdri, f"Shadows {hdri}")
+    # The truncation error of 3 bands, measured at the baked vertices against 9 bands.
+    dense, three = bake(9, objects), bake(3, objects)
+    truncation = rel_rms(three, dense)
+    # What the mesh shows is L . T of the stored model and transfer, computed here.
+    want = np.concatenate([sh_transfer.relight(stored_transfer(o), coefficients(world)) for o in objects])
+    np.testing.assert_allclose(three, want, **FLOAT32_RELIGHT)
+    assert bpy.ops.basis_lighting.add_preview() == {"FINISHED"}
+    preview, covered = render(str(tmp_path / "preview.exr"))
+    white_diffuse(objects)
+    truth, lit = render(str(tmp_path / "cycles.exr"), "CYCLES", ("Diffuse Direct",))
+    mask = covered & lit
+    assert mask.sum() > 1500
+    error = rel_rms(preview["Combined"][mask][:, :3], truth["Diffuse Direct"][mask])
+    assert error < truncation + BEYOND_TRUNCATION, (
+        f"{hdri}: preview {100 * error:.2f} % RMS off Cycles, 3-band truncation {100 * truncation:.2f} %")
+
+
+def test_relight_is_live_without_a_new_bake(extension):
+    world, objects = shadow_scene("forest", "Shadows live")
+    bake(3, objects)
+    before = [stored_transfer(o).copy() for o in objects]
+    t = np.concatenate(before)
+    # A coefficient edit from a script.
+    group = world["basis_lighting"]
+    group["sh"][0] = 2.0 * group["sh"][0]
+    world.update_tag()
+    bpy.context.evaluated_depsgraph_get()
+    np.testing.assert_allclose(shown(objects), sh_transfer.relight(t, coefficients(world)), **FLOAT32_RELIGHT)
+    # A strength change: live, the relit colours scale with it.
+    previous = shown(objects)
+    world.node_tree.nodes["Background"].inputs["Strength"].default_value = 2.0
+    bpy.context.evaluated_depsgraph_get()
+    np.testing.assert_allclose(shown(objects), 2.0 * previous, **FLOAT32_RELIGHT)
+    world.node_tree.nodes["Background"].inputs["Strength"].default_value = 1.0
+    # A Mapping turn: the lighting in world directions is the stored one seen at M0^T M1 d.
+    tree = world.node_tree
+    coords, mapping = tree.nodes.new("ShaderNodeTexCoord"), tree.nodes.new("ShaderNodeMapping")
+    tree.links.new(coords.outputs["Generated"], mapping.inputs["Vector"])
+    tree.links.new(mapping.outputs["Vector"], next(n for n in tree.nodes if n.type == "TEX_ENVIRONMENT").inputs["Vector"])
+    mapping.inputs["Rotation"].default_value = (0.0, 0.0, math.radians(90.0))
+    bpy.context.evaluated_depsgraph_get()
+    turn = model.to_stored(world, np.eye(3)).T  # the matrix itself: rows of to_stored(e_i)
+    turned = rotation.rotate(coefficients(world), turn)
+    np.testing.assert_allclose(shown(objects), sh_transfer.relight(t, turned), rtol=1e-4, atol=1e-5)
+    # None of it baked again.
+    for obj, old in zip(objects, before):
+        assert np.array_equal(stored_transfer(obj), old)
+
+
+def test_stale_lines_name_what_changed(extension):
+    world, (plane, ball, monkey) = shadow_scene("forest", "Shadows stale")
+    bake(3, (plane, ball, monkey))
+    stale = transfer_module().stale
+    assert stale(plane) == [] and stale(ball) == []
+    ball.location.x += 0.25
+    bpy.context.evaluated_depsgraph_get()
+    assert stale(ball) == ["moved"]
+    assert "occluder 'Sphere' moved" in stale(plane) and "occluder 'Sphere' moved" in stale(monkey)
+    monkey.data.vertices[0].co.z += 0.1
+    monkey.data.update()
+    bpy.context.evaluated_depsgraph_get()
+    assert "mesh edited" in stale(monkey)
+    assert bpy.ops.basis_lighting.project_world(method="SH", bands=5) == {"FINISHED"}
+    assert "bands 3 -> 5" in stale(plane)
+    # A mesh whose vertices no longer match its bake shows unshadowed lighting, and says why.
+    bpy.ops.mesh.primitive_cube_add(location=(3, 3, 0.5))
+    cube = bpy.context.object
+    select_only(cube)
+    assert bpy.ops.basis_lighting.bake_transfer(rays=64) == {"FINISHED"}
+    assert cube.data.attributes.get(SHADOWED) is not None
+    cube.data.vertices.add(1)
+    cube.data.update()
+    bpy.context.evaluated_depsgraph_get()
+    assert stale(cube)[-1] == "9 vertices now, 8 baked"
+    assert cube.data.attributes.get(SHADOWED) is None and cube.data.attributes.get(BAKED) is None
+
+
+def test_saving_reopening_and_undo_keep_the_bake(extension, tmp_path):
+    world, objects = shadow_scene("forest", "Shadows saved")
+    colours = bake(3, objects)
+    names = [o.name for o in objects]
+    transfers = [stored_transfer(o) for o in objects]
+    bpy.ops.ed.undo_push(message="baked")
+    objects[1].location.x += 1.0
+    bpy.ops.ed.undo_push(message="moved")
+    bpy.ops.ed.undo()
+    objects = [bpy.data.objects[n] for n in names]
+    for obj, t in zip(objects, transfers):
+        assert np.array_equal(stored_transfer(obj), t)
+    with reopened_without_auto_run(str(tmp_path / "baked.blend")):
+        objects = [bpy.data.objects[n] for n in names]
+        for obj, t in zip(objects, transfers):
+            assert np.array_equal(stored_transfer(obj), t)
+        np.testing.assert_allclose(shown(objects), colours, **FLOAT32_RELIGHT)
+        assert all(transfer_module().stale(o) == [] for o in objects)
+
+
+def mesh_object(name, vertices, faces=()):
+    mesh = bpy.data.meshes.new(name)
+    mesh.from_pydata(vertices, [], list(faces))
+    obj = bpy.data.objects.new(name, mesh)
+    bpy.context.scene.collection.objects.link(obj)
+    return obj
+
+
+def test_meshes_a_bake_refuses_name_the_problem(extension):
+    world, (plane, ball, monkey) = shadow_scene("forest", "Shadows refused")
+    bake(3, (plane,))
+    kept = stored_transfer(plane).copy()
+    no_faces = mesh_object("Loose points", [(0, 0, 2), (1, 0, 2)])
+    one_vertex = mesh_object("One vertex", [(0, 0, 3)])
+    shared = bpy.data.objects.new("Twin", ball.data)
+    bpy.context.scene.collection.objects.link(shared)
+    monkey.modifiers.new("Subdivision", "SUBSURF")
+    cases = {no_faces: "has no faces", one_vertex: "has no faces", shared: "shares its mesh",
+             monkey: "'Subdivision' change the vertex count"}
+    for obj, words in cases.items():
+        select_only(plane, obj)
+        with pytest.raises(RuntimeError, match=words):
+            bpy.ops.basis_lighting.bake_transfer(rays=64)
+        assert np.array_equal(stored_transfer(plane), kept)  # the old bake is untouched
+    monkey.modifiers.clear()
+    bpy.data.objects.remove(shared)
+    assert bpy.ops.basis_lighting.project_world(method="HAAR", terms=64, face_size="32") == {"FINISHED"}
+    select_only(plane)
+    with pytest.raises(RuntimeError, match="has no SH model"):
+        bpy.ops.basis_lighting.bake_transfer(rays=64)
+
+
+def test_enclosed_and_degenerate_vertices_get_zero(extension):
+    environment_world(load_bundled("forest"), name="Shadows enclosed")
+    clear_scene()
+    assert bpy.ops.basis_lighting.project_world(method="SH", bands=3) == {"FINISHED"}
+    bpy.ops.mesh.primitive_cube_add(size=4.0)
+    box = bpy.context.object
+    bpy.ops.mesh.primitive_cube_add(size=1.0)
+    inner = bpy.context.object
+    # A triangle of zero area: no surface, so its vertices see nothing (Blender gives them a normal).
+    flat = mesh_object("Degenerate", [(5, 0, 0), (6, 0, 0), (7, 0, 0)], [(0, 1, 2)])
+    select_only(box, inner, flat)
+    assert bpy.ops.basis_lighting.bake_transfer(rays=128) == {"FINISHED"}
+    assert not stored_transfer(inner).any()  # inside a closed mesh: exactly 0, not noise
+    assert not stored_transfer(flat).any()
+    assert flat.data[KEY]["dark"] == 3
+    assert stored_transfer(box).any()  # its outside sees the sky
+
+
+def test_coincident_occluders_cast_one_shadow(extension):
+    world, (plane, ball, monkey) = shadow_scene("forest", "Shadows coincident")
+    bpy.data.objects.remove(monkey)
+    once = bake(3, (plane,))
+    twin = bpy.data.objects.new("Twin sphere", ball.data.copy())
+    twin.matrix_world = ball.matrix_world
+    bpy.context.scene.collection.objects.link(twin)
+    twice = bake(3, (plane,))
+    # The same rays, the same occluded set: identical up to float32 (the ray caster's ties).
+    np.testing.assert_allclose(twice, once, rtol=1e-4, atol=1e-5)
