@@ -259,3 +259,18 @@ def test_coincident_occluders_cast_one_shadow(extension):
     twice = bake(3, (plane,))
     # The same rays, the same occluded set: identical up to float32 (the ray caster's ties).
     np.testing.assert_allclose(twice, once, rtol=1e-4, atol=1e-5)
+
+
+def test_a_cancelled_bake_keeps_the_old_one(extension):
+    world, (plane, ball, monkey) = shadow_scene("forest", "Shadows cancelled")
+    bake(3, (plane,))
+    kept = stored_transfer(plane).copy()
+    job = transfer_module().Bake(bpy.context.scene, [plane, ball, monkey], 256)
+    steps = extension_module("addon.core.progress").Steps(job.steps())
+    steps.advance(0.0)  # one chunk of rays, as one timer tick of the operator's modal loop
+    assert 0.0 < steps.fraction < 1.0 and not steps.done
+    steps.cancel()  # what Esc does
+    assert steps.done and steps.cancelled and steps.result is None
+    assert np.array_equal(stored_transfer(plane), kept)
+    assert ball.data.get(KEY) is None
+    assert not [s.name for s in bpy.data.scenes if s.name.startswith("Basis Lighting rays")]
