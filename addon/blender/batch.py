@@ -24,7 +24,8 @@ from ..core.model.settings import SETTINGS
 from ..core.record import conversion, maps, storage
 from ..core.record import index
 from ..core.record.index import Index
-from . import evaluate, nodes, stage, versions
+from ..core import progress
+from . import evaluate, nodes, relight, stage, transfer, versions
 from . import world as world_io
 
 WORKER = os.path.join(os.path.dirname(os.path.abspath(conversion.__file__)), "worker.py")
@@ -60,6 +61,9 @@ def parser():
     p.add_argument("--timeout", type=float, metavar="SECONDS",
                    help="fail an image input that takes longer than this (images then run in worker processes)")
     p.add_argument("--backup", action="store_true", help="keep a converted .blend's original as <file>.blend1")
+    p.add_argument("--shadows", action="store_true",
+                   help=".blend files: also bake the transfer (shadows) of the scene's visible meshes, SH models only")
+    p.add_argument("--rays", type=int, default=256, help="rays per vertex of --shadows (default 256)")
     p.add_argument("--render", metavar="PNG", help="also render an EEVEE preview sphere (one input only)")
     p.add_argument("--skip-existing", action="store_true",
                    help="skip inputs whose JSON already records the same content hash and parameters")
@@ -76,7 +80,7 @@ def options(args):
     if unknown:
         parser().error(f"unknown export {', '.join(sorted(unknown))}; expected {', '.join(conversion.EXPORTS)} or all")
     limits = [(_flag(s.name), getattr(args, s.name), s.low, s.high) for s in SETTINGS.values() if s.low is not None]
-    limits += [("--jobs", args.jobs, 1, 256), ("--map-height", args.map_height, 2, 4096)]
+    limits += [("--jobs", args.jobs, 1, 256), ("--map-height", args.map_height, 2, 4096), ("--rays", args.rays, 16, 4096)]
     if args.timeout is not None:
         limits.append(("--timeout", args.timeout, 0.1, 1e6))
     for name, value, low, high in limits:
@@ -84,6 +88,7 @@ def options(args):
             parser().error(f"{name} must be between {low:g} and {high:g}, got {value:g}")
     return {**{name: getattr(args, name) for name in SETTINGS}, "layout": args.layout, "part": args.part,
             "out": args.out, "exports": sorted(set(kinds)), "map_height": args.map_height, "backup": args.backup,
+            "shadows": args.shadows, "rays": args.rays,
             "root": os.path.commonpath([_base(p) for p in args.inputs])}
 
 
@@ -184,6 +189,7 @@ def convert_blend(path, opts):
             records.append(dict(world[storage.KEY].to_dict(), world=world.name, **_source_record(world)))
     finally:
         scene.world = original
+    shadows = _bake_shadows(scene, opts["rays"]) if opts.get("shadows") else None
     files.remove_stale(os.path.dirname(os.path.abspath(path)))  # what a killed run left
     if opts["backup"]:
         shutil.copy2(path, path + "1")  # Blender's own backup name: file.blend1
@@ -192,10 +198,25 @@ def convert_blend(path, opts):
     record = {"format_version": storage.FORMAT_VERSION, "input": os.path.abspath(path), "input_sha256": source_hash,
               "output_sha256": files.sha256(path), "parameters": conversion.parameters(opts), "worlds": records,
               "exports": [], "timings": {"total_s": time.perf_counter() - t0}}
+    if shadows is not None:
+        record["shadows"] = shadows
     out = conversion.output_path(path, opts)
     os.makedirs(os.path.dirname(out), exist_ok=True)
     files.write_atomic(out, json.dumps(record, indent=1) + "\n")
     return record
+
+
+def _bake_shadows(scene, rays):
+    """--shadows: bakes the scene's visible meshes that can be baked; what it baked and skipped, and why."""
+    targets, skipped = transfer.bakeable(scene)
+    try:
+        job = transfer.Bake(scene, targets, rays)
+    except transfer.BakeError as err:  # no SH model, or nothing to bake
+        return {"baked": [], "skipped": skipped, "error": str(err)}
+    job.store(progress.drain(job.steps()))
+    relight.relight_all(force=True)
+    return {"baked": [o.name for o in targets], "skipped": skipped, "vertices": job.vertices, "bands": job.bands,
+            "rays": rays, "seconds": job.seconds}
 
 
 def _blend_summary(record):

@@ -17,7 +17,7 @@ from ..core.transfer import sh as sh_transfer
 from . import properties
 from .rays import Occluders
 
-__all__ = ["BakeError", "Geometry", "record", "transfer_of", "Bake", "stale", "forget"]
+__all__ = ["BakeError", "Geometry", "refusal", "bakeable", "record", "transfer_of", "Bake", "stale", "forget"]
 
 OFFSET = 1e-4  # rays leave this fraction of the scene's size along the normal, off their own faces
 
@@ -85,22 +85,23 @@ def _occluders(scene, targets):
     return [o for o in scene.objects if o.type == "MESH" and (o.visible_get() or o in targets)]
 
 
-def _check(obj, geometry):
-    """A BakeError naming what keeps `obj` from a bake."""
+def refusal(obj, geometry):
+    """Why `obj` (with its Geometry) cannot be baked, in words naming it and what to do; or None."""
     mesh = obj.data
     sharing = [o.name for o in bpy.data.objects if o.data == mesh and o != obj]
     if sharing:
-        raise BakeError(f"'{obj.name}' shares its mesh '{mesh.name}' with {', '.join(sharing)}: each place needs its "
-                        "own shadows. Make it single user (Object > Relations > Make Single User) first")
+        return (f"'{obj.name}' shares its mesh '{mesh.name}' with {', '.join(sharing)}: each place needs its "
+                "own shadows. Make it single user (Object > Relations > Make Single User) first")
     if len(geometry.points) != len(mesh.vertices):
         changing = ", ".join(f"'{m.name}'" for m in obj.modifiers if m.show_viewport) or "its modifiers"
-        raise BakeError(f"'{obj.name}': {changing} change the vertex count ({len(mesh.vertices)} in the mesh, "
-                        f"{len(geometry.points)} after them), and the shadows are stored per mesh vertex: apply "
-                        "them, or keep only modifiers that deform")
+        return (f"'{obj.name}': {changing} change the vertex count ({len(mesh.vertices)} in the mesh, "
+                f"{len(geometry.points)} after them), and the shadows are stored per mesh vertex: apply "
+                "them, or keep only modifiers that deform")
     if not len(geometry.triangles):
-        raise BakeError(f"'{obj.name}' has no faces: there is no surface to shadow")
+        return f"'{obj.name}' has no faces: there is no surface to shadow"
     if mesh.library is not None:
-        raise BakeError(f"'{obj.name}': its mesh is linked from '{mesh.library.filepath}'; make it local first")
+        return f"'{obj.name}': its mesh is linked from '{mesh.library.filepath}'; make it local first"
+    return None
 
 
 def _bands(world):
@@ -109,6 +110,18 @@ def _bands(world):
         raise BakeError(f"World '{getattr(world, 'name', '')}' has no SH model: project it with Spherical Harmonics "
                         "first (shadows are SH only for now)")
     return int(group["bands"])
+
+
+def bakeable(scene):
+    """The scene's visible meshes that can be baked, and {name: why} of those that cannot."""
+    depsgraph, fine, skipped = bpy.context.evaluated_depsgraph_get(), [], {}
+    for obj in _occluders(scene, []):
+        why = refusal(obj, Geometry(obj, depsgraph))
+        if why:
+            skipped[obj.name] = why
+        else:
+            fine.append(obj)
+    return fine, skipped
 
 
 class Bake:
@@ -124,7 +137,9 @@ class Bake:
         self.targets = []
         for obj in targets:
             geometry = self.occluders.get(obj.name) or Geometry(obj, depsgraph)
-            _check(obj, geometry)
+            why = refusal(obj, geometry)
+            if why:
+                raise BakeError(why)
             self.targets.append((obj, geometry))
         corners = np.concatenate([g.points for g in self.occluders.values()])
         self.offset = OFFSET * max(float(np.linalg.norm(np.ptp(corners, axis=0))), 1e-2)

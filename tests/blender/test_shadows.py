@@ -274,3 +274,30 @@ def test_a_cancelled_bake_keeps_the_old_one(extension):
     assert np.array_equal(stored_transfer(plane), kept)
     assert ball.data.get(KEY) is None
     assert not [s.name for s in bpy.data.scenes if s.name.startswith("Basis Lighting rays")]
+
+
+def test_batch_bakes_the_shadows_of_a_blend_file(extension, tmp_path):
+    import json
+    import os
+    import subprocess
+    import sys
+    from tests.data import ROOT
+    world, (plane, ball, monkey) = shadow_scene("forest", "Shadows batch")
+    twin = bpy.data.objects.new("Twin", ball.data)  # shares the sphere's mesh: skipped, with why
+    bpy.context.scene.collection.objects.link(twin)
+    twin.location.x = 2.0
+    path = str(tmp_path / "scene.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path, copy=True)
+    done = subprocess.run([sys.executable, os.path.join(ROOT, "convert.py"), "--shadows", "--rays", "64", "--out",
+                           str(tmp_path), path], capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    shadows = json.load(open(tmp_path / "scene.json"))["shadows"]
+    assert sorted(shadows["baked"]) == sorted([plane.name, monkey.name])
+    assert set(shadows["skipped"]) == {ball.name, "Twin"} and "shares its mesh" in shadows["skipped"]["Twin"]
+    sphere = ball.name
+    bpy.ops.wm.open_mainfile(filepath=path)  # the batch's output, as an artist opens it
+    baked = [bpy.data.objects[n] for n in shadows["baked"]]
+    want = np.concatenate([sh_transfer.relight(stored_transfer(o), coefficients(bpy.context.scene.world))
+                           for o in baked])
+    np.testing.assert_allclose(shown(baked), want, **FLOAT32_RELIGHT)
+    assert bpy.data.objects[sphere].data.get(KEY) is None
