@@ -99,7 +99,8 @@ def rel_rms(a, b):
     return float(np.sqrt(((a - b) ** 2).mean() / (b ** 2).mean()))
 
 
-@pytest.mark.parametrize("hdri", ["forest", "studio", "sunrise"])
+# Every HDRI on the current line; forest alone on the others, which CI also runs (about 30 s a case).
+@pytest.mark.parametrize("hdri", ["forest", "studio", "sunrise"] if bpy.app.version >= (5, 3) else ["forest"])
 def test_baked_preview_shows_the_shadows_cycles_renders(extension, tmp_path, hdri):
     world, objects = shadow_scene(hdri, f"Shadows {hdri}")
     # The truncation error of 3 bands, measured at the baked vertices against 9 bands.
