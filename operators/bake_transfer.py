@@ -1,7 +1,8 @@
 """Bake Transfer: the selected meshes' SH transfer (shadows from the world), stored on each mesh."""
 import bpy
 
-from ..addon.blender import relight, transfer
+from ..addon.blender import projecting, properties, relight, transfer
+from ..addon.blender import world as world_io
 from ..addon.core import progress
 from .common import ERRORS, BackgroundJob
 
@@ -16,6 +17,14 @@ class BASISLIGHT_OT_bake_transfer(BackgroundJob, bpy.types.Operator):
 
     rays: bpy.props.IntProperty(name="Rays", default=256, min=16, max=4096,
                                 description="Rays per vertex, over its hemisphere: more is less noise and slower")
+    auto: bpy.props.BoolProperty(
+        name="Auto Bands", default=False,
+        description="Pick the world's SH band count for the shadowed scene: the smallest that meets the tolerance "
+                    "at the baked vertices against a dense reference (the world is projected again at it)")
+    tolerance: bpy.props.FloatProperty(name="Tolerance", default=0.05, min=0.001, max=1.0, subtype="FACTOR",
+                                       description="Auto Bands: relative RMS error of the shadowed diffuse allowed")
+    max_bands: bpy.props.IntProperty(name="Most Bands", default=9, min=1, max=17,
+                                     description="Auto Bands: the largest band count tried (the bake runs at it)")
 
     @classmethod
     def poll(cls, context):
@@ -29,14 +38,22 @@ class BASISLIGHT_OT_bake_transfer(BackgroundJob, bpy.types.Operator):
 
     def _gather(self, context):
         targets = [o for o in context.selected_objects if o.type == "MESH"]
+        world = context.scene.world
         try:
-            return transfer.Bake(context.scene, targets, self.rays)
+            if self.auto and world_io.not_saved(world):
+                raise transfer.BakeError(world_io.not_saved(world))
+            reading = projecting.read(world) if self.auto else None
+            return transfer.Bake(context.scene, targets, self.rays, reading, self.tolerance, self.max_bands)
         except ERRORS as err:
             self.report({"ERROR"}, str(err))
             return None
 
     def _finish(self, transfers):
-        self._bake.store(transfers)
+        bake = self._bake
+        if bake.choice is not None:  # the world's model at the band count chosen
+            world = bake.scene.world
+            projecting.store(world, bake.reading, projecting.run(bake.reading, bake.world_params(properties.read(world))))
+        bake.store(transfers)
         relight.relight_all(force=True)
         self.report({"INFO"}, "Baked " + self._bake.summary())
         return {"FINISHED"}

@@ -12,7 +12,11 @@ import bpy
 import numpy as np
 
 from ..core.basis import sh
+from ..core.image import pixels as px
+from ..core.model import fit
+from ..core.progress import within
 from ..core.record import storage
+from ..core.transfer import choose, reference
 from ..core.transfer import sh as sh_transfer
 from . import properties
 from .rays import Occluders
@@ -126,10 +130,16 @@ def bakeable(scene):
 
 class Bake:
     """One bake of `targets` in `scene`: gathered on creation (BakeError when it cannot run);
-    steps() casts the rays a chunk at a time and store() writes the records."""
+    steps() casts the rays a chunk at a time and store() writes the records.
 
-    def __init__(self, scene, targets, rays=256):
-        self.scene, self.rays, self.bands = scene, int(rays), _bands(scene.world)
+    With a `reading` of the world (projecting.read), the band count is Auto: the bake runs at
+    `max_bands`, the dense reference at its vertices too, and `choice` is the smallest band count
+    whose shadowed diffuse meets `tolerance` there; world_params() are what to project the world with."""
+
+    def __init__(self, scene, targets, rays=256, reading=None, tolerance=0.05, max_bands=9):
+        self.scene, self.rays, self.reading, self.tolerance = scene, int(rays), reading, tolerance
+        self.bands = int(max_bands) if reading is not None else _bands(scene.world)
+        self.choice = None
         if not targets:
             raise BakeError("Select the mesh objects to bake")
         depsgraph = bpy.context.evaluated_depsgraph_get()
@@ -146,6 +156,15 @@ class Bake:
         self.vertices = sum(len(g.points) for _, g in self.targets)
         self.seconds = 0.0
 
+    def _lighting(self):
+        """(the dense reference's lights, the world's SH coefficients at max_bands) for Auto."""
+        light = self.reading.light
+        rgb, _ = px.sanitize(light.pixels, light.image_name)
+        lights = reference.lights(rgb, light.layout, light.image_from_world, light.strength)
+        coeffs = fit.project_sh(light.pixels, light.layout, self.bands, "NONE", light.strength,
+                                light.image_from_world, light.image_name).coeffs
+        return lights, coeffs
+
     def steps(self):
         """A generator of the fraction done; returns the transfer of each target, in order."""
         start = time.perf_counter()
@@ -153,33 +172,57 @@ class Bake:
         base = np.cumsum([0] + [len(g.points) for g in parts])[:-1]
         occluders = Occluders(np.concatenate([g.points for g in parts]),
                               np.concatenate([g.triangles + b for g, b in zip(parts, base)]))
+        split = 1.0 if self.reading is None else 0.4
         try:
             points = np.concatenate([g.points for _, g in self.targets])
             normals = np.concatenate([g.normals for _, g in self.targets])
-            result = yield from sh_transfer.bake(points, normals, occluders.occluded, self.bands, self.rays, self.offset)
+            result = yield from within(sh_transfer.bake(points, normals, occluders.occluded, self.bands, self.rays,
+                                                        self.offset), 0.0, split)
+            if self.reading is not None:
+                (dirs, power), coeffs = self._lighting()
+                truth = yield from within(reference.shadowed(points, normals, occluders.occluded, dirs, power,
+                                                             self.offset), split, 1.0)
+                self.choice = choose.choose(result, coeffs, truth, self.tolerance)
+                self.bands = self.choice.bands
+                result = result[:, : sh.count(self.bands)]
         finally:
             occluders.close()
         self.seconds = time.perf_counter() - start
         ends = np.cumsum([len(g.points) for _, g in self.targets])
         return np.split(result, ends[:-1])
 
+    def world_params(self, group):
+        """With Auto: the projection settings that give the world the chosen band count, keeping
+        the stored model's specular."""
+        glossy = {k: v for k, v in storage.params_of(group).items() if k in ("specular", "min_roughness")} \
+            if group else {}
+        return dict(glossy, method="SH", auto=False, bands=self.bands, window="NONE")
+
     def store(self, transfers):
         """Writes each target's record (replacing the old one whole)."""
         seen = {name: f"{g.shape} {g.transform}" for name, g in self.occluders.items()}
+        auto = {} if self.choice is None else {"auto": {
+            "tolerance": self.tolerance, "met": self.choice.met,
+            "errors": {str(n): e["rel_rms"] for n, e in self.choice.errors.items()}}}
         for (obj, geometry), transfer in zip(self.targets, transfers):
             obj.data[storage.TRANSFER_KEY] = {
                 "transfer": np.ascontiguousarray(transfer, np.float32).ravel(),
                 "vertices": len(transfer), "bands": self.bands, "rays": self.rays, "scene": self.scene.name,
                 "shape": geometry.shape, "transform": geometry.transform, "occluders": seen,
                 "dark": int((~np.any(geometry.normals, axis=1)).sum()), "seconds": self.seconds,
-                "rays_per_s": self.rays * self.vertices / max(self.seconds, 1e-9)}
+                "rays_per_s": self.rays * self.vertices / max(self.seconds, 1e-9), **auto}
             obj.data.update_tag()
 
     def summary(self):
-        return (f"{len(self.targets)} mesh{'es' if len(self.targets) > 1 else ''}, {self.vertices} vertices, "
+        text = (f"{len(self.targets)} mesh{'es' if len(self.targets) > 1 else ''}, {self.vertices} vertices, "
                 f"{self.bands} bands ({sh.count(self.bands)} per vertex), {self.rays} rays each against "
-                f"{len(self.occluders)} occluder{'s' if len(self.occluders) > 1 else ''}, in {self.seconds:.2f} s "
-                f"({self.rays * self.vertices / max(self.seconds, 1e-9) / 1e6:.2f} M rays/s)")
+                f"{len(self.occluders)} occluder{'s' if len(self.occluders) > 1 else ''}, in {self.seconds:.2f} s")
+        if self.choice is None:
+            return text
+        c = self.choice
+        verdict = "meets" if c.met else "nothing up to {} bands met it; most accurate:".format(max(c.errors))
+        return (text + f"; Auto ({100 * c.tolerance:g} % at the baked vertices) {verdict} {c.bands} bands, "
+                f"{100 * c.errors[c.bands]['rel_rms']:.2f} % RMS")
 
 
 _seen = {}  # object name: Geometry, until the next depsgraph update that touches objects

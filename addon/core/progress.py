@@ -2,12 +2,14 @@
 
 A progress callback takes the fraction done (0..1) of the step it was given; it may raise
 Cancelled to stop the work. None means nobody listens. Job runs work in a thread, so Blender's
-UI stays responsive while numpy (which releases the GIL) does the heavy part.
+UI stays responsive while numpy (which releases the GIL) does the heavy part. Work that calls
+bpy stays on Blender's thread as a generator of fractions done, which Steps advances a slice at a
+time from the operator's event loop (drain runs one to its end).
 """
 import threading
 import time
 
-__all__ = ["Cancelled", "span", "report", "drain", "Job", "Steps"]
+__all__ = ["Cancelled", "span", "report", "drain", "within", "Job", "Steps"]
 
 
 class Cancelled(Exception):
@@ -33,6 +35,16 @@ def drain(steps, progress=None):
             report(progress, next(steps))
         except StopIteration as stop:
             return stop.value
+
+
+def within(steps, lo, hi):
+    """A generator of fractions done, mapped into [lo, hi] of a larger one; returns what it returns."""
+    while True:
+        try:
+            fraction = next(steps)
+        except StopIteration as stop:
+            return stop.value
+        yield lo + (hi - lo) * fraction
 
 
 class Job:

@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 from basis_lighting.addon.core.basis import rotation
-from basis_lighting.addon.core.transfer import sh as sh_transfer
 from tests.blender import model
 from tests.blender.scene import (coefficients, environment_world, extension_module, load_bundled, look_along,
                                  preview_scene, render, reopened_without_auto_run, select_only, with_nodes)
@@ -21,6 +20,12 @@ FLOAT32_RELIGHT = dict(rtol=1e-5, atol=1e-6)
 # Cycles at 256 samples on these 64 x 64 pixels (about 1.5 % RMS, DESIGN.md) and of 256 rays per
 # vertex; a preview without its shadows is 20-40 % off in the contact regions.
 BEYOND_TRUNCATION = 0.01 + 0.015
+
+
+def lit(transfer, coeffs):
+    """What a baked vertex shows, written out here: max(0, T . L) over the bands both have."""
+    k = min(transfer.shape[1], len(coeffs))
+    return np.maximum(transfer[:, :k].astype(np.float64) @ coeffs[:k], 0.0)
 
 
 def transfer_module():
@@ -106,8 +111,9 @@ def test_baked_preview_shows_the_shadows_cycles_renders(extension, tmp_path, hdr
     # The truncation error of 3 bands, measured at the baked vertices against 9 bands.
     dense, three = bake(9, objects), bake(3, objects)
     truncation = rel_rms(three, dense)
+    print(f"{hdri}: 3-band truncation at the vertices {100 * truncation:.2f} %")
     # What the mesh shows is L . T of the stored model and transfer, computed here.
-    want = np.concatenate([sh_transfer.relight(stored_transfer(o), coefficients(world)) for o in objects])
+    want = np.concatenate([lit(stored_transfer(o), coefficients(world)) for o in objects])
     np.testing.assert_allclose(three, want, **FLOAT32_RELIGHT)
     assert bpy.ops.basis_lighting.add_preview() == {"FINISHED"}
     preview, covered = render(str(tmp_path / "preview.exr"))
@@ -116,6 +122,7 @@ def test_baked_preview_shows_the_shadows_cycles_renders(extension, tmp_path, hdr
     mask = covered & lit
     assert mask.sum() > 1500
     error = rel_rms(preview["Combined"][mask][:, :3], truth["Diffuse Direct"][mask])
+    print(f"{hdri}: preview against Cycles {100 * error:.2f} % RMS")
     assert error < truncation + BEYOND_TRUNCATION, (
         f"{hdri}: preview {100 * error:.2f} % RMS off Cycles, 3-band truncation {100 * truncation:.2f} %")
 
@@ -130,7 +137,7 @@ def test_relight_is_live_without_a_new_bake(extension):
     group["sh"][0] = 2.0 * group["sh"][0]
     world.update_tag()
     bpy.context.evaluated_depsgraph_get()
-    np.testing.assert_allclose(shown(objects), sh_transfer.relight(t, coefficients(world)), **FLOAT32_RELIGHT)
+    np.testing.assert_allclose(shown(objects), lit(t, coefficients(world)), **FLOAT32_RELIGHT)
     # A strength change: live, the relit colours scale with it.
     previous = shown(objects)
     world.node_tree.nodes["Background"].inputs["Strength"].default_value = 2.0
@@ -146,7 +153,7 @@ def test_relight_is_live_without_a_new_bake(extension):
     bpy.context.evaluated_depsgraph_get()
     turn = model.to_stored(world, np.eye(3)).T  # the matrix itself: rows of to_stored(e_i)
     turned = rotation.rotate(coefficients(world), turn)
-    np.testing.assert_allclose(shown(objects), sh_transfer.relight(t, turned), rtol=1e-4, atol=1e-5)
+    np.testing.assert_allclose(shown(objects), lit(t, turned), rtol=1e-4, atol=1e-5)
     # None of it baked again.
     for obj, old in zip(objects, before):
         assert np.array_equal(stored_transfer(obj), old)
@@ -298,7 +305,28 @@ def test_batch_bakes_the_shadows_of_a_blend_file(extension, tmp_path):
     sphere = ball.name
     bpy.ops.wm.open_mainfile(filepath=path)  # the batch's output, as an artist opens it
     baked = [bpy.data.objects[n] for n in shadows["baked"]]
-    want = np.concatenate([sh_transfer.relight(stored_transfer(o), coefficients(bpy.context.scene.world))
+    want = np.concatenate([lit(stored_transfer(o), coefficients(bpy.context.scene.world))
                            for o in baked])
     np.testing.assert_allclose(shown(baked), want, **FLOAT32_RELIGHT)
     assert bpy.data.objects[sphere].data.get(KEY) is None
+
+
+def test_auto_bands_picks_the_smallest_that_meets_the_tolerance_in_shadow(extension):
+    world, objects = shadow_scene("forest", "Shadows auto")
+    assert bpy.ops.basis_lighting.project_world(method="SH", bands=2) == {"FINISHED"}
+    select_only(*objects)
+    assert bpy.ops.basis_lighting.bake_transfer(rays=256, auto=True, tolerance=0.05, max_bands=7) == {"FINISHED"}
+    rec = objects[0].data[KEY]
+    errors = {int(n): e for n, e in rec["auto"]["errors"].to_dict().items()}
+    chosen = rec["bands"]
+    # The errors are measured against the dense reference, not taken from the model: more bands
+    # converge (forest measured 55 % at 1 band, 7.9 % at 3, 3.4 % at 7), and the choice is the
+    # smallest within 5 %.
+    assert errors[1] > 0.3 and errors[7] < errors[3] < errors[1]
+    assert rec["auto"]["met"] and errors[chosen] <= 0.05 and all(errors[n] > 0.05 for n in errors if n < chosen)
+    # The world now holds that model, and the stored transfer is cut to it.
+    assert world["basis_lighting"]["bands"] == chosen
+    assert stored_transfer(objects[0]).shape[1] == chosen * chosen
+    np.testing.assert_allclose(shown(objects), lit(np.concatenate([stored_transfer(o) for o in objects]),
+                                                  coefficients(world)), **FLOAT32_RELIGHT)
+    assert transfer_module().stale(objects[0]) == []

@@ -91,5 +91,38 @@ def test_under_a_sphere_matches_the_closed_form():
 def test_relight_pads_missing_bands_with_zero():
     t = np.random.default_rng(0).normal(size=(4, 9)).astype(np.float32)
     l = np.random.default_rng(1).normal(size=(16, 3))
-    assert np.allclose(transfer.relight(t, l), t @ l[:9], rtol=1e-5)
-    assert np.allclose(transfer.relight(t, l[:4]), t[:, :4] @ l[:4], rtol=1e-5)
+    assert np.allclose(transfer.relight(t, l), np.maximum(t @ l[:9], 0), rtol=1e-5)
+    assert np.allclose(transfer.relight(t, l[:4]), np.maximum(t[:, :4] @ l[:4], 0), rtol=1e-5)
+    assert (transfer.relight(t, l) == 0).any()  # random signs: some are clamped
+
+
+def test_reference_of_an_open_sky_is_the_brute_force_irradiance():
+    # Without occluders the dense reference is the brute-force integral over the same lights
+    # (which sums its cosines in float32: 1e-6 relative).
+    from basis_lighting.addon.core.basis import irradiance
+    from basis_lighting.addon.core.transfer import reference
+    from tests.samples import sun_world
+    img = sun_world(64, sun=(0.3, 0.2, 0.9), radius_deg=3.0) + np.float32(0.5)
+    dirs, power = reference.lights(img, "EQUIRECTANGULAR")
+    n = random_directions(64, seed=5)
+    b = progress.drain(reference.shadowed(np.zeros((64, 3)), n, lambda o, d: np.zeros(len(o), bool), dirs, power))
+    truth = irradiance.brute_force(dirs, power, np.ones(len(dirs)), n) / math.pi
+    np.testing.assert_allclose(b, truth, rtol=1e-6)
+    # Everything occluded: black.
+    assert not progress.drain(reference.shadowed(np.zeros((64, 3)), n, lambda o, d: np.ones(len(o), bool),
+                                                 dirs, power)).any()
+
+
+def test_choose_takes_the_smallest_band_count_that_meets_the_tolerance():
+    from basis_lighting.addon.core.transfer import choose
+    rng = np.random.default_rng(2)
+    t = np.abs(rng.normal(size=(500, 16))).astype(np.float32)
+    coeffs = np.abs(rng.normal(size=(16, 3)))
+    coeffs[4:9] *= 0.01  # band 2 adds 1 % of the light, band 3 much more
+    truth = t @ coeffs
+    picked = choose.choose(t, coeffs, truth, tolerance=0.2)
+    assert picked.errors[4]["rel_rms"] < 1e-6 and picked.met  # all 4 bands: exact up to float32
+    # Every band count is measured; the smallest under the tolerance wins, not the most accurate.
+    assert picked.bands == min(n for n, e in picked.errors.items() if e["rel_rms"] <= 0.2)
+    strict = choose.choose(t, coeffs, truth * 2.0, tolerance=0.01)  # nothing can meet a wrong truth
+    assert not strict.met and strict.bands == min(strict.errors, key=lambda n: strict.errors[n]["rel_rms"])

@@ -7,7 +7,9 @@ control variate scaled by the visible fraction f:
     T = (1/D) sum_visible Y(w) + f (A_l Y(n) / pi - (1/D) sum_all Y(w))
 
 so an unoccluded vertex gets the exact Lambert kernel (the unshadowed preview), a vertex that
-sees nothing gets exactly 0, and what lies between keeps the plain estimate's mean."""
+sees nothing gets exactly 0, and what lies between keeps the plain estimate's mean.
+
+Relit values are clamped at 0 (the preview's unshadowed SH is not: it is the contract's E)."""
 import math
 
 import numpy as np
@@ -62,7 +64,9 @@ def bake(points, normals, occluded, bands, count=256, offset=1e-4):
 
 
 def relight(transfer, coeffs):
-    """Shadowed outgoing radiance per unit albedo, L . T: (N, 3) from transfer (N, n*n) and
-    radiance coefficients (m*m, 3). Bands present in only one of them count as zero."""
+    """Shadowed outgoing radiance per unit albedo, max(0, L . T): (N, 3) from transfer (N, n*n)
+    and radiance coefficients (m*m, 3). Bands present in only one of them count as zero. A
+    truncated L . T rings below zero in deep shadow (a contact, a crease), where 0 is nearer the
+    truth than any negative light."""
     k = min(transfer.shape[1], len(coeffs))
-    return transfer[:, :k] @ np.asarray(coeffs[:k], np.float32)
+    return np.maximum(transfer[:, :k] @ np.asarray(coeffs[:k], np.float32), 0.0)
