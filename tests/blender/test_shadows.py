@@ -118,8 +118,8 @@ def test_baked_preview_shows_the_shadows_cycles_renders(extension, tmp_path, hdr
     assert bpy.ops.basis_lighting.add_preview() == {"FINISHED"}
     preview, covered = render(str(tmp_path / "preview.exr"))
     white_diffuse(objects)
-    truth, lit = render(str(tmp_path / "cycles.exr"), "CYCLES", ("Diffuse Direct",))
-    mask = covered & lit
+    truth, traced = render(str(tmp_path / "cycles.exr"), "CYCLES", ("Diffuse Direct",))
+    mask = covered & traced
     assert mask.sum() > 1500
     error = rel_rms(preview["Combined"][mask][:, :3], truth["Diffuse Direct"][mask])
     print(f"{hdri}: preview against Cycles {100 * error:.2f} % RMS")
