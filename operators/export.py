@@ -14,7 +14,7 @@ from .common import ERRORS, BackgroundJob, stored_poll
 KIND_ITEMS = [
     ("JSON", "Basis Lighting JSON", "The stored property group, as batch conversion writes it"),
     ("GLTF", "glTF EXT_lights_image_based", "A .gltf asset with the world's image-based light: irradiance "
-     "coefficients and prefiltered specular cube maps (Y up)"),
+     "coefficients and prefiltered specular cube maps, and the scene's baked meshes with their transfer (Y up)"),
     ("THREEJS", "three.js LightProbe", "ObjectLoader JSON with SphericalHarmonics3 radiance (Y up)"),
     ("FILAMENT", "Filament sh.txt", "cmgen's irradiance, pre-scaled coefficients (Y up)"),
     ("KTX", "Filament KTX1 IBL", "cmgen's _ibl.ktx: the prefiltered specular cube mip chain, the coefficients in its "
@@ -69,9 +69,10 @@ class BASISLIGHT_OT_export(BackgroundJob, bpy.types.Operator, ExportHelper):
                 files.write_atomic(path, json.dumps(group, indent=1) + "\n")
             elif self.kind in FROM_PIXELS:
                 base = with_suffix(self.filepath, "JSON")  # the files' stem, as the batch names them
+                baked = exporting.shadows(context.scene) if self.kind == "GLTF" else None
                 if getattr(self, "_from_ui", False):  # the prefilter and the maps take seconds
-                    return self.start_job(context, exporting.start(world, group, FROM_PIXELS[self.kind], base))
-                exporting.run(world, group, FROM_PIXELS[self.kind], base)
+                    return self.start_job(context, exporting.start(world, group, FROM_PIXELS[self.kind], base, baked))
+                exporting.run(world, group, FROM_PIXELS[self.kind], base, baked)
             else:
                 write, _ = exports.WRITERS[WRITER[self.kind]]
                 files.write_atomic(path, write(group))

@@ -1,8 +1,27 @@
 """What each engine computes from our export files, written from its own documented convention
-(its shader's constants and signs), independently of the exporters."""
+(its shader's constants and signs), independently of the exporters; and the engines' own
+loaders, run by node from tests/consumers."""
+import json
 import math
+import os
+import shutil
+import subprocess
 
 import numpy as np
+import pytest
+
+from tests.data import ROOT
+
+CONSUMERS = os.path.join(ROOT, "tests", "consumers")
+
+
+def node(script, *args, stdin=None):
+    if shutil.which("node") is None or not os.path.isdir(os.path.join(CONSUMERS, "node_modules")):
+        pytest.fail("the consumer tests need node and their npm packages: run `make test` (npm ci in tests/consumers)")
+    run = subprocess.run(["node", script, *args], cwd=CONSUMERS, input=stdin, capture_output=True, text=True,
+                         timeout=120)
+    assert run.returncode == 0, run.stderr[-3000:]
+    return json.loads(run.stdout.strip().splitlines()[-1])
 
 
 def sh9_terms(d):

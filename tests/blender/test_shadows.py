@@ -330,3 +330,23 @@ def test_auto_bands_picks_the_smallest_that_meets_the_tolerance_in_shadow(extens
     np.testing.assert_allclose(shown(objects), lit(np.concatenate([stored_transfer(o) for o in objects]),
                                                   coefficients(world)), **FLOAT32_RELIGHT)
     assert transfer_module().stale(objects[0]) == []
+
+
+def test_baked_meshes_export_to_gltf_and_three_relights_them(extension, tmp_path):
+    from tests.engines import node
+    world, objects = shadow_scene("forest", "Shadows glTF")
+    bake(3, objects)
+    path = str(tmp_path / "scene.gltf")
+    assert bpy.ops.basis_lighting.export(kind="GLTF", filepath=path) == {"FINISHED"}
+    issues = node("validate.mjs", path)
+    assert issues["numErrors"] == 0, issues["messages"][:5]
+    # three.js's GLTFLoader reads the meshes and their _BASIS_SH attributes; with the radiance
+    # beside the light, its sum per vertex is what the preview shows. Both were turned into glTF's
+    # axes by one SH rotation and stored as float32: 1e-4 relative.
+    vertices = [0, 100, 1000]  # each mesh has more than 1000
+    got = node("shadows.mjs", path, *map(str, vertices))
+    for obj in objects:
+        assert got[obj.name + ":count"] == len(obj.data.vertices)
+        want = lit(stored_transfer(obj), coefficients(world))[vertices]
+        np.testing.assert_allclose(got[obj.name], want, rtol=1e-4, atol=1e-5)
+        assert np.asarray(got[obj.name]).max() > 0

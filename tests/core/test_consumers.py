@@ -5,8 +5,6 @@ them)."""
 import json
 import math
 import os
-import shutil
-import subprocess
 
 import numpy as np
 import pytest
@@ -15,23 +13,14 @@ from basis_lighting.addon.core.basis import irradiance
 from basis_lighting.addon.core.image import cubemap, sphere
 from basis_lighting.addon.core.image import pixels as px
 from basis_lighting.addon.core.record import conversion, exports, storage
-from tests.data import ROOT, bundled_hdris, read_exr
+from tests.data import bundled_hdris, read_exr
+from tests.engines import node
 
-CONSUMERS = os.path.join(ROOT, "tests", "consumers")
 # Irradiance through an engine's own SH code: float64 arithmetic on our 9 coefficients, so the
 # issue's 0.1 % is loose; it catches any sign, axis, scale or order slip at once.
 ENGINE = 1e-3
 # An RGBD byte: 8 bits in gamma 2.2 give 2.2 / 255 relative at full scale, ~1.5 % at a quarter.
 RGBD = 0.03
-
-
-def node(script, *args, stdin=None):
-    if shutil.which("node") is None or not os.path.isdir(os.path.join(CONSUMERS, "node_modules")):
-        pytest.fail("the consumer tests need node and their npm packages: run `make test` (npm ci in tests/consumers)")
-    run = subprocess.run(["node", script, *args], cwd=CONSUMERS, input=stdin, capture_output=True, text=True,
-                         timeout=120)
-    assert run.returncode == 0, run.stderr[-3000:]
-    return json.loads(run.stdout.strip().splitlines()[-1])
 
 
 @pytest.fixture(scope="module", params=["sunrise", "forest"])

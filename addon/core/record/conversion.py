@@ -63,9 +63,11 @@ def up_to_date(path, opts):
             and record.get("exports") == sorted(opts["exports"]))
 
 
-def write_exports(record, rgb, layout, path, opts, image_from_world=None, strength=1.0, progress=None):
+def write_exports(record, rgb, layout, path, opts, image_from_world=None, strength=1.0, progress=None,
+                  shadows=None):
     """The requested exports beside the JSON, each atomically; the EXR error map compares with
-    `rgb` seen through image_from_world and strength, as the projection saw it."""
+    `rgb` seen through image_from_world and strength, as the projection saw it. `shadows` go with
+    the glTF (exports.gltf)."""
     slow = [k for k in opts["exports"] if k in exports.ASSETS] + (["exr"] if "exr" in opts["exports"] else [])
     part = lambda kind: pg.span(progress, slow.index(kind) / len(slow), (slow.index(kind) + 1) / len(slow))
     for kind in opts["exports"]:
@@ -76,7 +78,8 @@ def write_exports(record, rgb, layout, path, opts, image_from_world=None, streng
             write, suffix, lowest = exports.ASSETS[kind]
             chain = fit.prefilter(rgb, layout, exports.SPECULAR_SIZE, strength, image_from_world, lowest=lowest,
                                   progress=part(kind))
-            files.write_atomic(output_path(path, opts, suffix), write(record, chain))
+            extra = {"shadows": shadows} if kind == "gltf" and shadows is not None else {}
+            files.write_atomic(output_path(path, opts, suffix), write(record, chain, **extra))
     if "exr" in opts["exports"]:
         header = {k: record[k] for k in ("method", "bands", "sh", "face_size", "haar_index", "haar_rgb", "layout",
                                          "parameters", "input_sha256", "error_rel_rms") if k in record}

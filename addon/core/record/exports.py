@@ -27,6 +27,7 @@ import uuid
 import numpy as np
 
 from ..basis import haar, irradiance, projection, rotation
+from ..basis import sh as sh_basis
 from ..image import cubemap, image_io
 from . import storage
 
@@ -96,11 +97,60 @@ def _gl_cube(cube, axes):
     return cube[cubemap.texel_of(gl_face_directions(n) @ axes.T, n)]
 
 
-def gltf(group, chain):
+def _accessor(doc, blob, values, kind, target=None, bounds=False):
+    """Appends `values` to the binary blob with a bufferView and accessor of glTF `kind`; its index."""
+    data = np.ascontiguousarray(values, np.uint32 if kind == "SCALAR" else np.float32)
+    view = {"buffer": 0, "byteOffset": len(blob), "byteLength": data.nbytes}
+    if target is not None:
+        view["target"] = target
+    blob.extend(data.tobytes())
+    doc["bufferViews"].append(view)
+    accessor = {"bufferView": len(doc["bufferViews"]) - 1, "componentType": 5125 if kind == "SCALAR" else 5126,
+                "count": len(data), "type": kind}
+    if bounds:
+        accessor["min"], accessor["max"] = data.min(axis=0).tolist(), data.max(axis=0).tolist()
+    doc["accessors"].append(accessor)
+    return len(doc["accessors"]) - 1
+
+
+def _shadowed_meshes(doc, shadows):
+    """The baked meshes as glTF meshes with their transfer as _BASIS_SH0... attributes, and the
+    radiance they pair with in the light's extras, all in glTF's axes (both turned by the same
+    exact SH rotation, so each vertex's L . T is unchanged)."""
+    coeffs, meshes = shadows
+    blob, nodes = bytearray(), []
+    doc.update(buffers=[], bufferViews=[], accessors=[], meshes=[])
+    for name, points, normals, triangles, transfer in meshes:
+        turned = rotation.rotate(np.asarray(transfer, np.float64).T, Y_UP).T
+        groups = np.zeros((len(turned), -(-turned.shape[1] // 4) * 4), np.float32)
+        groups[:, : turned.shape[1]] = turned
+        unit = normals @ Y_UP
+        unit = np.where(np.linalg.norm(unit, axis=1, keepdims=True) > 0.5, unit, (0.0, 1.0, 0.0))  # faceless: any unit
+        attributes = {"POSITION": _accessor(doc, blob, points @ Y_UP, "VEC3", 34962, bounds=True),
+                      "NORMAL": _accessor(doc, blob, unit, "VEC3", 34962)}
+        for k in range(groups.shape[1] // 4):
+            attributes[f"_BASIS_SH{k}"] = _accessor(doc, blob, groups[:, 4 * k : 4 * k + 4], "VEC4", 34962)
+        indices = _accessor(doc, blob, np.asarray(triangles).ravel(), "SCALAR", 34963)
+        doc["meshes"].append({"name": name, "primitives": [{"attributes": attributes, "indices": indices}]})
+        nodes.append({"name": name, "mesh": len(doc["meshes"]) - 1})
+    doc["buffers"].append({"byteLength": len(blob),
+                           "uri": "data:application/octet-stream;base64," + base64.b64encode(bytes(blob)).decode()})
+    bands = sh_basis.bands_of(len(coeffs))
+    extras = {"basis_lighting_radiance": {"bands": bands, "coefficients": rotation.rotate(coeffs, Y_UP).tolist()}}
+    return nodes, extras
+
+
+def gltf(group, chain, shadows=None):
     """A glTF 2.0 asset (.gltf, its images inline) holding one EXT_lights_image_based light,
     referenced by its scene: the irradiance coefficients as Babylon.js reads them, and the
     specular mip chain [(roughness, Blender-axis cube)] as RGBD PNG faces. Values are stored
-    divided by `intensity`, chosen so that the brightest texel fits RGBD's range."""
+    divided by `intensity`, chosen so that the brightest texel fits RGBD's range.
+
+    With `shadows` = (radiance coefficients (n*n, 3) in Blender's world axes, [(name, points,
+    normals, triangles, transfer (N, n*n))]), the baked meshes come along: each vertex's transfer
+    as _BASIS_SH0, _BASIS_SH1, ... (VEC4 float, coefficients 4k..4k+3 in this project's SH basis,
+    zero-padded), and the radiance as the light's extras.basis_lighting_radiance; an engine's
+    shadowed diffuse is albedo * max(0, sum_i L_i T_i) per vertex."""
     peak = max(float(cube.max()) for _, cube in chain)
     intensity = max(peak / RGBD_RANGE, 1.0)
     images, mips = [], []
@@ -117,6 +167,10 @@ def gltf(group, chain):
            "scenes": [{"name": group.get("source", ""), "nodes": [0],
                        "extensions": {"EXT_lights_image_based": {"light": 0}}}],
            "nodes": [{"name": "Basis Lighting"}]}
+    if shadows is not None:
+        nodes, light["extras"] = _shadowed_meshes(doc, shadows)
+        doc["scenes"][0]["nodes"] += list(range(1, 1 + len(nodes)))
+        doc["nodes"] += nodes
     return json.dumps(doc, indent=1) + "\n"
 
 
