@@ -156,7 +156,7 @@ class Bake:
         self.vertices = sum(len(g.points) for _, g in self.targets)
         self.seconds = 0.0
 
-    def _lighting(self):
+    def lighting(self):
         """(the dense reference's lights, the world's SH coefficients at max_bands) for Auto."""
         light = self.reading.light
         rgb, _ = px.sanitize(light.pixels, light.image_name)
@@ -179,7 +179,7 @@ class Bake:
             result = yield from within(sh_transfer.bake(points, normals, occluders.occluded, self.bands, self.rays,
                                                         self.offset), 0.0, split)
             if self.reading is not None:
-                (dirs, power), coeffs = self._lighting()
+                (dirs, power), coeffs = self.lighting()
                 truth = yield from within(reference.shadowed(points, normals, occluders.occluded, dirs, power,
                                                              self.offset), split, 1.0)
                 self.choice = choose.choose(result, coeffs, truth, self.tolerance)

@@ -10,8 +10,8 @@ import pytest
 
 from basis_lighting.addon.core.basis import rotation
 from tests.blender import model
-from tests.blender.scene import (coefficients, environment_world, extension_module, load_bundled, look_along,
-                                 preview_scene, render, reopened_without_auto_run, select_only, with_nodes)
+from tests.blender.scene import (clear_scene, coefficients, environment_world, extension_module, load_bundled,
+                                 render, reopened_without_auto_run, select_only, shadow_scene, with_nodes)
 
 SHADOWED, BAKED, KEY = "basis_lighting_shadowed", "basis_lighting_baked", "basis_lighting_transfer"
 # The relit colours are float32 products of a float32 transfer and the coefficients: 1e-5 relative.
@@ -30,36 +30,6 @@ def lit(transfer, coeffs):
 
 def transfer_module():
     return extension_module("addon.blender.transfer")
-
-
-def clear_scene():
-    for obj in list(bpy.context.scene.objects):
-        if obj.type != "CAMERA":
-            bpy.data.objects.remove(obj)
-
-
-def shadow_scene(hdri, name):
-    """The issue's test scene under `hdri`: a 5 x 5 plane (65 x 65 vertices), a sphere resting on it
-    and a subdivided monkey, seen from above at an angle by an orthographic camera."""
-    clear_scene()
-    world = environment_world(load_bundled(hdri), name=name)
-    bpy.data.objects.remove(preview_scene(64))
-    bpy.ops.mesh.primitive_grid_add(x_subdivisions=64, y_subdivisions=64, size=5)
-    plane = bpy.context.object
-    bpy.ops.mesh.primitive_uv_sphere_add(radius=0.5, location=(-0.7, 0.3, 0.5), segments=48, ring_count=24)
-    ball = bpy.context.object
-    bpy.ops.object.shade_smooth()
-    bpy.ops.mesh.primitive_monkey_add(size=1.0, location=(0.8, -0.2, 0.45), rotation=(0.5, 0.0, 0.6))
-    monkey = bpy.context.object
-    monkey.modifiers.new("Subdivision", "SUBSURF").levels = 2
-    bpy.ops.object.modifier_apply(modifier="Subdivision")
-    bpy.ops.object.shade_smooth()
-    camera = bpy.context.scene.camera
-    camera.data.type = "ORTHO"
-    look_along(camera, (-1.0, 1.0, -1.1), scale=5.0)
-    bpy.context.scene.eevee.taa_render_samples = 1
-    select_only(plane, ball, monkey)
-    return world, (plane, ball, monkey)
 
 
 def shown(objects):
