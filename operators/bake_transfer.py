@@ -17,6 +17,10 @@ class BASISLIGHT_OT_bake_transfer(BackgroundJob, bpy.types.Operator):
 
     rays: bpy.props.IntProperty(name="Rays", default=256, min=16, max=4096,
                                 description="Rays per vertex, over its hemisphere: more is less noise and slower")
+    bounce: bpy.props.BoolProperty(
+        name="Bounce", default=False,
+        description="Add one interreflected bounce: light off the occluders (their material's grey albedo); "
+                    "every visible mesh is baked too, so it takes about twice as long")
     auto: bpy.props.BoolProperty(
         name="Auto Bands", default=False,
         description="Pick the world's SH band count for the shadowed scene: the smallest that meets the tolerance "
@@ -43,7 +47,8 @@ class BASISLIGHT_OT_bake_transfer(BackgroundJob, bpy.types.Operator):
             if self.auto and world_io.not_saved(world):
                 raise transfer.BakeError(world_io.not_saved(world))
             reading = projecting.read(world) if self.auto else None
-            return transfer.Bake(context.scene, targets, self.rays, reading, self.tolerance, self.max_bands)
+            return transfer.Bake(context.scene, targets, self.rays, reading, self.tolerance, self.max_bands,
+                                 self.bounce)
         except ERRORS as err:
             self.report({"ERROR"}, str(err))
             return None

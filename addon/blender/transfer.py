@@ -13,6 +13,7 @@ import numpy as np
 
 from ..core.basis import sh
 from ..core.image import pixels as px
+from ..core.image.pixels import LUMINANCE
 from ..core.model import fit
 from ..core.progress import within
 from ..core.record import storage
@@ -116,6 +117,28 @@ def _bands(world):
     return int(group["bands"])
 
 
+DEFAULT_ALBEDO = 0.8  # Blender's default surface, for a mesh without a material
+
+
+def _colour(mat):
+    """A material's diffuse colour: its Principled or Diffuse BSDF's unlinked colour, else its viewport colour."""
+    tree = mat.node_tree if getattr(mat, "use_nodes", True) else None
+    for node in tree.nodes if tree else ():
+        socket = node.inputs.get("Base Color" if node.type == "BSDF_PRINCIPLED" else "Color") \
+            if node.type in ("BSDF_PRINCIPLED", "BSDF_DIFFUSE") else None
+        if socket is not None and not socket.is_linked:
+            return socket.default_value[:3]
+    return mat.diffuse_color[:3]
+
+
+def albedo(obj):
+    """The grey albedo (luminance) the object reflects the bounce with: its first material's
+    diffuse colour (its own material under a preview), DEFAULT_ALBEDO without one."""
+    saved = obj.get(storage.MATERIALS_KEY)
+    mat = saved.get("0") if saved is not None else (obj.material_slots[0].material if obj.material_slots else None)
+    return float(np.dot(_colour(mat), LUMINANCE)) if mat is not None else DEFAULT_ALBEDO
+
+
 def bakeable(scene):
     """The scene's visible meshes that can be baked, and {name: why} of those that cannot."""
     depsgraph, fine, skipped = bpy.context.evaluated_depsgraph_get(), [], {}
@@ -134,10 +157,12 @@ class Bake:
 
     With a `reading` of the world (projecting.read), the band count is Auto: the bake runs at
     `max_bands`, the dense reference at its vertices too, and `choice` is the smallest band count
-    whose shadowed diffuse meets `tolerance` there; world_params() are what to project the world with."""
+    whose shadowed diffuse meets `tolerance` there; world_params() are what to project the world with.
+    With `bounce`, every occluder is baked too and the targets get one interreflected bounce off
+    them (their grey albedo)."""
 
-    def __init__(self, scene, targets, rays=256, reading=None, tolerance=0.05, max_bands=9):
-        self.scene, self.rays, self.reading, self.tolerance = scene, int(rays), reading, tolerance
+    def __init__(self, scene, targets, rays=256, reading=None, tolerance=0.05, max_bands=9, bounce=False):
+        self.scene, self.rays, self.reading, self.tolerance, self.bounce = scene, int(rays), reading, tolerance, bounce
         self.bands = int(max_bands) if reading is not None else _bands(scene.world)
         self.choice = None
         if not targets:
@@ -154,6 +179,7 @@ class Bake:
         corners = np.concatenate([g.points for g in self.occluders.values()])
         self.offset = OFFSET * max(float(np.linalg.norm(np.ptp(corners, axis=0))), 1e-2)
         self.vertices = sum(len(g.points) for _, g in self.targets)
+        self.albedo = {name: albedo(scene.objects[name]) for name in self.occluders} if bounce else {}
         self.seconds = 0.0
 
     def lighting(self):
@@ -165,24 +191,45 @@ class Bake:
                                 light.image_from_world, light.image_name).coeffs
         return lights, coeffs
 
+    def _direct(self, occluders, points, normals, end):
+        """The direct transfer of the targets (generator), and with the bounce that of every occluder."""
+        if not self.bounce:
+            t = yield from within(sh_transfer.bake(points, normals, occluders.occluded, self.bands, self.rays,
+                                                   self.offset), 0.0, end)
+            return t, None
+        # The targets first, so that their rays are those of a bake without the bounce.
+        names = [o.name for o, _ in self.targets]
+        others = [g for n, g in self.occluders.items() if n not in names]
+        every = yield from within(sh_transfer.bake(np.concatenate([points] + [g.points for g in others]),
+                                                   np.concatenate([normals] + [g.normals for g in others]),
+                                                   occluders.occluded, self.bands, self.rays, self.offset), 0.0, end / 2)
+        order = names + [n for n in self.occluders if n not in names]
+        starts = dict(zip(order, np.cumsum([0] + [len(self.occluders[n].points) for n in order])))
+        by_occluder = np.concatenate([every[starts[n] : starts[n] + len(g.points)] for n, g in self.occluders.items()])
+        return every[: len(points)], by_occluder
+
     def steps(self):
         """A generator of the fraction done; returns the transfer of each target, in order."""
         start = time.perf_counter()
         parts = list(self.occluders.values())
         base = np.cumsum([0] + [len(g.points) for g in parts])[:-1]
         occluders = Occluders(np.concatenate([g.points for g in parts]),
-                              np.concatenate([g.triangles + b for g, b in zip(parts, base)]))
+                              np.concatenate([g.triangles + b for g, b in zip(parts, base)]), nearest=self.bounce)
         split = 1.0 if self.reading is None else 0.4
         try:
             points = np.concatenate([g.points for _, g in self.targets])
             normals = np.concatenate([g.normals for _, g in self.targets])
-            result = yield from within(sh_transfer.bake(points, normals, occluders.occluded, self.bands, self.rays,
-                                                        self.offset), 0.0, split)
-            if self.reading is not None:
+            direct, every = yield from self._direct(occluders, points, normals, split)
+            result = direct
+            if every is not None:
+                grey = np.concatenate([np.full(len(g.points), self.albedo[n]) for n, g in self.occluders.items()])
+                result = direct + (yield from within(sh_transfer.bounce(points, normals, occluders.hits, every, grey,
+                                                                        self.rays, self.offset), split / 2, split))
+            if self.reading is not None:  # Auto measures the direct light: the reference has no bounce
                 (dirs, power), coeffs = self.lighting()
                 truth = yield from within(reference.shadowed(points, normals, occluders.occluded, dirs, power,
                                                              self.offset), split, 1.0)
-                self.choice = choose.choose(result, coeffs, truth, self.tolerance)
+                self.choice = choose.choose(direct, coeffs, truth, self.tolerance)
                 self.bands = self.choice.bands
                 result = result[:, : sh.count(self.bands)]
         finally:
@@ -210,6 +257,7 @@ class Bake:
                 "vertices": len(transfer), "bands": self.bands, "rays": self.rays, "scene": self.scene.name,
                 "shape": geometry.shape, "transform": geometry.transform, "occluders": seen,
                 "dark": int((~np.any(geometry.normals, axis=1)).sum()), "seconds": self.seconds,
+                "bounce": self.bounce,
                 "rays_per_s": self.rays * self.vertices / max(self.seconds, 1e-9), **auto}
             obj.data.update_tag()
 

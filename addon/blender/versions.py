@@ -18,3 +18,12 @@ def node_tree(data):
     if not uses_nodes(data):
         data.use_nodes = True
     return data.node_tree
+
+
+def raycast_nearest(node):
+    """A Raycast node's Attribute from the target's element nearest the hit: a menu socket from
+    5.0, the node's `mapping` before."""
+    if "Interpolation" in node.inputs:
+        node.inputs["Interpolation"].default_value = "Nearest"
+    else:
+        node.mapping = "NEAREST"

@@ -189,7 +189,7 @@ def read_parts(path):
     return out
 
 
-SHORT_PASS_NAMES = {"Diffuse Direct": "DiffDir"}  # as multilayer EXRs name passes before 5.0
+SHORT_PASS_NAMES = {"Diffuse Direct": "DiffDir", "Diffuse Indirect": "DiffInd"}  # as multilayer EXRs name passes before 5.0
 
 
 def render(path, engine="EEVEE", passes=("Combined",)):

@@ -97,6 +97,32 @@ def test_baked_preview_shows_the_shadows_cycles_renders(extension, tmp_path, hdr
         f"{hdri}: preview {100 * error:.2f} % RMS off Cycles, 3-band truncation {100 * truncation:.2f} %")
 
 
+def test_the_bounce_brings_the_preview_nearer_cycles_with_one_bounce(extension, tmp_path):
+    world, objects = shadow_scene("forest", "Shadows bounce")
+    white_diffuse(objects)  # Diffuse BSDF, colour 0.8: the albedo the bounce reflects with
+    scene = bpy.context.scene
+    scene.cycles.max_bounces, scene.cycles.diffuse_bounces = 1, 1
+    scene.view_layers[0].use_pass_diffuse_indirect = True
+    truth, traced = render(str(tmp_path / "cycles.exr"), "CYCLES", ("Diffuse Direct", "Diffuse Indirect"))
+    both = truth["Diffuse Direct"] + truth["Diffuse Indirect"]
+    direct_only = bake(3, objects)
+    assert bpy.ops.basis_lighting.add_preview() == {"FINISHED"}
+    without, covered = render(str(tmp_path / "direct.exr"))
+    assert bpy.ops.basis_lighting.bake_transfer(rays=256, bounce=True) == {"FINISHED"}
+    bounced = shown(objects)
+    # Light only adds: the direct rays are the same, and only a neighbour's ringing 3-band light
+    # (negative where clamped) takes a little off (one vertex in 13,289 by 0.11 % of the peak, measured).
+    assert objects[0].data[KEY]["bounce"] and (bounced >= direct_only - 5e-3 * direct_only.max()).all()
+    assert (bounced > direct_only * 1.01).mean() > 0.2  # and it reaches a good part of the scene
+    with_bounce, _ = render(str(tmp_path / "bounced.exr"))
+    mask = covered & traced
+    errors = [rel_rms(p["Combined"][mask][:, :3], both[mask]) for p in (without, with_bounce)]
+    print(f"against Cycles with one bounce: direct only {100 * errors[0]:.2f} %, with the bounce {100 * errors[1]:.2f} %")
+    # Forest at 3 bands is 5.2 % off Cycles' direct light alone (the test above); the bounce's own
+    # estimate (256 rays, each hit read at the nearest occluder vertex) is budgeted 2 % more.
+    assert errors[1] < errors[0] and errors[1] < 0.052 + BEYOND_TRUNCATION + 0.02
+
+
 def test_relight_is_live_without_a_new_bake(extension):
     world, objects = shadow_scene("forest", "Shadows live")
     bake(3, objects)

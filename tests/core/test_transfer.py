@@ -126,3 +126,20 @@ def test_choose_takes_the_smallest_band_count_that_meets_the_tolerance():
     assert picked.bands == min(n for n, e in picked.errors.items() if e["rel_rms"] <= 0.2)
     strict = choose.choose(t, coeffs, truth * 2.0, tolerance=0.01)  # nothing can meet a wrong truth
     assert not strict.met and strict.bands == min(strict.errors, key=lambda n: strict.errors[n]["rel_rms"])
+
+
+def test_one_bounce_off_a_uniform_enclosure():
+    # A vertex whose rays all hit surfaces of albedo 0.5, each with the same direct transfer t0,
+    # gets 0.5 t0 back (cosine-distributed rays weigh 1/D), up to float32 sums of 256 terms
+    # (1e-5 relative); rays that miss add nothing.
+    n = random_directions(40, seed=6)
+    t0 = np.tile(transfer.unshadowed(np.array([[0.0, 0, 1]]), 3), (7, 1))
+    everything = lambda o, d: (np.ones(len(o), bool), np.arange(len(o)) % 7)
+    t1 = progress.drain(transfer.bounce(np.zeros((40, 3)), n, everything, t0, np.full(7, 0.5)))
+    np.testing.assert_allclose(t1, 0.5 * np.broadcast_to(t0[0], t1.shape), rtol=1e-5)
+    nothing = lambda o, d: (np.zeros(len(o), bool), np.full(len(o), -1))
+    assert not progress.drain(transfer.bounce(np.zeros((40, 3)), n, nothing, t0, np.full(7, 0.5))).any()
+    # Half the rays hit: half the bounce.
+    half = lambda o, d: (np.arange(len(o)) % 2 == 0, np.zeros(len(o), int))
+    t_half = progress.drain(transfer.bounce(np.zeros((40, 3)), n, half, t0, np.full(7, 0.5)))
+    np.testing.assert_allclose(t_half, 0.25 * np.broadcast_to(t0[0], t1.shape), rtol=1e-5)

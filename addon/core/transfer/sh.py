@@ -17,7 +17,7 @@ import numpy as np
 from ..basis import irradiance, sh
 from . import rays
 
-__all__ = ["unshadowed", "from_visibility", "bake", "relight"]
+__all__ = ["unshadowed", "from_visibility", "bake", "bounce", "relight"]
 
 _DIRECTIONS = 1 << 14  # evaluated at once: SH values stay in cache-sized blocks at any band count (measured)
 
@@ -59,6 +59,32 @@ def bake(points, normals, occluded, bands, count=256, offset=1e-4):
         origins = np.broadcast_to((points[s:e] + offset * n)[:, None], dirs.shape)
         hit = np.asarray(occluded(origins.reshape(-1, 3), dirs.reshape(-1, 3))).reshape(e - s, count)
         out[s:e] = from_visibility(n, dirs, ~hit, bands) * usable[s:e, None]
+        yield done / len(spans)
+    return out
+
+
+def bounce(points, normals, hits, direct, albedo, count=256, offset=1e-4):
+    """One interreflected bounce (Sloan et al. 2002): the light a vertex gets from the surfaces its
+    rays hit, each a diffuse reflector of `albedo` (per occluder vertex) lit by its own direct
+    transfer `direct` (per occluder vertex, n*n): with cosine-distributed rays,
+    T1_v = (1/D) sum over rays that hit of albedo_q T0_q, q the occluder vertex nearest the hit.
+    `hits(origins, directions)` gives (hit, q). Generator as bake(); returns T1 (N, n*n) float32."""
+    points, normals = np.asarray(points, np.float64), np.asarray(normals, np.float64)
+    usable = np.linalg.norm(normals, axis=1) > 1e-12
+    unit = np.where(usable[:, None], normals, (0.0, 0.0, 1.0))
+    reflected = (np.asarray(albedo, np.float64)[:, None] * direct).astype(np.float32)
+    out = np.zeros((len(points), direct.shape[1]), np.float32)
+    spans = rays.chunks(len(points), count)
+    for done, (s, e) in enumerate(spans, 1):
+        dirs = rays.directions(unit[s:e], s, count)
+        origins = np.broadcast_to((points[s:e] + offset * unit[s:e])[:, None], dirs.shape)
+        hit, which = hits(origins.reshape(-1, 3), dirs.reshape(-1, 3))
+        seen = np.where(hit, which, 0).reshape(e - s, count)
+        weight = hit.reshape(e - s, count) / np.float32(count)
+        per = max(1, _DIRECTIONS // count)  # reflected[seen] of a few vertices at a time
+        for a in range(0, e - s, per):
+            out[s + a : s + a + per] = np.einsum("vd,vdi->vi", weight[a : a + per], reflected[seen[a : a + per]])
+        out[s:e] *= usable[s:e, None]
         yield done / len(spans)
     return out
 
