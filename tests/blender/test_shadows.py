@@ -346,3 +346,49 @@ def test_baked_meshes_export_to_gltf_and_three_relights_them(extension, tmp_path
         want = lit(stored_transfer(obj), coefficients(world))[vertices]
         np.testing.assert_allclose(got[obj.name], want, rtol=1e-4, atol=1e-5)
         assert np.asarray(got[obj.name]).max() > 0
+
+
+def test_renders_show_the_relit_shadows_without_a_depsgraph_update(extension, tmp_path):
+    """A script's render right after an edit, and each frame of an animation render with a
+    keyframed Mapping turn: the render's own handler relights the baked meshes first."""
+    world, objects = shadow_scene("forest", "Shadows rendered")
+    bake(3, objects)
+    t = np.concatenate([stored_transfer(o) for o in objects])
+    assert bpy.ops.basis_lighting.add_preview() == {"FINISHED"}
+    tree = world.node_tree
+    coords, mapping = tree.nodes.new("ShaderNodeTexCoord"), tree.nodes.new("ShaderNodeMapping")
+    tree.links.new(coords.outputs["Generated"], mapping.inputs["Vector"])
+    tree.links.new(mapping.outputs["Vector"], next(n for n in tree.nodes if n.type == "TEX_ENVIRONMENT").inputs["Vector"])
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = 1, 2
+    for frame, degrees in ((1, 0.0), (2, 180.0)):
+        mapping.inputs["Rotation"].default_value = (0.0, 0.0, math.radians(degrees))
+        mapping.inputs["Rotation"].keyframe_insert("default_value", frame=frame)
+    scene.frame_set(1)
+    seen = {}
+
+    def record(scene_, *_):
+        seen[scene_.frame_current] = (shown(objects), model.to_stored(world, np.eye(3)).T)
+    bpy.app.handlers.render_post.append(record)
+    scene.render.filepath = str(tmp_path / "frame_####")
+    try:
+        assert bpy.ops.render.render(animation=True) == {"FINISHED"}
+    finally:
+        bpy.app.handlers.render_post.remove(record)
+    assert sorted(seen) == [1, 2]
+    for frame, (colours, turn) in seen.items():
+        np.testing.assert_allclose(colours, lit(t, rotation.rotate(coefficients(world), turn)), rtol=1e-4, atol=1e-5)
+    assert rel_rms(seen[2][0], seen[1][0]) > 0.1  # the world turned half round: a stale frame would show
+    # A coefficient edit, then a still render at once: what the render shows is already relit.
+    world.node_tree.animation_data_clear()
+    mapping.inputs["Rotation"].default_value = (0.0, 0.0, 0.0)
+    world["basis_lighting"]["sh"][0] = 3.0 * world["basis_lighting"]["sh"][0]
+    world.update_tag()
+    still, covered = render(str(tmp_path / "still.exr"))
+    np.testing.assert_allclose(shown(objects), lit(t, coefficients(world)), rtol=1e-4, atol=1e-5)
+    bpy.context.evaluated_depsgraph_get()
+    again, _ = render(str(tmp_path / "again.exr"))  # after every handler has run
+    assert covered.sum() > 1500
+    # The same pixels (EEVEE at 1 sample is deterministic to float rounding); a stale first render
+    # would be a third as bright in the constant term.
+    assert rel_rms(still["Combined"][covered], again["Combined"][covered]) < 1e-4
