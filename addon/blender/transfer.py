@@ -1,10 +1,11 @@
 """Transfer bakes of meshes (core.transfer): what a bake sees (the selected meshes after their
-modifiers, in world space, and the scene's visible meshes as occluders), the record stored on
-each mesh, and what went stale since.
+modifiers, in world space, and the scene's visible meshes as occluders, with their albedo for
+the bounce), the bake itself (with Auto Bands), the record stored on each mesh, and what went
+stale since.
 
 A mesh's record (storage.TRANSFER_KEY) holds its transfer vectors (vertex-major float32, n*n
-per vertex), the band count and rays, the name of the scene baked in (whose world relights it), and digests of the mesh, its transform
-and each occluder, which tell the panel what changed."""
+per vertex), the band count and rays, the name of the scene baked in (whose world relights it),
+and digests of the mesh, its transform and each occluder, which tell the panel what changed."""
 import hashlib
 import time
 
