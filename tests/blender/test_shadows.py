@@ -168,6 +168,8 @@ def test_stale_lines_name_what_changed(extension):
     monkey.data.update()
     bpy.context.evaluated_depsgraph_get()
     assert "mesh edited" in stale(monkey)
+    lines = dict(extension_module("ui.status").shadow_lines(bpy.context.scene))  # what the panel shows
+    assert lines[f"'{monkey.name}' stale: mesh edited, occluder 'Sphere' moved; Bake Transfer again"]
     assert bpy.ops.basis_lighting.project_world(method="SH", bands=5) == {"FINISHED"}
     assert "bands 3 -> 5" in stale(plane)
     # A mesh whose vertices no longer match its bake shows unshadowed lighting, and says why.
@@ -392,3 +394,36 @@ def test_renders_show_the_relit_shadows_without_a_depsgraph_update(extension, tm
     # The same pixels (EEVEE at 1 sample is deterministic to float rounding); a stale first render
     # would be a third as bright in the constant term.
     assert rel_rms(still["Combined"][covered], again["Combined"][covered]) < 1e-4
+
+
+def test_auto_update_previews_and_back_faces_on_baked_meshes(extension, tmp_path):
+    world, (plane, ball, monkey) = shadow_scene("forest", "Shadows follow")
+    bake(3, (plane, ball, monkey))
+    t = np.concatenate([stored_transfer(o) for o in (plane, ball, monkey)])
+    # Auto Update's new model reaches the baked meshes: another image behind the Background.
+    env = next(n for n in world.node_tree.nodes if n.type == "TEX_ENVIRONMENT")
+    env.image = load_bundled("sunset")
+    assert bpy.ops.basis_lighting.update_world() == {"FINISHED"}
+    assert world["basis_lighting"]["source"].startswith("sunset")
+    np.testing.assert_allclose(shown((plane, ball, monkey)), lit(t, coefficients(world)), **FLOAT32_RELIGHT)
+    # Basis/Real Lighting and the shading switch keep working: the same render after a round trip.
+    assert bpy.ops.basis_lighting.add_preview() == {"FINISHED"}
+    first, covered = render(str(tmp_path / "first.exr"))
+    select_only(plane, ball, monkey)
+    assert bpy.ops.basis_lighting.toggle_preview() == {"FINISHED"}
+    assert all(extension_module("addon.blender.nodes").preview.world_of(o.material_slots[0].material) is None
+               for o in (plane, ball, monkey))
+    assert bpy.ops.basis_lighting.toggle_preview() == {"FINISHED"}
+    assert bpy.ops.basis_lighting.preview_shading(shading="BOTH") == {"FINISHED"}
+    assert bpy.ops.basis_lighting.preview_shading(shading="DIFFUSE") == {"FINISHED"}
+    again, _ = render(str(tmp_path / "again.exr"))
+    assert rel_rms(again["Combined"][covered], first["Combined"][covered]) < 1e-4
+    # An open back face bakes the side its normal faces: a plane turned face down above the
+    # ground sees the ground, and so gets far less light than the same plane face up.
+    for name, angle, y in (("Up", 0.0, 1.8), ("Down", math.pi, -1.8)):
+        bpy.ops.mesh.primitive_plane_add(size=0.5, location=(1.8, y, 1.0), rotation=(angle, 0.0, 0.0))
+        bpy.context.object.name = name
+    up, down = bpy.data.objects["Up"], bpy.data.objects["Down"]
+    select_only(up, down)
+    assert bpy.ops.basis_lighting.bake_transfer(rays=256) == {"FINISHED"}
+    assert 0.0 < shown((down,)).mean() < 0.2 * shown((up,)).mean()
