@@ -33,8 +33,7 @@ def shadows(scene):
     for obj in scene.objects:
         t = transfer.transfer_of(obj.data) if obj.type == "MESH" else None
         if t is not None and len(t) == len(obj.data.vertices):
-            g = transfer.Geometry(obj, depsgraph)
-            meshes.append((obj.name, g.points, g.normals, g.triangles, t))
+            meshes.append((obj.name, *transfer.surface(obj, depsgraph), t))
     return (coeffs, meshes) if meshes and coeffs is not None else None
 
 

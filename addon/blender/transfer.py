@@ -23,7 +23,7 @@ from ..core.transfer import sh as sh_transfer
 from . import properties
 from .rays import Occluders
 
-__all__ = ["BakeError", "Geometry", "refusal", "bakeable", "record", "transfer_of", "Bake", "stale", "forget"]
+__all__ = ["BakeError", "Geometry", "keeps_vertices", "surface", "refusal", "bakeable", "record", "transfer_of", "Bake", "stale", "forget"]
 
 OFFSET = 1e-4  # rays leave this fraction of the scene's size along the normal, off their own faces
 
@@ -34,7 +34,9 @@ class BakeError(ValueError):
 
 class Geometry:
     """An object's evaluated mesh in world space: points, unit normals, triangles, and digests of
-    its shape and of its transform."""
+    its shape and of its transform. The first `own` points are the mesh's own vertices where its
+    modifiers keep them first (keeps_vertices()): a bake samples those, on the surface the
+    modifiers make, and the modifiers interpolate the shadows between them."""
 
     def __init__(self, obj, depsgraph):
         evaluated = obj.evaluated_get(depsgraph)
@@ -58,6 +60,49 @@ class Geometry:
         self.normals = np.where(lit[:, None], turned / np.maximum(length, 1e-30), 0.0)
         self.shape = hashlib.sha1(self.local.tobytes() + self.triangles.tobytes()).hexdigest()[:16]
         self.transform = hashlib.sha1(matrix.astype(np.float32).tobytes()).hexdigest()[:16]
+        self.own = min(len(obj.data.vertices), len(self.points))
+
+
+_PROBE = "basis_lighting_probe"
+
+
+def keeps_vertices(obj):
+    """Whether the object's modifiers keep its mesh's vertices first and in order, and add only
+    vertices interpolated between them (Subdivision Surface does; Mirror, Array and Solidify copy
+    them). Told by a probe: distinct random values on the mesh's vertices, read back after the
+    modifiers; the probe is removed again."""
+    mesh = obj.data
+    if not any(m.show_viewport for m in obj.modifiers):
+        return True
+    values = (1.0 + np.random.default_rng(7).random(len(mesh.vertices))).astype(np.float32)
+    mesh.attributes.new(_PROBE, "FLOAT", "POINT").data.foreach_set("value", values)
+    mesh.update_tag()
+    try:
+        evaluated = obj.evaluated_get(bpy.context.evaluated_depsgraph_get()).data
+        probe = evaluated.attributes.get(_PROBE)
+        if probe is None or len(probe.data) < len(values):
+            return False
+        seen = np.empty(len(probe.data), np.float32)
+        probe.data.foreach_get("value", seen)
+        # A copying modifier repeats most values; an interpolation meets one by float32 chance
+        # (2 of 7,451 subdivided monkey vertices, measured), so copies count past 1 %.
+        copies = np.isin(seen[len(values) :], values).sum()
+        return bool(np.array_equal(seen[: len(values)], values) and copies <= 0.01 * len(values))
+    finally:
+        mesh.attributes.remove(mesh.attributes[_PROBE])
+        mesh.update_tag()
+
+
+def surface(obj, depsgraph):
+    """(points, normals, triangles) of the mesh's own vertices as a bake samples them: where its
+    modifiers put them, with the mesh's own faces (what an export of the baked mesh holds)."""
+    g = Geometry(obj, depsgraph)
+    if g.own == len(g.points):
+        return g.points, g.normals, g.triangles
+    obj.data.calc_loop_triangles()
+    triangles = np.empty(3 * len(obj.data.loop_triangles), np.int32)
+    obj.data.loop_triangles.foreach_get("vertices", triangles)
+    return g.points[: g.own], g.normals[: g.own], triangles.reshape(-1, 3)
 
 
 def _on_a_face(points, triangles):
@@ -98,11 +143,11 @@ def refusal(obj, geometry):
     if sharing:
         return (f"'{obj.name}' shares its mesh '{mesh.name}' with {', '.join(sharing)}: each place needs its "
                 "own shadows. Make it single user (Object > Relations > Make Single User) first")
-    if len(geometry.points) != len(mesh.vertices):
-        changing = ", ".join(f"'{m.name}'" for m in obj.modifiers if m.show_viewport) or "its modifiers"
-        return (f"'{obj.name}': {changing} change the vertex count ({len(mesh.vertices)} in the mesh, "
-                f"{len(geometry.points)} after them), and the shadows are stored per mesh vertex: apply "
-                "them, or keep only modifiers that deform")
+    if not keeps_vertices(obj):
+        changing = ", ".join(f"'{m.name}'" for m in obj.modifiers if m.show_viewport)
+        return (f"'{obj.name}': {changing} copy, drop or reorder the mesh's vertices ({len(mesh.vertices)} in the "
+                f"mesh, {len(geometry.points)} after them), and the shadows are stored per mesh vertex: apply "
+                "them first (Subdivision Surface and modifiers that deform are baked as they shape the surface)")
     if not len(geometry.triangles):
         return f"'{obj.name}' has no faces: there is no surface to shadow"
     if mesh.library is not None:
@@ -179,7 +224,7 @@ class Bake:
             self.targets.append((obj, geometry))
         corners = np.concatenate([g.points for g in self.occluders.values()])
         self.offset = OFFSET * max(float(np.linalg.norm(np.ptp(corners, axis=0))), 1e-2)
-        self.vertices = sum(len(g.points) for _, g in self.targets)
+        self.vertices = sum(g.own for _, g in self.targets)
         self.albedo = {name: albedo(scene.objects[name]) for name in self.occluders} if bounce else {}
         self.seconds = 0.0
 
@@ -193,21 +238,26 @@ class Bake:
         return lights, coeffs
 
     def _direct(self, occluders, points, normals, end):
-        """The direct transfer of the targets (generator), and with the bounce that of every occluder."""
+        """The direct transfer of the targets' own vertices (generator), and with the bounce that
+        of every occluder vertex, in the occluders' order."""
         if not self.bounce:
             t = yield from within(sh_transfer.bake(points, normals, occluders.occluded, self.bands, self.rays,
                                                    self.offset), 0.0, end)
             return t, None
-        # The targets first, so that their rays are those of a bake without the bounce.
-        names = [o.name for o, _ in self.targets]
-        others = [g for n, g in self.occluders.items() if n not in names]
-        every = yield from within(sh_transfer.bake(np.concatenate([points] + [g.points for g in others]),
-                                                   np.concatenate([normals] + [g.normals for g in others]),
+        # Each occluder vertex's row: the targets' own vertices first, so that their rays are those
+        # of a bake without the bounce; then their other evaluated vertices, then other occluders.
+        own = dict(zip((o.name for o, _ in self.targets), np.cumsum([0] + [g.own for _, g in self.targets])))
+        kept = {n: (g.own if n in own else 0) for n, g in self.occluders.items()}
+        rows, tail = [], len(points)
+        for name, g in self.occluders.items():
+            start = own.get(name, 0)
+            rows += [np.arange(start, start + kept[name]), np.arange(tail, tail + len(g.points) - kept[name])]
+            tail += len(g.points) - kept[name]
+        rest = [(g.points[kept[n] :], g.normals[kept[n] :]) for n, g in self.occluders.items()]
+        every = yield from within(sh_transfer.bake(np.concatenate([points] + [p for p, _ in rest]),
+                                                   np.concatenate([normals] + [n for _, n in rest]),
                                                    occluders.occluded, self.bands, self.rays, self.offset), 0.0, end / 2)
-        order = names + [n for n in self.occluders if n not in names]
-        starts = dict(zip(order, np.cumsum([0] + [len(self.occluders[n].points) for n in order])))
-        by_occluder = np.concatenate([every[starts[n] : starts[n] + len(g.points)] for n, g in self.occluders.items()])
-        return every[: len(points)], by_occluder
+        return every[: len(points)], every[np.concatenate(rows)]
 
     def steps(self):
         """A generator of the fraction done; returns the transfer of each target, in order."""
@@ -218,8 +268,8 @@ class Bake:
                               np.concatenate([g.triangles + b for g, b in zip(parts, base)]), nearest=self.bounce)
         split = 1.0 if self.reading is None else 0.4
         try:
-            points = np.concatenate([g.points for _, g in self.targets])
-            normals = np.concatenate([g.normals for _, g in self.targets])
+            points = np.concatenate([g.points[: g.own] for _, g in self.targets])
+            normals = np.concatenate([g.normals[: g.own] for _, g in self.targets])
             direct, every = yield from self._direct(occluders, points, normals, split)
             result = direct
             if every is not None:
@@ -236,7 +286,7 @@ class Bake:
         finally:
             occluders.close()
         self.seconds = time.perf_counter() - start
-        ends = np.cumsum([len(g.points) for _, g in self.targets])
+        ends = np.cumsum([g.own for _, g in self.targets])
         return np.split(result, ends[:-1])
 
     def world_params(self, group):
@@ -257,7 +307,7 @@ class Bake:
                 "transfer": np.ascontiguousarray(transfer, np.float32).ravel(),
                 "vertices": len(transfer), "bands": self.bands, "rays": self.rays, "scene": self.scene.name,
                 "shape": geometry.shape, "transform": geometry.transform, "occluders": seen,
-                "dark": int((~np.any(geometry.normals, axis=1)).sum()), "seconds": self.seconds,
+                "dark": int((~np.any(geometry.normals[: geometry.own], axis=1)).sum()), "seconds": self.seconds,
                 "bounce": self.bounce,
                 "rays_per_s": self.rays * self.vertices / max(self.seconds, 1e-9), **auto}
             obj.data.update_tag()
@@ -301,8 +351,8 @@ def stale(obj):
     elif int(group["bands"]) != rec["bands"]:
         why.append(f"bands {rec['bands']} -> {group['bands']}")
     now = _now(obj)
-    if len(now.points) != rec["vertices"]:
-        return why + [f"{len(now.points)} vertices now, {rec['vertices']} baked"]
+    if len(obj.data.vertices) != rec["vertices"]:
+        return why + [f"{len(obj.data.vertices)} vertices now, {rec['vertices']} baked"]
     if now.shape != rec["shape"]:
         why.append("mesh edited")
     if now.transform != rec["transform"]:

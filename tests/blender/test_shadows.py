@@ -221,9 +221,9 @@ def test_meshes_a_bake_refuses_name_the_problem(extension):
     one_vertex = mesh_object("One vertex", [(0, 0, 3)])
     shared = bpy.data.objects.new("Twin", ball.data)
     bpy.context.scene.collection.objects.link(shared)
-    monkey.modifiers.new("Subdivision", "SUBSURF")
+    monkey.modifiers.new("Mirror", "MIRROR")
     cases = {no_faces: "has no faces", one_vertex: "has no faces", shared: "shares its mesh",
-             monkey: "'Subdivision' change the vertex count"}
+             monkey: "'Mirror' copy, drop or reorder the mesh's vertices"}
     for obj, words in cases.items():
         select_only(plane, obj)
         with pytest.raises(RuntimeError, match=words):
@@ -427,3 +427,31 @@ def test_auto_update_previews_and_back_faces_on_baked_meshes(extension, tmp_path
     select_only(up, down)
     assert bpy.ops.basis_lighting.bake_transfer(rays=256) == {"FINISHED"}
     assert 0.0 < shown((down,)).mean() < 0.2 * shown((up,)).mean()
+
+
+def test_a_live_subdivision_is_baked_at_the_mesh_vertices_on_its_surface(extension):
+    """Subdivision Surface keeps the mesh's vertices first (at their limit positions) and
+    interpolates the rest: the bake samples the mesh's own vertices on the subdivided surface,
+    exactly as the same monkey with the modifier applied samples its first vertices."""
+    world, (plane, ball, monkey) = shadow_scene("forest", "Shadows subdivided")
+    bpy.data.objects.remove(monkey)
+    bpy.ops.mesh.primitive_monkey_add(size=1.0, location=(0.8, -0.2, 0.45), rotation=(0.5, 0.0, 0.6))
+    live = bpy.context.object
+    live.modifiers.new("Subdivision", "SUBSURF").levels = 2
+    bpy.ops.object.shade_smooth()
+    own = len(live.data.vertices)
+    bake(3, (live,))
+    assert live.data[KEY]["vertices"] == own and transfer_module().stale(live) == []
+    baked_live = stored_transfer(live)
+    # The modifier carries the relit colours onto the subdivided surface the preview renders.
+    evaluated = live.evaluated_get(bpy.context.evaluated_depsgraph_get()).data
+    rgba = np.empty(4 * len(evaluated.vertices), np.float32)
+    evaluated.attributes[SHADOWED].data.foreach_get("color", rgba)
+    assert len(evaluated.vertices) > 10 * own
+    np.testing.assert_allclose(rgba.reshape(-1, 4)[:own, :3], shown((live,)), rtol=1e-6)
+    bpy.ops.object.select_all(action="DESELECT")
+    select_only(live)
+    bpy.ops.object.modifier_apply(modifier="Subdivision")
+    bake(3, (live,))
+    # The same points, normals, occluders and rays: equal up to float32 (the evaluated normals).
+    np.testing.assert_allclose(stored_transfer(live)[:own], baked_live, rtol=1e-4, atol=1e-5)
