@@ -3,6 +3,7 @@ and a monkey, baked, previewed in EEVEE and compared with Cycles; the relight fo
 coefficient edits, strength and Mapping turns without a new bake; what goes stale; save, reopen
 and undo; and the meshes a bake refuses or gives a named result for."""
 import math
+import os
 
 import bpy
 import numpy as np
@@ -14,6 +15,11 @@ from tests.blender.scene import (clear_scene, coefficients, environment_world, e
                                  render, reopened_without_auto_run, select_only, shadow_scene, with_nodes)
 
 SHADOWED, BAKED, KEY = "basis_lighting_shadowed", "basis_lighting_baked", "basis_lighting_transfer"
+# CI runs every test here on the current release, and on the other lines the contact shadows
+# against Cycles and what a bake stores, refuses and relights; BASIS_LIGHTING_ALL_SHADOWS=1 runs
+# the rest there too (each renders or bakes for 20-50 s).
+EVERY_LINE = bpy.app.version >= (5, 3, 0) or os.environ.get("BASIS_LIGHTING_ALL_SHADOWS") == "1"
+heavy = pytest.mark.skipif(not EVERY_LINE, reason="the current release's (BASIS_LIGHTING_ALL_SHADOWS=1 runs it here)")
 # The relit colours are float32 products of a float32 transfer and the coefficients: 1e-5 relative.
 FLOAT32_RELIGHT = dict(rtol=1e-5, atol=1e-6)
 # Preview against Cycles beyond the 3-band truncation error: the issue's 1 %, plus the noise of
@@ -74,8 +80,7 @@ def rel_rms(a, b):
     return float(np.sqrt(((a - b) ** 2).mean() / (b ** 2).mean()))
 
 
-# Every HDRI on the current line; forest alone on the others, which CI also runs (about 30 s a case).
-@pytest.mark.parametrize("hdri", ["forest", "studio", "sunrise"] if bpy.app.version >= (5, 3) else ["forest"])
+@pytest.mark.parametrize("hdri", ["forest", "studio", "sunrise"] if EVERY_LINE else ["forest"])
 def test_baked_preview_shows_the_shadows_cycles_renders(extension, tmp_path, hdri):
     world, objects = shadow_scene(hdri, f"Shadows {hdri}")
     # The truncation error of 3 bands, measured at the baked vertices against 9 bands.
@@ -97,6 +102,7 @@ def test_baked_preview_shows_the_shadows_cycles_renders(extension, tmp_path, hdr
         f"{hdri}: preview {100 * error:.2f} % RMS off Cycles, 3-band truncation {100 * truncation:.2f} %")
 
 
+@heavy
 def test_the_bounce_brings_the_preview_nearer_cycles_with_one_bounce(extension, tmp_path):
     world, objects = shadow_scene("forest", "Shadows bounce")
     white_diffuse(objects)  # Diffuse BSDF, colour 0.8: the albedo the bounce reflects with
@@ -255,6 +261,7 @@ def test_enclosed_and_degenerate_vertices_get_zero(extension):
     assert stored_transfer(box).any()  # its outside sees the sky
 
 
+@heavy
 def test_coincident_occluders_cast_one_shadow(extension):
     world, (plane, ball, monkey) = shadow_scene("forest", "Shadows coincident")
     bpy.data.objects.remove(monkey)
@@ -282,6 +289,7 @@ def test_a_cancelled_bake_keeps_the_old_one(extension):
     assert not [s.name for s in bpy.data.scenes if s.name.startswith("Basis Lighting rays")]
 
 
+@heavy
 def test_batch_bakes_the_shadows_of_a_blend_file(extension, tmp_path):
     import json
     import os
@@ -309,6 +317,7 @@ def test_batch_bakes_the_shadows_of_a_blend_file(extension, tmp_path):
     assert bpy.data.objects[sphere].data.get(KEY) is None
 
 
+@heavy
 def test_auto_bands_picks_the_smallest_that_meets_the_tolerance_in_shadow(extension):
     world, objects = shadow_scene("forest", "Shadows auto")
     assert bpy.ops.basis_lighting.project_world(method="SH", bands=2) == {"FINISHED"}
@@ -330,6 +339,7 @@ def test_auto_bands_picks_the_smallest_that_meets_the_tolerance_in_shadow(extens
     assert transfer_module().stale(objects[0]) == []
 
 
+@heavy
 def test_baked_meshes_export_to_gltf_and_three_relights_them(extension, tmp_path):
     from tests.engines import node
     world, objects = shadow_scene("forest", "Shadows glTF")
@@ -350,6 +360,7 @@ def test_baked_meshes_export_to_gltf_and_three_relights_them(extension, tmp_path
         assert np.asarray(got[obj.name]).max() > 0
 
 
+@heavy
 def test_renders_show_the_relit_shadows_without_a_depsgraph_update(extension, tmp_path):
     """A script's render right after an edit, and each frame of an animation render with a
     keyframed Mapping turn: the render's own handler relights the baked meshes first."""
@@ -396,6 +407,7 @@ def test_renders_show_the_relit_shadows_without_a_depsgraph_update(extension, tm
     assert rel_rms(still["Combined"][covered], again["Combined"][covered]) < 1e-4
 
 
+@heavy
 def test_auto_update_previews_and_back_faces_on_baked_meshes(extension, tmp_path):
     world, (plane, ball, monkey) = shadow_scene("forest", "Shadows follow")
     bake(3, (plane, ball, monkey))
