@@ -14,6 +14,7 @@ from .nodes import haar_group
 
 _HANDLERS = (bpy.app.handlers.render_pre, bpy.app.handlers.depsgraph_update_post,
              bpy.app.handlers.frame_change_post)
+_RESCANS = (bpy.app.handlers.load_post, bpy.app.handlers.undo_post, bpy.app.handlers.redo_post)
 
 
 @persistent
@@ -23,13 +24,22 @@ def _sync(scene=None, depsgraph=None):
     relight.relight_all()
 
 
+@persistent
+def _rescan(*_args):
+    relight.rescan()
+
+
+def _pairs():
+    return [(h, _sync) for h in _HANDLERS] + [(h, _rescan) for h in _RESCANS]
+
+
 def register():
-    for handlers in _HANDLERS:
-        if _sync not in handlers:
-            handlers.append(_sync)
+    for handlers, fn in _pairs():
+        if fn not in handlers:
+            handlers.append(fn)
 
 
 def unregister():
-    for handlers in _HANDLERS:
-        while _sync in handlers:
-            handlers.remove(_sync)
+    for handlers, fn in _pairs():
+        while fn in handlers:
+            handlers.remove(fn)

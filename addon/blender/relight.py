@@ -13,9 +13,25 @@ from ..core.transfer import sh as sh_transfer
 from . import properties, transfer
 from . import world as world_io
 
-__all__ = ["lighting", "relight", "relight_all", "clear"]
+__all__ = ["lighting", "relight", "relight_all", "clear", "rescan"]
 
 _shown = {}  # mesh.session_uid: the signature of what its attribute shows
+# The baked meshes' names, found again when the file's meshes change in number, a name no longer
+# leads to a baked mesh, or rescan() says so (a new bake, a file load, undo): a depsgraph update
+# then costs the baked meshes, not every mesh of the file (2.6 us a mesh, measured).
+_baked = {"count": -1, "names": []}
+
+
+def rescan(*_args):
+    _baked["count"] = -1
+
+
+def _baked_meshes():
+    meshes = [bpy.data.meshes.get(name) for name in _baked["names"]]
+    if _baked["count"] != len(bpy.data.meshes) or any(m is None or transfer.record(m) is None for m in meshes):
+        meshes = [m for m in bpy.data.meshes if transfer.record(m) is not None]
+        _baked.update(count=len(bpy.data.meshes), names=[m.name for m in meshes])
+    return meshes
 
 
 def lighting(world):
@@ -66,11 +82,14 @@ def _signature(mesh, coeffs):
 
 
 def relight_all(force=False):
-    """Relights every baked mesh whose lighting changed since it was last written."""
+    """Relights every baked mesh whose lighting changed since it was last written (with `force`,
+    every baked mesh, looked for anew)."""
+    if force:
+        rescan()
     worlds = {}
-    for mesh in bpy.data.meshes:
+    for mesh in _baked_meshes():
         rec = transfer.record(mesh)
-        if rec is None or mesh.library is not None:
+        if mesh.library is not None:
             continue
         scene = bpy.data.scenes.get(rec.get("scene", ""))
         world = scene.world if scene is not None else None

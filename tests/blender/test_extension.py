@@ -42,9 +42,11 @@ def test_installed_and_enabled(extension):
 
 def test_unregister_leaves_nothing_and_register_again(extension):
     handlers = our_handlers()
-    # Haar map sync and relight (depsgraph, frame change, render), Auto Update (the same three)
+    # Haar map sync and relight (depsgraph, frame change, render; and finding the baked meshes
+    # again after a load, undo or redo), Auto Update (depsgraph, frame change, render)
     assert sorted(h for h, _ in handlers) == ["depsgraph_update_post", "depsgraph_update_post", "frame_change_post",
-                                              "frame_change_post", "render_pre", "render_pre"]
+                                              "frame_change_post", "load_post", "redo_post", "render_pre",
+                                              "render_pre", "undo_post"]
     assert hasattr(bpy.types.World, "basis_lighting_auto_update")
     bpy.ops.preferences.addon_disable(module=MODULE)
     assert registered_names() == set()
