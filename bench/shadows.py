@@ -73,7 +73,7 @@ def main():
             "(coefficients per channel); below each, the same vertices unshadowed.\n\n" + head
             + "|---" * (BANDS + 1) + "|\n"
             + "".join(f"| {name} | " + " | ".join(f"{100 * s[n]:.1f} %" for n in range(1, BANDS + 1)) + " |\n"
-                      f"| (open sky) | " + " | ".join(f"{100 * o[n]:.2f} %" for n in range(1, BANDS + 1)) + " |\n"
+                      "| (open sky) | " + " | ".join(f"{100 * o[n]:.2f} %" for n in range(1, BANDS + 1)) + " |\n"
                       for name, s, o in rows)
             + f"\nBlender {bpy.app.version_string}, {platform.machine()}, {os.cpu_count()} cores.\n")
     with open(os.path.join(args.out, "shadows.md"), "w") as f:
