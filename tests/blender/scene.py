@@ -209,6 +209,22 @@ def render(path, engine="EEVEE", passes=("Combined",)):
     return out, (alpha > 0.999) & (length > 0.5)
 
 
+def render_animation(path, seen):
+    """Renders the scene's frames as an animation headless into `path` (frame_####), calling
+    seen(scene) after each frame's render; {frame: what it returned}."""
+    out = {}
+
+    def record(scene, *_):
+        out[scene.frame_current] = seen(scene)
+    bpy.app.handlers.render_post.append(record)
+    bpy.context.scene.render.filepath = path
+    try:
+        assert bpy.ops.render.render(animation=True) == {"FINISHED"}
+    finally:
+        bpy.app.handlers.render_post.remove(record)
+    return out
+
+
 def coefficients(world):
     return storage.sh_coefficients(world["basis_lighting"].to_dict())
 

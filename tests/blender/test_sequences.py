@@ -12,7 +12,7 @@ from basis_lighting.addon.core.basis import irradiance
 from tests.blender import model
 from tests.blender.scene import (camera_view, coefficients, environment_world, extension_module, load_bundled,
                                  look_along, plane_facing, preview_material, preview_scene, read_parts, render,
-                                 select_only, unit)
+                                 render_animation, select_only, unit)
 from tests.tolerances import EEVEE_SPECULAR, PREVIEW_PIXEL, PREVIEW_RMS, SAME_SH
 
 
@@ -243,15 +243,7 @@ def test_a_keyframed_sky_renders_each_frame_with_its_own_lighting(extension, tmp
     preview_scene(16)
     scene.eevee.taa_render_samples = 1
     assert bpy.ops.basis_lighting.add_preview() == {"FINISHED"}
-    stored = {}
-    def record(scene_, *_):
-        stored[scene_.frame_current] = coefficients(scene_.world)
-    bpy.app.handlers.render_post.append(record)
-    scene.render.filepath = str(tmp_path / "frame_####")
-    try:
-        assert bpy.ops.render.render(animation=True) == {"FINISHED"}
-    finally:
-        bpy.app.handlers.render_post.remove(record)
+    stored = render_animation(str(tmp_path / "frame_####"), lambda scene_: coefficients(scene_.world))
     assert sorted(stored) == list(range(1, SKY_FRAMES + 1))
     for frame, c in stored.items():
         parts = read_parts(str(tmp_path / f"frame_{frame:04d}.exr"))

@@ -12,7 +12,8 @@ import pytest
 from basis_lighting.addon.core.basis import rotation
 from tests.blender import model
 from tests.blender.scene import (clear_scene, coefficients, environment_world, extension_module, load_bundled,
-                                 render, reopened_without_auto_run, select_only, shadow_scene, with_nodes)
+                                 render, render_animation, reopened_without_auto_run, select_only, shadow_scene,
+                                 with_nodes)
 
 SHADOWED, BAKED, KEY = "basis_lighting_shadowed", "basis_lighting_baked", "basis_lighting_transfer"
 # CI runs every test here on the current release, and on the other lines the contact shadows
@@ -378,16 +379,8 @@ def test_renders_show_the_relit_shadows_without_a_depsgraph_update(extension, tm
         mapping.inputs["Rotation"].default_value = (0.0, 0.0, math.radians(degrees))
         mapping.inputs["Rotation"].keyframe_insert("default_value", frame=frame)
     scene.frame_set(1)
-    seen = {}
-
-    def record(scene_, *_):
-        seen[scene_.frame_current] = (shown(objects), model.to_stored(world, np.eye(3)).T)
-    bpy.app.handlers.render_post.append(record)
-    scene.render.filepath = str(tmp_path / "frame_####")
-    try:
-        assert bpy.ops.render.render(animation=True) == {"FINISHED"}
-    finally:
-        bpy.app.handlers.render_post.remove(record)
+    seen = render_animation(str(tmp_path / "frame_####"),
+                            lambda scene_: (shown(objects), model.to_stored(world, np.eye(3)).T))
     assert sorted(seen) == [1, 2]
     for frame, (colours, turn) in seen.items():
         np.testing.assert_allclose(colours, lit(t, rotation.rotate(coefficients(world), turn)), rtol=1e-4, atol=1e-5)
