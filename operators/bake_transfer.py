@@ -1,22 +1,35 @@
-"""Bake Transfer: the selected meshes' SH transfer (shadows from the world), stored on each mesh."""
+"""Bake Transfer: the selected meshes' transfer (shadows from the world) in the world's basis, SH
+or Haar, or the cheaper one that meets a tolerance (Auto), stored on each mesh."""
 import bpy
 
 from ..addon.blender import projecting, properties, relight, transfer
 from ..addon.blender import world as world_io
 from ..addon.core import progress
+from ..addon.core.transfer import haar as haar_transfer
 from .common import ERRORS, BackgroundJob
 
 
 class BASISLIGHT_OT_bake_transfer(BackgroundJob, bpy.types.Operator):
     """Bake how each vertex of the selected meshes sees the world (visibility times cosine, in
-    the world's SH basis), so the preview shows the scene's shadows; visible meshes occlude"""
+    the world's basis: SH for soft shadows, Haar for sharp ones), so the preview shows the
+    scene's shadows; visible meshes occlude"""
 
     bl_idname = "basis_lighting.bake_transfer"
     bl_label = "Bake Transfer"
     bl_options = {"REGISTER", "UNDO"}
 
+    basis: bpy.props.EnumProperty(name="Basis", default="WORLD", items=(
+        ("WORLD", "World's Model", "Bake for the world's stored model: SH transfer for an SH world, Haar for a Haar one"),
+        ("AUTO", "Auto", "Bake once and keep the cheaper of SH and Haar (in stored lighting numbers) that meets the "
+                         "tolerance at the baked vertices; the world is projected again with it")))
     rays: bpy.props.IntProperty(name="Rays", default=256, min=16, max=4096,
-                                description="Rays per vertex, over its hemisphere: more is less noise and slower")
+                                description="SH: rays per vertex, over its hemisphere: more is less noise and slower")
+    face_size: bpy.props.EnumProperty(
+        name="Face Size", default="32", items=[(str(n), f"{n}", f"6 x {n} x {n} directions a vertex")
+                                               for n in (16, 32, 64)],
+        description="Haar: the cube the transfer is sampled on, one ray a texel (a 64 world's finest level is dropped at 32)")
+    terms: bpy.props.IntProperty(name="Transfer Terms", default=haar_transfer.TERMS, min=8, max=4096,
+                                 description="Haar: the largest terms kept a vertex (4 bytes each)")
     bounce: bpy.props.BoolProperty(
         name="Bounce", default=False,
         description="Add one interreflected bounce: light off the occluders (their material's grey albedo); "
@@ -26,7 +39,7 @@ class BASISLIGHT_OT_bake_transfer(BackgroundJob, bpy.types.Operator):
         description="Pick the world's SH band count for the shadowed scene: the smallest that meets the tolerance "
                     "at the baked vertices against a dense reference (the world is projected again at it)")
     tolerance: bpy.props.FloatProperty(name="Tolerance", default=0.05, min=0.001, max=1.0, subtype="FACTOR",
-                                       description="Auto Bands: relative RMS error of the shadowed diffuse allowed")
+                                       description="Auto: relative RMS error of the shadowed diffuse allowed")
     max_bands: bpy.props.IntProperty(name="Most Bands", default=9, min=1, max=17,
                                      description="Auto Bands: the largest band count tried (the bake runs at it)")
 
@@ -43,15 +56,19 @@ class BASISLIGHT_OT_bake_transfer(BackgroundJob, bpy.types.Operator):
     def _gather(self, context):
         targets = [o for o in context.selected_objects if o.type == "MESH"]
         world = context.scene.world
+        group = properties.read(world)
+        auto = self.basis == "AUTO" or (self.auto and group is not None and group.get("method") == "SH")
         try:
-            if self.auto and world_io.not_saved(world):
+            if auto and world_io.not_saved(world):
                 raise transfer.BakeError(world_io.not_saved(world))
-            reading = projecting.read(world) if self.auto else None
-            return transfer.Bake(context.scene, targets, self.rays, reading, self.tolerance, self.max_bands,
-                                 self.bounce)
+            reading = projecting.read(world) if auto else None
+            bake = transfer.Bake(context.scene, targets, self.rays, reading, self.tolerance, self.max_bands,
+                                 self.bounce, self.basis, int(self.face_size), self.terms)
         except ERRORS as err:
             self.report({"ERROR"}, str(err))
             return None
+        self.report({"INFO"}, f"Baking {bake.estimate_text()}")
+        return bake
 
     def _finish(self, transfers):
         bake = self._bake
@@ -79,7 +96,7 @@ class BASISLIGHT_OT_bake_transfer(BackgroundJob, bpy.types.Operator):
         return self.start_job(context, progress.Steps(self._bake.steps()))
 
     def job_text(self):
-        return f"baking {self._bake.vertices} vertices"
+        return f"baking {self._bake.estimate_text()}"
 
     def job_cancelled(self):
         self.report({"WARNING"}, "Bake cancelled; the stored transfer is unchanged")

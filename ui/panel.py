@@ -109,10 +109,12 @@ class BASISLIGHT_PT_shadows(SubPanel, bpy.types.Panel):
 
     def draw(self, context):
         layout = self.layout
-        layout.operator("basis_lighting.bake_transfer", icon="LIGHT_SUN")
+        row = layout.row(align=True)
+        row.operator("basis_lighting.bake_transfer", icon="LIGHT_SUN")
+        row.operator("basis_lighting.bake_transfer", text="Auto", icon="AUTO").basis = "AUTO"
         col = layout.column(align=True)
-        col.label(text="Baked meshes show the scene's shadows in Diffuse (SH only);")
-        col.label(text="Specular stays unshadowed.")
+        col.label(text="Baked meshes show the scene's shadows in Diffuse: soft with SH,")
+        col.label(text="sharp with Haar. Specular stays unshadowed.")
         for line, stale in shadow_lines(context.scene):
             layout.label(text=line, icon="ERROR" if stale else "CHECKMARK")
 

@@ -108,6 +108,8 @@ def shadow_lines(scene):
         if why:
             lines.append((f"'{obj.name}' stale: {', '.join(why)}; Bake Transfer again", True))
         else:
-            lines.append((f"'{obj.name}': {rec['vertices']} vertices, {rec['bands']} bands, {rec['rays']} rays, "
+            model = (f"Haar {rec['terms']} terms on 6x{rec['face_size']}^2 ({100 * rec['energy']:.1f} % energy)"
+                     if transfer.method_of(rec) == "HAAR" else f"{rec['bands']} bands")
+            lines.append((f"'{obj.name}': {rec['vertices']} vertices, {model}, {rec['rays']} rays, "
                           f"{rec['seconds']:.1f} s", False))
     return lines

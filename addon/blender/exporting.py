@@ -25,9 +25,10 @@ def _work(world, group, kind, base, shadows=None):
 
 
 def shadows(scene):
-    """The scene's baked meshes whose bake fits them, with the world's lighting now, as
-    exports.gltf takes them; None without any."""
-    coeffs = relight.lighting(scene.world)
+    """The scene's SH-baked meshes whose bake fits them, with the world's SH lighting now, as
+    exports.gltf takes them; None without any (Haar transfer has no glTF form here)."""
+    light = relight.lighting(scene.world)
+    coeffs = light.rgb if light is not None and light.method == "SH" else None
     depsgraph = bpy.context.evaluated_depsgraph_get()
     meshes = []
     for obj in scene.objects:

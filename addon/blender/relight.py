@@ -1,21 +1,29 @@
 """Relighting of baked meshes: the shadowed diffuse L . T of each vertex, written to the mesh's
 colour attribute that the world's node group reads (storage.SHADOWED, shown where
-storage.BAKED is 1). L is the stored SH model as the world lights now: its live strength, and
-turned by the same Mapping rotation the group turns normals by (exact SH rotation), so a
-coefficient edit, a strength change or a turn needs no new bake. live.py calls this before
-renders and after updates; a mesh whose lighting did not change is not written again."""
+storage.BAKED is 1). L is the stored model as the world lights now: its live strength, and
+turned by the same Mapping rotation the group turns normals by (SH: exact rotation; Haar: its
+cube sampled again and its terms kept again, haar.turned), so a coefficient or term edit, a
+strength change or a turn needs no new bake. live.py calls this before renders and after
+updates; a mesh whose lighting did not change is not written again."""
+import math
+from typing import NamedTuple
+
 import bpy
 import numpy as np
 
-from ..core.basis import rotation
+from ..core.basis import haar, rotation
+from ..core.image import sphere
 from ..core.record import storage
+from ..core.transfer import haar as haar_transfer
 from ..core.transfer import sh as sh_transfer
 from . import properties, transfer
 from . import world as world_io
+from .nodes import haar_group
 
-__all__ = ["lighting", "relight", "relight_all", "clear", "rescan"]
+__all__ = ["Light", "lighting", "relight", "relight_all", "clear", "rescan"]
 
 _shown = {}  # mesh.session_uid: the signature of what its attribute shows
+_gathered = {}  # mesh.session_uid: (its bake and the lighting's kept indices, haar_transfer.gather of them)
 # The baked meshes' names, found again when the file's meshes change in number, a name no longer
 # leads to a baked mesh, or rescan() says so (a new bake, a file load, undo): a depsgraph update
 # then costs the baked meshes, not every mesh of the file (2.6 us a mesh, measured).
@@ -34,17 +42,56 @@ def _baked_meshes():
     return meshes
 
 
+class Light(NamedTuple):
+    """The world's lighting as it lights now, in world directions: SH coefficients (n*n, 3)
+    (index None, size the bands), or Haar terms (index, rgb (k, 3)) on faces of `size` with the
+    irradiance map the preview samples (at the live strength) and the turn it is looked up by."""
+    method: str
+    size: int
+    index: object
+    rgb: np.ndarray
+    irradiance: object = None
+    turn: object = None
+
+    def signature(self):
+        return (self.method, self.size, None if self.index is None else self.index.tobytes(), self.rgb.tobytes(),
+                None if self.turn is None else np.asarray(self.turn).tobytes())
+
+
+_turned = {}  # (model digest, turn): the Light, for the last few: every depsgraph update asks
+
+
 def lighting(world):
-    """The world's SH radiance coefficients (n*n, 3) as it lights now, in world directions, or None."""
+    """The world's Light, or None."""
     group = properties.current(world) if world is not None else None
-    if group is None or group.get("method") != "SH":
+    if group is None or group.get("method") not in ("SH", "HAAR"):
         return None
+    turn = world_io.lookup_rotation(world, group.get(storage.MAPPING_ROTATION, (0.0, 0.0, 0.0)))
     try:
+        key = (storage.model_digest(group), np.asarray(turn, np.float64).tobytes())
+    except storage.StorageError:
+        return None
+    if key not in _turned:
+        while len(_turned) > 8:
+            _turned.pop(next(iter(_turned)))
+        _turned[key] = _light(world, group, turn)
+    return _turned[key]
+
+
+def _light(world, group, turn):
+    still = np.allclose(turn, np.eye(3))
+    try:
+        if group["method"] == "HAAR":
+            n, index, rgb = storage.haar_terms(group)
+            if not still:
+                index, rgb = haar.turned(index, rgb, n, turn, len(index), group.get("rule", "IRRADIANCE"))
+            stored = properties.read(world)
+            e = haar_group.shown_map(world, stored) * properties.live_scale(world, stored)
+            return Light("HAAR", n, index, np.asarray(rgb, np.float32), e, turn)
         coeffs = storage.sh_coefficients(group)
     except storage.StorageError:
         return None
-    turn = world_io.lookup_rotation(world, group.get(storage.MAPPING_ROTATION, (0.0, 0.0, 0.0)))
-    return coeffs if np.allclose(turn, np.eye(3)) else rotation.rotate(coeffs, turn)
+    return Light("SH", int(group["bands"]), None, coeffs if still else rotation.rotate(coeffs, turn))
 
 
 def _attribute(mesh, name, kind):
@@ -61,24 +108,55 @@ def clear(mesh):
         if mesh.attributes.get(name) is not None:
             mesh.attributes.remove(mesh.attributes[name])
     _shown.pop(mesh.session_uid, None)
+    _gathered.pop(mesh.session_uid, None)
 
 
-def relight(mesh, coeffs):
-    """Writes L . T into the mesh's attribute; clears it when the bake no longer fits the mesh."""
+def _haar(mesh, light):
+    """Haar L . T of the mesh, its transfer gathered at the lighting's kept terms once per index
+    set (a term's value edit costs one small product); None when the mesh has no Haar bake."""
+    found = transfer.haar_of(mesh)
+    if found is None:
+        return None
+    n, packed = found
+    key = (transfer.record(mesh)["shape"], transfer.record(mesh)["seconds"], light.size, light.index.tobytes())
+    kept = _gathered.get(mesh.session_uid)
+    if kept is None or kept[0] != key:
+        kept = _gathered[mesh.session_uid] = (key, haar_transfer.gather(packed, n, light.index, light.size))
+    rec = transfer.record(mesh)
+    normals = np.frombuffer(rec["normals"], np.float32).reshape(-1, 3) @ np.asarray(light.turn, np.float32).T
+    lit = np.any(normals != 0, axis=1, keepdims=True)  # a vertex on no face has no light (as its bake)
+    open_ = (sphere.equirect_bilinear(light.irradiance, normals) * lit / math.pi).astype(np.float32)
+    return haar_transfer.relight(kept[1], light.rgb, open_)
+
+
+def _relit(mesh, light):
+    """(vertices, 3) shadowed diffuse of the mesh's bake under `light`, or None when they do not fit."""
+    if light is None:
+        return None
+    if light.method == "HAAR":
+        return _haar(mesh, light)
     t = transfer.transfer_of(mesh)
-    if t is None or len(t) != len(mesh.vertices) or coeffs is None:
+    return None if t is None else sh_transfer.relight(t, light.rgb)
+
+
+def relight(mesh, light):
+    """Writes L . T into the mesh's attribute; clears it when the bake no longer fits the mesh
+    or the world's model (a Haar bake under an SH world, and the other way round)."""
+    rec = transfer.record(mesh)
+    relit = _relit(mesh, light) if rec is not None and rec["vertices"] == len(mesh.vertices) else None
+    if relit is None:
         clear(mesh)
         return
-    rgba = np.ones((len(t), 4), np.float32)
-    rgba[:, :3] = sh_transfer.relight(t, coeffs)
+    rgba = np.ones((len(relit), 4), np.float32)
+    rgba[:, :3] = relit
     _attribute(mesh, storage.SHADOWED, "FLOAT_COLOR").data.foreach_set("color", rgba.ravel())
-    _attribute(mesh, storage.BAKED, "FLOAT").data.foreach_set("value", np.ones(len(t), np.float32))
+    _attribute(mesh, storage.BAKED, "FLOAT").data.foreach_set("value", np.ones(len(relit), np.float32))
     mesh.update_tag()
 
 
-def _signature(mesh, coeffs):
+def _signature(mesh, light):
     rec = transfer.record(mesh)
-    return (rec["shape"], rec["seconds"], len(mesh.vertices), None if coeffs is None else coeffs.tobytes())
+    return (rec["shape"], rec["seconds"], len(mesh.vertices), None if light is None else light.signature())
 
 
 def relight_all(force=False):

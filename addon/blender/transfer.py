@@ -1,11 +1,12 @@
 """Transfer bakes of meshes (core.transfer): what a bake sees (the selected meshes after their
 modifiers, in world space, and the scene's visible meshes as occluders, with their albedo for
-the bounce), the bake itself (with Auto Bands), the record stored on each mesh, and what went
-stale since.
+the bounce), the bake itself (SH or Haar, with Auto Bands or Auto basis), the record stored on
+each mesh, and what went stale since.
 
-A mesh's record (storage.TRANSFER_KEY) holds its transfer vectors (vertex-major float32, n*n
-per vertex), the band count and rays, the name of the scene baked in (whose world relights it),
-and digests of the mesh, its transform and each occluder, which tell the panel what changed."""
+A mesh's record (storage.TRANSFER_KEY) holds its transfer (SH: vertex-major float32, n*n per
+vertex; Haar: int32 packed terms, core.transfer.haar, K per vertex), how it was baked, the name
+of the scene baked in (whose world relights it), and digests of the mesh, its transform and
+each occluder, which tell the panel what changed."""
 import hashlib
 import time
 
@@ -15,17 +16,25 @@ import numpy as np
 from ..core.basis import sh
 from ..core.image import pixels as px
 from ..core.image.pixels import LUMINANCE
+from ..core.basis import haar
 from ..core.model import fit
 from ..core.progress import within
 from ..core.record import storage
 from ..core.transfer import choose, reference
+from ..core.transfer import haar as haar_transfer
 from ..core.transfer import sh as sh_transfer
 from . import properties
 from .rays import Occluders
 
-__all__ = ["BakeError", "Geometry", "keeps_vertices", "surface", "refusal", "bakeable", "record", "transfer_of", "Bake", "stale", "forget"]
+__all__ = ["BakeError", "Geometry", "keeps_vertices", "surface", "refusal", "bakeable", "record", "method_of",
+           "transfer_of", "haar_of", "Bake", "stale", "forget"]
 
 OFFSET = 1e-4  # rays leave this fraction of the scene's size along the normal, off their own faces
+# What a bake's estimate assumes, measured on 2 cores (bench/transfer.py): the rays a second of the
+# whole bake, casting and numpy together (SH at 3 bands; Haar at face 32 and 256 terms), and the
+# working memory of one chunk of rays (peak traced) besides the records.
+RAYS_PER_S = {"SH": 1.0e6, "HAAR": 1.0e6}
+CHUNK_BYTES = 110 << 20
 
 
 class BakeError(ValueError):
@@ -122,13 +131,24 @@ def record(mesh):
     return found if hasattr(found, "keys") else None
 
 
+def method_of(rec):
+    return rec.get("method", "SH")
+
+
 def transfer_of(mesh):
-    """The stored transfer vectors (vertices, n*n) float32 (a view of the property), or None."""
+    """The stored SH transfer vectors (vertices, n*n) float32 (a view of the property), or None."""
     rec = record(mesh)
-    if rec is None:
+    if rec is None or method_of(rec) != "SH":
         return None
-    flat = np.frombuffer(rec["transfer"], dtype=np.float32)
-    return flat.reshape(int(rec["vertices"]), -1)
+    return np.frombuffer(rec["transfer"], dtype=np.float32).reshape(int(rec["vertices"]), -1)
+
+
+def haar_of(mesh):
+    """The stored Haar transfer: (face size, packed terms (vertices, K) int32, a view), or None."""
+    rec = record(mesh)
+    if rec is None or method_of(rec) != "HAAR":
+        return None
+    return int(rec["face_size"]), np.frombuffer(rec["haar"], dtype=np.int32).reshape(int(rec["vertices"]), -1)
 
 
 def _occluders(scene, targets):
@@ -155,12 +175,13 @@ def refusal(obj, geometry):
     return None
 
 
-def _bands(world):
+def _model(world):
+    """The method and band count (0 for Haar) of the world's stored model; a BakeError without one."""
     group = properties.read(world)
-    if group is None or group.get("method") != "SH":
-        raise BakeError(f"World '{getattr(world, 'name', '')}' has no SH model: project it with Spherical Harmonics "
-                        "first (shadows are SH only for now)")
-    return int(group["bands"])
+    if group is None or group.get("method") not in ("SH", "HAAR"):
+        raise BakeError(f"World '{getattr(world, 'name', '')}' has no model: project it first (Spherical Harmonics "
+                        "or Haar Wavelets), or bake with Auto")
+    return group["method"], int(group.get("bands", 0))
 
 
 DEFAULT_ALBEDO = 0.8  # Blender's default surface, for a mesh without a material
@@ -201,16 +222,31 @@ class Bake:
     """One bake of `targets` in `scene`: gathered on creation (BakeError when it cannot run);
     steps() casts the rays a chunk at a time and store() writes the records.
 
-    With a `reading` of the world (projecting.read), the band count is Auto: the bake runs at
-    `max_bands`, the dense reference at its vertices too, and `choice` is the smallest band count
-    whose shadowed diffuse meets `tolerance` there; world_params() are what to project the world with.
-    With `bounce`, every occluder is baked too and the targets get one interreflected bounce off
-    them (their grey albedo)."""
+    `basis` is the world's model's ("WORLD": SH transfer at its band count, `rays` cosine rays a
+    vertex; Haar transfer on faces of `face_size`, `terms` kept a vertex, one ray a texel), or
+    "AUTO": one Haar bake whose visibility also gives SH, and the cheaper model that meets
+    `tolerance` against the dense reference at the vertices (choose.choose_basis). With a
+    `reading` of the world (projecting.read) and SH, the band count is Auto: the bake runs at
+    `max_bands` and `choice` is the smallest band count that meets `tolerance`. Auto's
+    world_params() are what to project the world with. With `bounce` (SH), every occluder is
+    baked too and the targets get one interreflected bounce off them (their grey albedo)."""
 
-    def __init__(self, scene, targets, rays=256, reading=None, tolerance=0.05, max_bands=9, bounce=False):
+    def __init__(self, scene, targets, rays=256, reading=None, tolerance=0.05, max_bands=9, bounce=False,
+                 basis="WORLD", face_size=32, terms=haar_transfer.TERMS):
         self.scene, self.rays, self.reading, self.tolerance, self.bounce = scene, int(rays), reading, tolerance, bounce
-        self.bands = int(max_bands) if reading is not None else _bands(scene.world)
-        self.choice = None
+        self.method, bands = _model(scene.world) if basis == "WORLD" else (basis, 0)
+        self.bands = int(max_bands) if reading is not None else bands
+        self.face_size, self.terms, self.choice, self.energy = int(face_size), int(terms), None, None
+        if self.method == "AUTO" and reading is None:
+            raise BakeError("Auto needs the world's lighting: project the world from its image first")
+        if self.method != "SH":
+            try:
+                haar_transfer.texels(self.face_size)
+            except ValueError as err:
+                raise BakeError(f"Face Size: {err}") from None
+            if bounce:
+                raise BakeError("Bounce is baked for SH transfer only: turn Bounce off, or project the world with "
+                                "Spherical Harmonics")
         if not targets:
             raise BakeError("Select the mesh objects to bake")
         depsgraph = bpy.context.evaluated_depsgraph_get()
@@ -228,14 +264,35 @@ class Bake:
         self.albedo = {name: albedo(scene.objects[name]) for name in self.occluders} if bounce else {}
         self.seconds = 0.0
 
+    def rays_per_vertex(self):
+        """Rays cast from each baked vertex: its rays, or its hemisphere's texels (about half)."""
+        return self.rays if self.method == "SH" else 3 * self.face_size ** 2
+
+    def estimate(self):
+        """(seconds, bytes) the bake will take, told before it starts: its rays at RAYS_PER_S (with
+        the bounce's and the reference's), and a chunk's working memory plus the records."""
+        per = self.rays_per_vertex() * (2 if self.bounce else 1) + (reference.LIGHTS // 2 if self.reading else 0)
+        others = sum(len(g.points) - g.own for _, g in self.targets) if self.bounce else 0
+        stored = 4 * (self.terms if self.method == "HAAR" else sh.count(max(self.bands, 1)))
+        rate = RAYS_PER_S["SH" if self.method == "SH" else "HAAR"]
+        return per * (self.vertices + others) / rate, CHUNK_BYTES + self.vertices * (stored + 48)
+
+    def estimate_text(self):
+        seconds, size = self.estimate()
+        spent = f"{seconds / 60:.0f} min" if seconds >= 120 else f"{seconds:.0f} s"
+        return (f"{self.vertices:,} vertices x {self.rays_per_vertex():,} rays: about {spent} and "
+                f"{size / 2**20:,.0f} MB")
+
     def lighting(self):
-        """(the dense reference's lights, the world's SH coefficients at max_bands) for Auto."""
+        """(the dense reference's lights, the world's SH coefficients at max_bands, and for Auto
+        its full Haar coefficients on faces of face_size) for Auto."""
         light = self.reading.light
         rgb, _ = px.sanitize(light.pixels, light.image_name)
         lights = reference.lights(rgb, light.layout, light.image_from_world, light.strength)
         coeffs = fit.project_sh(light.pixels, light.layout, self.bands, "NONE", light.strength,
                                 light.image_from_world, light.image_name).coeffs
-        return lights, coeffs
+        cube = fit.world_cube(rgb, light.layout, self.face_size, light.image_from_world) if self.method == "AUTO" else None
+        return lights, coeffs, None if cube is None else haar.analyse(cube) * light.strength
 
     def _direct(self, occluders, points, normals, end):
         """The direct transfer of the targets' own vertices (generator), and with the bounce that
@@ -259,6 +316,40 @@ class Bake:
                                                    occluders.occluded, self.bands, self.rays, self.offset), 0.0, end / 2)
         return every[: len(points)], every[np.concatenate(rows)]
 
+    def _sh(self, occluders, points, normals, split):
+        direct, every = yield from self._direct(occluders, points, normals, split)
+        result = direct
+        if every is not None:
+            grey = np.concatenate([np.full(len(g.points), self.albedo[n]) for n, g in self.occluders.items()])
+            result = direct + (yield from within(sh_transfer.bounce(points, normals, occluders.hits, every, grey,
+                                                                    self.rays, self.offset), split / 2, split))
+        if self.reading is not None:  # Auto measures the direct light: the reference has no bounce
+            (dirs, power), coeffs, _ = self.lighting()
+            truth = yield from within(reference.shadowed(points, normals, occluders.occluded, dirs, power,
+                                                         self.offset), split, 1.0)
+            self.choice = choose.choose(direct, coeffs, truth, self.tolerance)
+            self.bands = self.choice.bands
+            result = result[:, : sh.count(self.bands)]
+        return result
+
+    def _haar(self, occluders, points, normals, split):
+        auto = self.method == "AUTO"
+        packed, self.energy, projected = yield from within(haar_transfer.bake(
+            points, normals, occluders.occluded, self.face_size, self.terms, self.bands if auto else 0, self.offset),
+            0.0, split)
+        if not auto:
+            return packed
+        (dirs, power), coeffs, cube = self.lighting()
+        truth = yield from within(reference.shadowed(points, normals, occluders.occluded, dirs, power, self.offset),
+                                  split, 1.0)
+        self.choice = choose.choose_basis(projected, coeffs, packed, self.face_size, normals, cube, truth,
+                                          self.tolerance)
+        self.method = self.choice.method
+        if self.method == "SH":
+            self.bands = self.choice.size
+            return projected[:, : sh.count(self.bands)]
+        return packed
+
     def steps(self):
         """A generator of the fraction done; returns the transfer of each target, in order."""
         start = time.perf_counter()
@@ -266,23 +357,12 @@ class Bake:
         base = np.cumsum([0] + [len(g.points) for g in parts])[:-1]
         occluders = Occluders(np.concatenate([g.points for g in parts]),
                               np.concatenate([g.triangles + b for g, b in zip(parts, base)]), nearest=self.bounce)
-        split = 1.0 if self.reading is None else 0.4
+        split = 1.0 if self.reading is None else 0.4 if self.method == "SH" else 0.6
         try:
             points = np.concatenate([g.points[: g.own] for _, g in self.targets])
             normals = np.concatenate([g.normals[: g.own] for _, g in self.targets])
-            direct, every = yield from self._direct(occluders, points, normals, split)
-            result = direct
-            if every is not None:
-                grey = np.concatenate([np.full(len(g.points), self.albedo[n]) for n, g in self.occluders.items()])
-                result = direct + (yield from within(sh_transfer.bounce(points, normals, occluders.hits, every, grey,
-                                                                        self.rays, self.offset), split / 2, split))
-            if self.reading is not None:  # Auto measures the direct light: the reference has no bounce
-                (dirs, power), coeffs = self.lighting()
-                truth = yield from within(reference.shadowed(points, normals, occluders.occluded, dirs, power,
-                                                             self.offset), split, 1.0)
-                self.choice = choose.choose(direct, coeffs, truth, self.tolerance)
-                self.bands = self.choice.bands
-                result = result[:, : sh.count(self.bands)]
+            bake = self._sh if self.method == "SH" else self._haar
+            result = yield from bake(occluders, points, normals, split)
         finally:
             occluders.close()
         self.seconds = time.perf_counter() - start
@@ -290,35 +370,67 @@ class Bake:
         return np.split(result, ends[:-1])
 
     def world_params(self, group):
-        """With Auto: the projection settings that give the world the chosen band count, keeping
-        the stored model's specular."""
+        """With Auto: the projection settings that give the world the chosen model, keeping the
+        stored model's specular."""
         glossy = {k: v for k, v in storage.params_of(group).items() if k in ("specular", "min_roughness")} \
             if group else {}
+        if self.method == "HAAR":
+            return dict(glossy, method="HAAR", auto=False, terms=self.choice.size, face_size=self.face_size,
+                        rule="IRRADIANCE")
         return dict(glossy, method="SH", auto=False, bands=self.bands, window="NONE")
+
+    def _auto(self):
+        c = self.choice
+        if c is None:
+            return {}
+        if isinstance(c, choose.Choice):
+            return {"auto": {"tolerance": self.tolerance, "met": c.met,
+                             "errors": {str(n): e["rel_rms"] for n, e in c.errors.items()}}}
+        return {"auto": {"tolerance": self.tolerance, "met": c.met, "method": c.method, "size": c.size, "why": c.why,
+                         "errors": {k: e["rel_rms"] for k, e in c.errors.items()}}}
+
+    def _fields(self, transfer, geometry, first):
+        """The record's transfer fields of one target (rows first .. of the bake): Haar's with the
+        baked normals, at which the relight reads the unshadowed diffuse it subtracts from."""
+        if self.method == "SH":
+            return {"method": "SH", "transfer": np.ascontiguousarray(transfer, np.float32).ravel(), "bands": self.bands}
+        count = len(transfer)
+        share = self.energy[first : first + count]
+        return {"method": "HAAR", "haar": np.ascontiguousarray(transfer, np.int32).ravel(), "face_size": self.face_size,
+                "normals": np.ascontiguousarray(geometry.normals[: geometry.own], np.float32).ravel(),
+                "terms": transfer.shape[1], "bytes_per_vertex": haar_transfer.terms_size(transfer.shape[1]),
+                "energy": float(share.mean()) if count else 1.0, "energy_min": float(share.min()) if count else 1.0}
 
     def store(self, transfers):
         """Writes each target's record (replacing the old one whole)."""
         seen = {name: f"{g.shape} {g.transform}" for name, g in self.occluders.items()}
-        auto = {} if self.choice is None else {"auto": {
-            "tolerance": self.tolerance, "met": self.choice.met,
-            "errors": {str(n): e["rel_rms"] for n, e in self.choice.errors.items()}}}
+        first = 0
         for (obj, geometry), transfer in zip(self.targets, transfers):
             obj.data[storage.TRANSFER_KEY] = {
-                "transfer": np.ascontiguousarray(transfer, np.float32).ravel(),
-                "vertices": len(transfer), "bands": self.bands, "rays": self.rays, "scene": self.scene.name,
+                **self._fields(transfer, geometry, first),
+                "vertices": len(transfer), "rays": self.rays_per_vertex(), "scene": self.scene.name,
                 "shape": geometry.shape, "transform": geometry.transform, "occluders": seen,
                 "dark": int((~np.any(geometry.normals[: geometry.own], axis=1)).sum()), "seconds": self.seconds,
                 "bounce": self.bounce,
-                "rays_per_s": self.rays * self.vertices / max(self.seconds, 1e-9), **auto}
+                "rays_per_s": self.rays_per_vertex() * self.vertices / max(self.seconds, 1e-9), **self._auto()}
             obj.data.update_tag()
+            first += len(transfer)
+
+    def model_text(self):
+        if self.method == "SH":
+            return f"{self.bands} bands ({sh.count(self.bands)} per vertex)"
+        return (f"Haar on 6x{self.face_size}x{self.face_size}, {self.terms} terms a vertex "
+                f"({haar_transfer.terms_size(self.terms)} bytes; {100 * float(np.mean(self.energy)):.1f} % of the energy)")
 
     def summary(self):
         text = (f"{len(self.targets)} mesh{'es' if len(self.targets) > 1 else ''}, {self.vertices} vertices, "
-                f"{self.bands} bands ({sh.count(self.bands)} per vertex), {self.rays} rays each against "
+                f"{self.model_text()}, {self.rays_per_vertex()} rays each against "
                 f"{len(self.occluders)} occluder{'s' if len(self.occluders) > 1 else ''}, in {self.seconds:.2f} s")
-        if self.choice is None:
-            return text
         c = self.choice
+        if c is None:
+            return text
+        if isinstance(c, choose.BasisChoice):
+            return text + f"; Auto: {c.why}"
         verdict = "meets" if c.met else "nothing up to {} bands met it; most accurate:".format(max(c.errors))
         return (text + f"; Auto ({100 * c.tolerance:g} % at the baked vertices) {verdict} {c.bands} bands, "
                 f"{100 * c.errors[c.bands]['rel_rms']:.2f} % RMS")
@@ -346,9 +458,10 @@ def stale(obj):
         return None
     why, scene = [], bpy.data.scenes.get(rec.get("scene", ""))
     group = properties.read(scene.world) if scene is not None and scene.world else None
-    if group is None or group.get("method") != "SH":
-        why.append("the world has no SH model")
-    elif int(group["bands"]) != rec["bands"]:
+    method = method_of(rec)
+    if group is None or group.get("method") != method:
+        why.append(f"the world has no {'SH' if method == 'SH' else 'Haar'} model")
+    elif method == "SH" and int(group["bands"]) != rec["bands"]:
         why.append(f"bands {rec['bands']} -> {group['bands']}")
     now = _now(obj)
     if len(obj.data.vertices) != rec["vertices"]:

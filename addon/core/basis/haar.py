@@ -17,7 +17,7 @@ from ..image.pixels import LUMINANCE
 from . import irradiance
 
 __all__ = ["RULES", "SQRT_HALF", "step", "forward", "inverse", "analyse", "synthesise", "support_side",
-           "support_fraction", "scores", "select", "irradiance_of", "irradiance_map", "edit_table", "map_change"]
+           "support_fraction", "scores", "select", "turned", "irradiance_of", "irradiance_map", "edit_table", "map_change"]
 
 RULES = ("MAGNITUDE", "AREA", "IRRADIANCE")
 SQRT_HALF = np.sqrt(0.5)
@@ -136,6 +136,18 @@ def select(coeffs, k, rule="IRRADIANCE"):
     k = min(int(k), len(coeffs))
     keep = np.sort(np.argsort(-scores(coeffs, rule), kind="stable")[:k])
     return keep, coeffs[keep]
+
+
+def turned(index, rgb, n, matrix, terms, rule="IRRADIANCE"):
+    """The kept terms of d -> f(matrix @ d), f being the radiance of the terms (index, rgb):
+    Haar does not rotate, so the cube of the terms is resampled, turned, energy-exactly
+    (cubemap.from_grid: a texel's energy is shared by area among the texels it overlaps; read by
+    nearest texel, a sun's energy moved in sixteenths and popped 22 % per 0.25 degree step), and
+    its `terms` most important terms are kept again. 20 ms at face size 32."""
+    cube = synthesise(index, rgb, n).reshape(6 * n, n, 3)
+    dirs = (cubemap.directions(n) @ np.asarray(matrix, np.float64)).reshape(6 * n, n, 3)
+    solid = np.broadcast_to(cubemap.solid_angles(n), (6, n, n)).reshape(6 * n, n)
+    return select(analyse(cubemap.from_grid(cube, dirs, solid, n, per_texel=1)), terms, rule)
 
 
 def irradiance_of(index, rgb, n, normals):
