@@ -40,7 +40,17 @@ def from_equirect(rgb, layout, size):
 
 def sample_equirect(rgb, dirs):
     """Bilinear radiance of an equirect image (top row first) in world directions (..., 3)."""
-    return sphere.equirect_bilinear(rgb, dirs).astype(np.float32)
+    height, width = rgb.shape[:2]
+    u = 0.5 - np.arctan2(dirs[..., 1], dirs[..., 0]) / (2.0 * np.pi)
+    v = 0.5 + np.arcsin(np.clip(dirs[..., 2], -1.0, 1.0)) / np.pi
+    x, y = u * width - 0.5, (1.0 - v) * height - 0.5
+    x0, y0 = np.floor(x).astype(np.int64), np.floor(y).astype(np.int64)
+    fx, fy = (x - x0)[..., None], (y - y0)[..., None]
+    col = lambda c: c % width  # longitude wraps
+    row = lambda r: np.clip(r, 0, height - 1)
+    top = rgb[row(y0), col(x0)] * (1 - fx) + rgb[row(y0), col(x0 + 1)] * fx
+    bottom = rgb[row(y0 + 1), col(x0)] * (1 - fx) + rgb[row(y0 + 1), col(x0 + 1)] * fx
+    return (top * (1 - fy) + bottom * fy).astype(np.float32)
 
 
 def ggx_reference(rgb, r, roughness, chunk=1 << 16):

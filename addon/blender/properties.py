@@ -1,5 +1,5 @@
 """The coefficient property group on the World, read and written whole (its layout: core.record.storage)."""
-from ..core.record.storage import KEY, at_strength, strength_scale
+from ..core.record.storage import KEY, at_strength
 from . import world as world_io
 
 
@@ -15,18 +15,8 @@ def write(world, group):
     world.update_tag()  # otherwise drivers keep reading the depsgraph's stale copy (DESIGN.md)
 
 
-def _live(world):
-    shader = world_io.live_strength(world)
-    return shader.inputs["Strength"].default_value if shader else None
-
-
 def current(world):
     """The stored group as the world lights now (None when nothing is stored): the node group
     applies a changed strength live, and so do exports through this."""
-    group = read(world)
-    return group and at_strength(group, _live(world))
-
-
-def live_scale(world, group):
-    """What the stored `group`'s lighting scales by as the world lights now (its live strength)."""
-    return strength_scale(group, _live(world))
+    group, shader = read(world), world_io.live_strength(world)
+    return group and at_strength(group, shader.inputs["Strength"].default_value if shader else None)

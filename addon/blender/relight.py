@@ -5,25 +5,22 @@ turned by the same Mapping rotation the group turns normals by (SH: exact rotati
 cube sampled again and its terms kept again, haar.turned), so a coefficient or term edit, a
 strength change or a turn needs no new bake. live.py calls this before renders and after
 updates; a mesh whose lighting did not change is not written again."""
-import math
 from typing import NamedTuple
 
 import bpy
 import numpy as np
 
 from ..core.basis import haar, rotation
-from ..core.image import sphere
 from ..core.record import storage
 from ..core.transfer import haar as haar_transfer
 from ..core.transfer import sh as sh_transfer
 from . import properties, transfer
 from . import world as world_io
-from .nodes import haar_group
 
 __all__ = ["Light", "lighting", "relight", "relight_all", "clear", "rescan"]
 
 _shown = {}  # mesh.session_uid: the signature of what its attribute shows
-_gathered = {}  # mesh.session_uid: (its bake and the lighting's kept indices, haar_transfer.gather of them)
+_haar_kept = {}  # mesh.session_uid: what a Haar relight keeps between calls (_haar)
 # The baked meshes' names, found again when the file's meshes change in number, a name no longer
 # leads to a baked mesh, or rescan() says so (a new bake, a file load, undo): a depsgraph update
 # then costs the baked meshes, not every mesh of the file (2.6 us a mesh, measured).
@@ -44,18 +41,14 @@ def _baked_meshes():
 
 class Light(NamedTuple):
     """The world's lighting as it lights now, in world directions: SH coefficients (n*n, 3)
-    (index None, size the bands), or Haar terms (index, rgb (k, 3)) on faces of `size` with the
-    irradiance map the preview samples (at the live strength) and the turn it is looked up by."""
+    (index None, size the bands), or Haar terms (index, rgb (k, 3)) on faces of `size`."""
     method: str
     size: int
     index: object
     rgb: np.ndarray
-    irradiance: object = None
-    turn: object = None
 
     def signature(self):
-        return (self.method, self.size, None if self.index is None else self.index.tobytes(), self.rgb.tobytes(),
-                None if self.turn is None else np.asarray(self.turn).tobytes())
+        return (self.method, self.size, None if self.index is None else self.index.tobytes(), self.rgb.tobytes())
 
 
 _turned = {}  # (model digest, turn): the Light, for the last few: every depsgraph update asks
@@ -74,20 +67,18 @@ def lighting(world):
     if key not in _turned:
         while len(_turned) > 8:
             _turned.pop(next(iter(_turned)))
-        _turned[key] = _light(world, group, turn)
+        _turned[key] = _light(group, turn)
     return _turned[key]
 
 
-def _light(world, group, turn):
+def _light(group, turn):
     still = np.allclose(turn, np.eye(3))
     try:
         if group["method"] == "HAAR":
             n, index, rgb = storage.haar_terms(group)
             if not still:
                 index, rgb = haar.turned(index, rgb, n, turn, len(index), group.get("rule", "IRRADIANCE"))
-            stored = properties.read(world)
-            e = haar_group.shown_map(world, stored) * properties.live_scale(world, stored)
-            return Light("HAAR", n, index, np.asarray(rgb, np.float32), e, turn)
+            return Light("HAAR", n, index, np.asarray(rgb, np.float32))
         coeffs = storage.sh_coefficients(group)
     except storage.StorageError:
         return None
@@ -108,25 +99,26 @@ def clear(mesh):
         if mesh.attributes.get(name) is not None:
             mesh.attributes.remove(mesh.attributes[name])
     _shown.pop(mesh.session_uid, None)
-    _gathered.pop(mesh.session_uid, None)
+    _haar_kept.pop(mesh.session_uid, None)
 
 
 def _haar(mesh, light):
-    """Haar L . T of the mesh, its transfer gathered at the lighting's kept terms once per index
-    set (a term's value edit costs one small product); None when the mesh has no Haar bake."""
+    """Haar L . T of the mesh: its unshadowed diffuse at the baked normals (kept up to date by
+    each change, haar_transfer.Unshadowed) less what it blocks, its transfer gathered at the
+    lighting's kept terms once per index set (a term's value edit costs one small product);
+    None when the mesh has no Haar bake."""
     found = transfer.haar_of(mesh)
     if found is None:
         return None
-    n, packed = found
-    key = (transfer.record(mesh)["shape"], transfer.record(mesh)["seconds"], light.size, light.index.tobytes())
-    kept = _gathered.get(mesh.session_uid)
-    if kept is None or kept[0] != key:
-        kept = _gathered[mesh.session_uid] = (key, haar_transfer.gather(packed, n, light.index, light.size))
-    rec = transfer.record(mesh)
-    normals = np.frombuffer(rec["normals"], np.float32).reshape(-1, 3) @ np.asarray(light.turn, np.float32).T
-    lit = np.any(normals != 0, axis=1, keepdims=True)  # a vertex on no face has no light (as its bake)
-    open_ = (sphere.equirect_bilinear(light.irradiance, normals) * lit / math.pi).astype(np.float32)
-    return haar_transfer.relight(kept[1], light.rgb, open_)
+    (n, packed), rec = found, transfer.record(mesh)
+    key = (rec["shape"], rec["seconds"], light.size)
+    kept = _haar_kept.get(mesh.session_uid)
+    if kept is None or kept["key"] != key:
+        normals = np.frombuffer(rec["normals"], np.float32).reshape(-1, 3)
+        kept = _haar_kept[mesh.session_uid] = {"key": key, "open": haar_transfer.Unshadowed(normals, light.size)}
+    if kept.get("index") != light.index.tobytes():
+        kept.update(index=light.index.tobytes(), matrix=haar_transfer.gather(packed, n, light.index, light.size))
+    return haar_transfer.relight(kept["matrix"], light.rgb, kept["open"](light.index, light.rgb))
 
 
 def _relit(mesh, light):

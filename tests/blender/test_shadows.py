@@ -240,8 +240,12 @@ def test_meshes_a_bake_refuses_name_the_problem(extension):
     bpy.data.objects.remove(shared)
     assert bpy.ops.basis_lighting.project_world(method="HAAR", terms=64, face_size="32") == {"FINISHED"}
     select_only(plane)
-    with pytest.raises(RuntimeError, match="has no SH model"):
+    with pytest.raises(RuntimeError, match="Bounce is baked for SH transfer only"):
+        bpy.ops.basis_lighting.bake_transfer(rays=64, bounce=True)
+    del bpy.context.scene.world["basis_lighting"]
+    with pytest.raises(RuntimeError, match="has no model: project it first"):
         bpy.ops.basis_lighting.bake_transfer(rays=64)
+    assert np.array_equal(stored_transfer(plane), kept)
 
 
 def test_enclosed_and_degenerate_vertices_get_zero(extension):

@@ -10,7 +10,7 @@ import pytest
 from basis_lighting.addon.core import progress
 from basis_lighting.addon.core.basis import haar, rotation
 from basis_lighting.addon.core.basis import sh as sh_basis
-from basis_lighting.addon.core.image import cubemap, pixels, sphere
+from basis_lighting.addon.core.image import cubemap, pixels
 from basis_lighting.addon.core.transfer import choose
 from basis_lighting.addon.core.transfer import haar as transfer
 from basis_lighting.addon.core.transfer import sh as sh_transfer
@@ -172,24 +172,6 @@ def test_the_shadowed_haar_preview_pops_no_more_than_its_sampling(hdris):
         floor.append(transfer.relight(every, full, haar.irradiance_of(np.arange(len(full)), full, n, normals) / math.pi))
     print(f"worst step: model {100 * worst_step(model):.2f} %, every term projected anew {100 * worst_step(floor):.2f} %")
     assert worst_step(model) < min(0.02, worst_step(floor))
-
-
-def test_the_map_lookup_is_exact_at_pixel_centres_and_linear_between():
-    # What the relight reads the unshadowed diffuse from, as an Environment Texture reads it.
-    height, width = 8, 16
-    dirs, _ = sphere.equirect_grid(height, width)
-    image = np.random.default_rng(7).normal(size=(height, width, 3))
-    np.testing.assert_allclose(sphere.equirect_bilinear(image, dirs), image, atol=1e-12)
-    # Halfway between two columns of a row (and across the wrap of u): their mean.
-    phi = sphere.equirect_phi(width) - math.pi / width  # halfway to the next column
-    z = sphere.equirect_rows(height)[0][3]
-    mid = np.column_stack([math.sqrt(1 - z * z) * np.cos(phi), math.sqrt(1 - z * z) * np.sin(phi), np.full(width, z)])
-    want = (image[3] + np.roll(image[3], -1, axis=0)) / 2
-    np.testing.assert_allclose(sphere.equirect_bilinear(image, mid), want, atol=1e-12)
-    # Above the top row's centre v is clamped: the pole reads the top row (between the two
-    # columns about u = 0.5, where atan2(0, 0) = 0 puts it).
-    pole = sphere.equirect_bilinear(image, np.array([[0.0, 0.0, 1.0]]))
-    np.testing.assert_allclose(pole[0], image[0, width // 2 - 1 : width // 2 + 1].mean(0), atol=1e-12)
 
 
 def wall(origins, dirs, height=0.5):

@@ -18,7 +18,7 @@ from .. import properties
 from . import specular
 from .common import built_for, finish, float_image, latlong, live_key, reflection, start, tree_for, write_image
 
-__all__ = ["MAP_SIZE", "map_image", "prepare", "shown_map", "sync", "sync_all", "ensure"]
+__all__ = ["MAP_SIZE", "map_image", "prepare", "sync", "sync_all", "ensure"]
 
 # (width, height): twice 2:1's rows, because irradiance bends most with elevation. Bilinear error
 # at k = 128: forest 0.45 %, city 0.95 %, studio 1.7 % at the worst normal (p99 0.14-0.7 %);
@@ -68,13 +68,6 @@ def _map_of(group, digest, shown, size):
         e = haar.irradiance_map(index, rgb, n, height, width)
     _keep(digest, (n, index, rgb, e))
     return e
-
-
-def shown_map(world, group):
-    """The irradiance map (H, W, 3), top row first, of the world's stored terms `group` as sync()
-    writes it: kept after a sync, so no new work."""
-    image = map_image(world)
-    return _map_of(group, storage.model_digest(group), image.get(HASH_KEY), tuple(image.size))
 
 
 def _remember_shown(group, digest, image):

@@ -17,7 +17,7 @@ from ..image.pixels import LUMINANCE
 from . import irradiance
 
 __all__ = ["RULES", "SQRT_HALF", "step", "forward", "inverse", "analyse", "synthesise", "support_side",
-           "support_fraction", "scores", "select", "turned", "irradiance_of", "irradiance_map", "edit_table", "map_change"]
+           "support_fraction", "scores", "select", "turned", "irradiance_of", "irradiance_map", "edit_table", "map_change", "by_tiles"]
 
 RULES = ("MAGNITUDE", "AREA", "IRRADIANCE")
 SQRT_HALF = np.sqrt(0.5)
@@ -185,22 +185,27 @@ def _edit_table(n, height, width):
 
 def map_change(old, new, n, height, width):
     """What irradiance_map gains going from the terms `old` to `new` ((index, rgb) pairs on
-    faces of size n): the integral of the change alone. Terms constant on EDIT_TILE tiles (support
-    of 2 tiles or more) are their tile values times edit_table; the finer ones go through
-    irradiance.over_cube, whose dark tiles cost nothing. Both are the same texel sum, so an edit
-    costs milliseconds at any level instead of a whole map."""
+    faces of size n): the integral of the change alone (by_tiles), so an edit costs
+    milliseconds at any level instead of a whole map."""
     coeffs = np.zeros((6 * n * n, 3))
     np.add.at(coeffs, np.asarray(new[0], dtype=np.int64), np.reshape(new[1], (-1, 3)))
     np.subtract.at(coeffs, np.asarray(old[0], dtype=np.int64), np.reshape(old[1], (-1, 3)))
+    normals, _ = sphere.equirect_grid(height, width)
+    return by_tiles(coeffs, n, normals.reshape(-1, 3), edit_table(n, height, width)).reshape(height, width, 3)
+
+
+def by_tiles(coeffs, n, normals, table):
+    """Irradiance (M, 3) at unit normals of Haar coefficients (6 n^2, 3), mostly zero: terms
+    constant on EDIT_TILE tiles (support of 2 tiles or more) are their tile values times `table`
+    (irradiance.tile_transfer at the normals, or None), the finer ones go through
+    irradiance.over_cube, whose dark tiles cost nothing. Both are the same texel sum."""
     changed = np.flatnonzero(np.any(coeffs != 0, axis=1))
-    table = edit_table(n, height, width)
     coarse = changed[support_side(n)[changed] >= 2 * EDIT_TILE] if table is not None else changed[:0]
     fine = np.setdiff1d(changed, coarse)
-    e = np.zeros((height * width, 3))
+    e = np.zeros((len(normals), 3))
     if len(coarse):
         tiles = _weighted(coarse, coeffs[coarse], n)[:, ::EDIT_TILE, ::EDIT_TILE]
         e += table @ tiles.reshape(-1, 3).astype(np.float32)
     if len(fine):
-        normals, _ = sphere.equirect_grid(height, width)
-        e += irradiance.over_cube(synthesise(fine, coeffs[fine], n), normals.reshape(-1, 3), EDIT_TILE)
-    return e.reshape(height, width, 3)
+        e += irradiance.over_cube(synthesise(fine, coeffs[fine], n), normals, EDIT_TILE)
+    return e

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-__all__ = ["equirect_rows", "equirect_phi", "equirect_grid", "equirect_pixel", "equirect_bilinear", "mirrorball_direction",
+__all__ = ["equirect_rows", "equirect_phi", "equirect_grid", "equirect_pixel", "mirrorball_direction",
            "angular_direction", "mirrorball_grid", "angular_grid", "fibonacci"]
 
 def equirect_rows(height):
@@ -42,22 +42,6 @@ def equirect_pixel(d, height, width):
     u = 0.5 - np.arctan2(d[..., 1], d[..., 0]) / (2.0 * math.pi)
     v = 0.5 + np.arcsin(np.clip(d[..., 2], -1.0, 1.0)) / math.pi
     return (np.minimum(((1.0 - v) * height).astype(int), height - 1), (u * width).astype(int) % width)
-
-
-def equirect_bilinear(image, d):
-    """A lat-long image (H, W, C), top row first, read bilinearly at unit directions d (..., 3), as
-    an Environment Texture with Linear interpolation reads it: pixel centres exact, u wrapping
-    around, v clamped at the poles."""
-    d = np.asarray(d, dtype=np.float64)
-    height, width = image.shape[:2]
-    x = (0.5 - np.arctan2(d[..., 1], d[..., 0]) / (2.0 * math.pi)) * width - 0.5
-    y = (0.5 - np.arcsin(np.clip(d[..., 2], -1.0, 1.0)) / math.pi) * height - 0.5  # rows top first
-    x0, y0 = np.floor(x), np.clip(np.floor(y), 0, height - 1)
-    fx, fy = (x - x0)[..., None], np.clip(y - y0, 0.0, 1.0)[..., None]
-    c0, c1 = x0.astype(int) % width, (x0.astype(int) + 1) % width
-    r0, r1 = y0.astype(int), np.minimum(y0.astype(int) + 1, height - 1)
-    top = image[r0, c0] * (1 - fx) + image[r0, c1] * fx
-    return top * (1 - fy) + (image[r1, c0] * (1 - fx) + image[r1, c1] * fx) * fy
 
 
 def mirrorball_direction(x, z):

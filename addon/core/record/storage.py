@@ -13,7 +13,7 @@ from ..model.metrics import NEGATIVE
 
 __all__ = ["KEY", "MAPPING_ROTATION", "STRENGTH", "INPUTS", "RENDER_TIME", "TABLE_KEY", "MATERIALS_KEY", "MODEL_TAG", "PICTURE_TAG", "LEVEL_KEY", "HASH_KEY",
            "TRANSFER_KEY", "SHADOWED", "BAKED",
-           "FORMAT_VERSION", "StorageError", "group", "specular_fields", "sh_group", "haar_group", "haar_terms", "sh_coefficients", "strength_scale",
+           "FORMAT_VERSION", "StorageError", "group", "specular_fields", "sh_group", "haar_group", "haar_terms", "sh_coefficients",
            "validate", "at_strength", "model_digest", "params_of", "describe", "accuracy", "specular_text", "summary"]
 
 KEY = "basis_lighting"  # World: the stored model (this module's groups), the contract
@@ -128,17 +128,11 @@ def validate(group):
 def at_strength(group, strength):
     """The group as projected under another live `strength`: radiance, and so every coefficient,
     scales exactly with it. The group itself when it has no live strength or the same one."""
-    scale = strength_scale(group, strength)
-    if scale == 1.0:
+    stored = group.get(STRENGTH)
+    if stored is None or strength is None or strength == stored:
         return group
     key = "haar_rgb" if group.get("method") == "HAAR" else "sh"
-    return dict(group, **{key: [scale * v for v in group[key]], STRENGTH: float(strength)})
-
-
-def strength_scale(group, strength):
-    """What the group's coefficients scale by under a live `strength`: 1 without a live strength."""
-    stored = group.get(STRENGTH)
-    return 1.0 if stored is None or strength is None or strength == stored else strength / stored
+    return dict(group, **{key: [strength / stored * v for v in group[key]], STRENGTH: float(strength)})
 
 
 def model_digest(group):

@@ -20,14 +20,17 @@ int32: its index in the high 16 bits, its value as float16 in the low 16 (0.05 %
 so a term costs 4 bytes. Face sizes up to 64 (6 x 64^2 = 24,576 indices) fit 16 bits.
 
 The same visibility projects onto SH too (bake's `bands`): Auto compares both bases on one bake."""
+import math
+
 import numpy as np
 
-from ..basis import haar, sh
+from ..basis import haar, irradiance, sh
 from ..image import cubemap
 from . import rays
 from .sh import unshadowed
 
-__all__ = ["MAX_FACE", "TERMS", "texels", "bake", "pack", "unpack", "terms_size", "on_faces", "gather", "relight"]
+__all__ = ["MAX_FACE", "TERMS", "texels", "bake", "pack", "unpack", "terms_size", "on_faces", "gather", "Unshadowed",
+           "relight"]
 
 MAX_FACE = 64
 TERMS = 256  # per vertex by default: 99.6 % of an open or half-shadowed vertex's energy at face 32
@@ -121,10 +124,35 @@ def gather(packed, n, index, n_light):
     mapped = on_faces(index, n_light, n)
     lookup[mapped[mapped >= 0]] = np.flatnonzero(mapped >= 0)
     word = np.asarray(packed, np.int32).view(np.uint32)
-    slot = lookup[(word >> 16).astype(np.uint16)] + (k + 1) * np.arange(len(word), dtype=np.int32)[:, None]
-    out = np.zeros(len(word) * (k + 1), np.float32)
-    out[slot.ravel()] = (word & 0xFFFF).astype(np.uint16).view(np.float16).ravel()
-    return out.reshape(len(word), k + 1)[:, :k]
+    slot = lookup[(word >> 16).astype(np.uint16)]
+    rows, cols = np.nonzero(slot < k)  # most terms meet no lighting term: only the others are written
+    out = np.zeros((len(word), k), np.float32)
+    out[rows, slot[rows, cols]] = (word[rows, cols] & 0xFFFF).astype(np.uint16).view(np.float16)
+    return out
+
+
+class Unshadowed:
+    """E(n) / pi of Haar lighting at fixed normals (a mesh's baked ones; zero normals get 0),
+    kept up to date by each change of the lighting alone (basis.haar.by_tiles), so an edit of a
+    term costs what it covers. Normals repeat on flat parts, so each distinct one is summed once;
+    the tile table costs 4 bytes per tile and distinct normal, and above `budget` bytes every
+    term is summed texel by texel instead."""
+
+    def __init__(self, normals, n, budget=64 << 20):
+        unique, inverse = np.unique(np.asarray(normals, np.float32), axis=0, return_inverse=True)
+        self.inverse, self.n = np.ravel(inverse), n
+        self.normals, self.lit = unique.astype(np.float64), np.any(unique != 0, axis=1)
+        tiles = 6 * (n // math.gcd(n, haar.EDIT_TILE)) ** 2
+        fits = len(unique) * tiles * 4 <= budget
+        self.table = irradiance.tile_transfer(n, self.normals, haar.EDIT_TILE) if fits else None
+        self.coeffs, self.e = np.zeros((6 * n * n, 3)), np.zeros((len(unique), 3))
+
+    def __call__(self, index, rgb):
+        new = np.zeros_like(self.coeffs)
+        new[np.asarray(index, np.int64)] = np.reshape(rgb, (-1, 3))
+        self.e += haar.by_tiles(new - self.coeffs, self.n, self.normals, self.table)
+        self.coeffs = new
+        return (self.e * (self.lit[:, None] / math.pi)).astype(np.float32)[self.inverse]
 
 
 def relight(matrix, rgb, open_):
