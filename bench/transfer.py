@@ -1,7 +1,10 @@
 """Transfer bakes and relights (shadows): rays per second of each ray caster considered, on the
 subdivided monkey; bake time and traced memory against the vertex count at 3 bands and 256 rays
 per vertex (targets: 10 k vertices in 5 s, 100 k in 60 s, memory bounded by chunks); the relight
-of 100 k vertices at 9 bands (target 20 ms).   make bench  (bench/out/transfer.md and .png)
+of 100 k vertices at 9 bands (target 20 ms). Haar: the bake of 10 k vertices on 6 x 32^2 texels
+(61 M directions, target 60 s) with its estimate told beforehand, the relight of 10 k vertices
+after a term's edit at k = 128 (target 20 ms) and after a turn of the world, which resamples the
+lighting cube (target 100 ms).   make bench  (bench/out/transfer.md and .png)
 """
 import argparse
 import math
@@ -79,17 +82,19 @@ def grid_scene(vertices):
     return [plane, bpy.context.object]
 
 
-def bake(transfer, progress, objects, bands=3):
-    """(vertices, seconds, peak traced MB) of one bake of `objects`."""
-    job = transfer.Bake(bpy.context.scene, objects, RAYS)
-    job.bands = bands
+def bake(transfer, progress, objects, bands=3, **haar):
+    """(vertices, seconds, peak traced MB, estimated seconds) of one bake of `objects` (SH at
+    `bands`, or Haar with `haar`'s basis, face_size and terms)."""
+    job = transfer.Bake(bpy.context.scene, objects, RAYS, **haar)
+    job.bands = bands if not haar else 0
+    told = job.estimate()[0]
     tracemalloc.start()
     t0 = time.perf_counter()
     progress.drain(job.steps())
     seconds = time.perf_counter() - t0
     peak = tracemalloc.get_traced_memory()[1] / 2**20
     tracemalloc.stop()
-    return job.vertices, seconds, peak
+    return job.vertices, seconds, peak, told
 
 
 def relight_time(relight, transfer_mesh, bands=9):
@@ -100,12 +105,37 @@ def relight_time(relight, transfer_mesh, bands=9):
     return best_of(lambda: relight.relight(transfer_mesh, coeffs), 5)
 
 
+def haar_relight(module, objects):
+    """(ms of a relight after a term's edit, ms after a turn of the world) of Haar-baked
+    `objects` (the world's model: 128 terms on 6 x 32^2), both after the first relight has built
+    what it keeps, as relight_all runs them from the handlers."""
+    relight, storage = module("addon.blender.relight"), module("addon.core.record.storage")
+    world = bpy.context.scene.world
+    assert bpy.ops.basis_lighting.project_world(method="HAAR", terms=128, face_size="32") == {"FINISHED"}
+    blender_scene.select_only(*objects)
+    assert bpy.ops.basis_lighting.bake_transfer(face_size="32") == {"FINISHED"}
+    group = world[storage.KEY]
+
+    def edit():
+        group["haar_rgb"][0] = group["haar_rgb"][0] * 1.01
+        relight.relight_all()
+    mapping = blender_scene.with_mapping(world)
+    turn = [0.0]
+
+    def rotate():
+        turn[0] += 0.01
+        mapping.inputs["Rotation"].default_value = (0.0, 0.0, turn[0])
+        relight.relight_all()
+    return 1e3 * best_of(edit, 5), 1e3 * best_of(rotate, 5)
+
+
 def chart(rows, path):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     fig, ax = plt.subplots(figsize=(6, 3.6))
     v, s = [r[0] for r in rows], [r[1] for r in rows]
+    ax.plot(v, [r[3] for r in rows], "k:", label="estimate told before (RAYS_PER_S)")
     ax.plot(v, s, "o-", label=f"bake, 3 bands, {RAYS} rays per vertex")
     ax.plot([1e4, 1e5], [5, 60], "rx", markersize=10, label="targets (10 k: 5 s, 100 k: 60 s)")
     ax.set_xscale("log"), ax.set_yscale("log")
@@ -131,13 +161,22 @@ def main():
     speeds = casters(transfer, rays_module, monkey())
     rows = [bake(transfer, progress, grid_scene(n)) for n in (3_000, 10_000, 30_000, 100_000)]
     relit = relight_time(relight, grid_scene(100_000)[0].data)
+    objects = grid_scene(10_000)
+    haar_bake = bake(transfer, progress, objects, basis="HAAR", face_size=32)
+    edit_ms, turn_ms = haar_relight(module, objects)
     machine = f"Blender {bpy.app.version_string}, {platform.machine()}, {os.cpu_count()} cores"
     text = ("| ray caster | rays/s |\n|---|---|\n"
             + "".join(f"| {name} | {r / 1e6:.2f} M |\n" for name, r in speeds.items())
             + f"\n| vertices | bake (3 bands, {RAYS} rays) | rays/s overall | peak traced memory |\n|---|---|---|---|\n"
-            + "".join(f"| {v} | {s:.2f} s | {v * RAYS / s / 1e6:.2f} M | {mb:.0f} MB |\n" for v, s, mb in rows)
+            + "".join(f"| {v} | {s:.2f} s (told {t:.1f} s) | {v * RAYS / s / 1e6:.2f} M | {mb:.0f} MB |\n"
+                      for v, s, mb, t in rows)
             + "\nRelight of 100 k vertices at 9 bands "
-              f"(L . T and the colour attribute written): {1e3 * relit:.1f} ms.\n\n{machine}.\n")
+              f"(L . T and the colour attribute written): {1e3 * relit:.1f} ms.\n\n"
+            + f"Haar, {haar_bake[0]} vertices on 6 x 32^2 texels (3,072 rays a vertex, 256 terms kept): bake "
+              f"{haar_bake[1]:.1f} s (told {haar_bake[3]:.1f} s before; target 60 s), peak traced memory "
+              f"{haar_bake[2]:.0f} MB; relight after a term's edit at k = 128: {edit_ms:.1f} ms (target 20 ms); "
+              f"after a turn of the world (the cube resampled, its terms kept again, the unshadowed part summed "
+              f"anew): {turn_ms:.1f} ms (target 100 ms).\n\n{machine}.\n")
     with open(os.path.join(args.out, "transfer.md"), "w") as f:
         f.write(text)
     chart(rows, os.path.join(args.out, "transfer.png"))

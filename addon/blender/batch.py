@@ -62,7 +62,8 @@ def parser():
                    help="fail an image input that takes longer than this (images then run in worker processes)")
     p.add_argument("--backup", action="store_true", help="keep a converted .blend's original as <file>.blend1")
     p.add_argument("--shadows", action="store_true",
-                   help=".blend files: also bake the transfer (shadows) of the scene's visible meshes, SH models only")
+                   help=".blend files: also bake the transfer (shadows) of the scene's visible meshes, in the world's basis "
+                        "(SH, or Haar on 6 x 32^2 texels)")
     p.add_argument("--rays", type=int, default=256, help="rays per vertex of --shadows (default 256)")
     p.add_argument("--render", metavar="PNG", help="also render an EEVEE preview sphere (one input only)")
     p.add_argument("--skip-existing", action="store_true",
@@ -211,12 +212,12 @@ def _bake_shadows(scene, rays):
     targets, skipped = transfer.bakeable(scene)
     try:
         job = transfer.Bake(scene, targets, rays)
-    except transfer.BakeError as err:  # no SH model, or nothing to bake
+    except transfer.BakeError as err:  # no model, or nothing to bake
         return {"baked": [], "skipped": skipped, "error": str(err)}
     job.store(progress.drain(job.steps()))
     relight.relight_all(force=True)
-    return {"baked": [o.name for o in targets], "skipped": skipped, "vertices": job.vertices, "bands": job.bands,
-            "rays": rays, "seconds": job.seconds}
+    return {"baked": [o.name for o in targets], "skipped": skipped, "vertices": job.vertices, "method": job.method,
+            "bands": job.bands, "rays": job.rays_per_vertex(), "seconds": job.seconds}
 
 
 def _blend_summary(record):

@@ -79,10 +79,7 @@ def environment_world(image, name="Test World", strength=1.0, projection="EQUIRE
     tree.links.new(env.outputs["Color"], reroute.inputs[0])
     tree.links.new(reroute.outputs[0], background.inputs["Color"])
     if rotation is not None:
-        coords, mapping = tree.nodes.new("ShaderNodeTexCoord"), tree.nodes.new("ShaderNodeMapping")
-        mapping.inputs["Rotation"].default_value = rotation
-        tree.links.new(coords.outputs["Generated"], mapping.inputs["Vector"])
-        tree.links.new(mapping.outputs["Vector"], env.inputs["Vector"])
+        with_mapping(world).inputs["Rotation"].default_value = rotation
     bpy.context.scene.world = world
     return world
 
@@ -247,6 +244,15 @@ def clear_scene():
     for obj in list(bpy.context.scene.objects):
         if obj.type != "CAMERA":
             bpy.data.objects.remove(obj)
+
+
+def with_mapping(world):
+    """A Mapping node (Generated coordinates) turning the world's Environment Texture."""
+    tree = world.node_tree
+    coords, mapping = tree.nodes.new("ShaderNodeTexCoord"), tree.nodes.new("ShaderNodeMapping")
+    tree.links.new(coords.outputs["Generated"], mapping.inputs["Vector"])
+    tree.links.new(mapping.outputs["Vector"], next(n for n in tree.nodes if n.type == "TEX_ENVIRONMENT").inputs["Vector"])
+    return mapping
 
 
 def shadow_scene(hdri, name):

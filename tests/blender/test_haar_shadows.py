@@ -7,11 +7,11 @@ import math
 
 import bpy
 import numpy as np
-import pytest
 
 from basis_lighting.addon.core.basis import haar
 from tests.blender.scene import (clear_scene, environment_world, extension_module, load_bundled, look_along,
-                                 preview_scene, render, reopened_without_auto_run, select_only, shadow_scene)
+                                 preview_scene, render, reopened_without_auto_run, select_only, shadow_scene,
+                                 with_mapping)
 from tests.blender.test_shadows import BAKED, KEY, SHADOWED, heavy, rel_rms, shown, white_diffuse
 
 # The relight multiplies float16 terms in float32: what the test computes in float64 from the
@@ -68,14 +68,6 @@ def sharp_scene(hdri, name):
     look_along(camera, (0.0, 0.0, -1.0), scale=1.6)
     bpy.context.scene.eevee.taa_render_samples = 1
     return world, (plane, ball)
-
-
-def with_mapping(world):
-    tree = world.node_tree
-    coords, mapping = tree.nodes.new("ShaderNodeTexCoord"), tree.nodes.new("ShaderNodeMapping")
-    tree.links.new(coords.outputs["Generated"], mapping.inputs["Vector"])
-    tree.links.new(mapping.outputs["Vector"], next(n for n in tree.nodes if n.type == "TEX_ENVIRONMENT").inputs["Vector"])
-    return mapping
 
 
 def test_a_haar_bake_stores_sparse_terms_and_relights_them(extension):

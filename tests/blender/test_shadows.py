@@ -13,7 +13,7 @@ from basis_lighting.addon.core.basis import rotation
 from tests.blender import model
 from tests.blender.scene import (clear_scene, coefficients, environment_world, extension_module, load_bundled,
                                  render, render_animation, reopened_without_auto_run, select_only, shadow_scene,
-                                 with_nodes)
+                                 with_mapping, with_nodes)
 
 SHADOWED, BAKED, KEY = "basis_lighting_shadowed", "basis_lighting_baked", "basis_lighting_transfer"
 # CI runs every test here on the current release, and on the other lines the contact shadows
@@ -148,10 +148,7 @@ def test_relight_is_live_without_a_new_bake(extension):
     np.testing.assert_allclose(shown(objects), 2.0 * previous, **FLOAT32_RELIGHT)
     world.node_tree.nodes["Background"].inputs["Strength"].default_value = 1.0
     # A Mapping turn: the lighting in world directions is the stored one seen at M0^T M1 d.
-    tree = world.node_tree
-    coords, mapping = tree.nodes.new("ShaderNodeTexCoord"), tree.nodes.new("ShaderNodeMapping")
-    tree.links.new(coords.outputs["Generated"], mapping.inputs["Vector"])
-    tree.links.new(mapping.outputs["Vector"], next(n for n in tree.nodes if n.type == "TEX_ENVIRONMENT").inputs["Vector"])
+    mapping = with_mapping(world)
     mapping.inputs["Rotation"].default_value = (0.0, 0.0, math.radians(90.0))
     bpy.context.evaluated_depsgraph_get()
     turn = model.to_stored(world, np.eye(3)).T  # the matrix itself: rows of to_stored(e_i)
@@ -373,10 +370,7 @@ def test_renders_show_the_relit_shadows_without_a_depsgraph_update(extension, tm
     bake(3, objects)
     t = np.concatenate([stored_transfer(o) for o in objects])
     assert bpy.ops.basis_lighting.add_preview() == {"FINISHED"}
-    tree = world.node_tree
-    coords, mapping = tree.nodes.new("ShaderNodeTexCoord"), tree.nodes.new("ShaderNodeMapping")
-    tree.links.new(coords.outputs["Generated"], mapping.inputs["Vector"])
-    tree.links.new(mapping.outputs["Vector"], next(n for n in tree.nodes if n.type == "TEX_ENVIRONMENT").inputs["Vector"])
+    mapping = with_mapping(world)
     scene = bpy.context.scene
     scene.frame_start, scene.frame_end = 1, 2
     for frame, degrees in ((1, 0.0), (2, 180.0)):

@@ -214,3 +214,22 @@ def test_auto_takes_sh_for_soft_light_and_haar_for_a_sun_shadow():
     cost = lambda key: 3 * int(key.split()[1]) ** 2 if key.startswith("SH") else 4 * int(key.split()[1])
     chosen = f"HAAR {sharp.size}"
     assert all(cost(k) >= cost(chosen) for k, e in sharp.errors.items() if e["rel_rms"] <= 0.05 and e["min_rel"] >= -1e-4)
+
+
+def test_sh_shadows_ring_below_zero_where_the_preview_shows_zero():
+    # Truncated SH rings across a sharp shadow: the raw product T . L of floor vertices in a
+    # 2-degree sun's wall shadow goes below zero (measured: down to -12.8 % of the brightest at
+    # 5 bands); the preview clamps at zero, nearer the truth than negative light.
+    from basis_lighting.addon.core.basis import projection
+    img = sun_world(256, sun=(0.0, -0.6, 0.8), radius_deg=2.0, power=1.0) + np.float32(0.002)
+    rng = np.random.default_rng(9)
+    points = np.column_stack([rng.uniform(-1, 1, 300), rng.uniform(0.02, 1.0, 300), np.zeros(300)])
+    normals = np.tile([0.0, 0.0, 1.0], (300, 1))
+    _, _, t = baked(points, normals, wall, 32, 8, bands=5)
+    coeffs = projection.project_equirect(img, 5)
+    raw = t.astype(np.float64) @ coeffs
+    print(f"most negative raw T . L: {100 * raw.min() / raw.max():.1f} % of the brightest")
+    assert raw.min() < -0.01 * raw.max()
+    shown = sh_transfer.relight(t, coeffs)
+    assert shown.min() >= 0.0
+    np.testing.assert_allclose(shown, np.maximum(raw, 0.0), rtol=1e-5, atol=1e-6 * raw.max())
