@@ -75,6 +75,8 @@ def grid_scene(vertices):
     """A plane of about `vertices` vertices with a sphere resting on it (both baked)."""
     for obj in list(bpy.context.scene.objects):
         bpy.data.objects.remove(obj)
+    for mesh in [m for m in bpy.data.meshes if not m.users]:
+        bpy.data.meshes.remove(mesh)
     side = int(math.sqrt(vertices - 482)) - 1
     bpy.ops.mesh.primitive_grid_add(x_subdivisions=side, y_subdivisions=side, size=5)
     plane = bpy.context.object
@@ -101,8 +103,8 @@ def relight_time(relight, transfer_mesh, bands=9):
     t = np.random.default_rng(0).normal(size=(len(transfer_mesh.vertices), bands * bands)).astype(np.float32)
     transfer_mesh["basis_lighting_transfer"] = {"transfer": t.ravel(), "vertices": len(t), "bands": bands,
                                                 "rays": RAYS, "scene": "", "shape": "", "seconds": 0.0}
-    coeffs = np.random.default_rng(1).normal(size=(bands * bands, 3))
-    return best_of(lambda: relight.relight(transfer_mesh, coeffs), 5)
+    light = relight.Light("SH", bands, None, np.random.default_rng(1).normal(size=(bands * bands, 3)))
+    return best_of(lambda: relight.relight(transfer_mesh, light), 5)
 
 
 def haar_relight(module, objects):

@@ -105,8 +105,8 @@ def clear(mesh):
 def _haar(mesh, light):
     """Haar L . T of the mesh: its unshadowed diffuse at the baked normals (kept up to date by
     each change, haar_transfer.Unshadowed) less what it blocks, its transfer gathered at the
-    lighting's kept terms once per index set (a term's value edit costs one small product);
-    None when the mesh has no Haar bake."""
+    lighting's kept terms once per index set (haar_transfer.Terms; a term's value edit costs one
+    small product); None when the mesh has no Haar bake."""
     found = transfer.haar_of(mesh)
     if found is None:
         return None
@@ -115,9 +115,10 @@ def _haar(mesh, light):
     kept = _haar_kept.get(mesh.session_uid)
     if kept is None or kept["key"] != key:
         normals = np.frombuffer(rec["normals"], np.float32).reshape(-1, 3)
-        kept = _haar_kept[mesh.session_uid] = {"key": key, "open": haar_transfer.Unshadowed(normals, light.size)}
+        kept = _haar_kept[mesh.session_uid] = {"key": key, "open": haar_transfer.Unshadowed(normals, light.size),
+                                               "terms": haar_transfer.Terms(packed, n)}
     if kept.get("index") != light.index.tobytes():
-        kept.update(index=light.index.tobytes(), matrix=haar_transfer.gather(packed, n, light.index, light.size))
+        kept.update(index=light.index.tobytes(), matrix=kept["terms"].at(light.index, light.size))
     return haar_transfer.relight(kept["matrix"], light.rgb, kept["open"](light.index, light.rgb))
 
 
@@ -153,13 +154,14 @@ def _signature(mesh, light):
 
 def relight_all(force=False):
     """Relights every baked mesh whose lighting changed since it was last written (with `force`,
-    every baked mesh, looked for anew)."""
+    every baked mesh, looked for anew). A mesh no object uses is not shown, so it waits: undo
+    brings it back with its old signature, and it is relit then."""
     if force:
         rescan()
     worlds = {}
     for mesh in _baked_meshes():
         rec = transfer.record(mesh)
-        if mesh.library is not None:
+        if mesh.library is not None or not mesh.users:
             continue
         scene = bpy.data.scenes.get(rec.get("scene", ""))
         world = scene.world if scene is not None else None

@@ -33,7 +33,7 @@ OFFSET = 1e-4  # rays leave this fraction of the scene's size along the normal, 
 # What a bake's estimate assumes, measured on 2 cores (bench/transfer.py): the rays a second of the
 # whole bake, casting and numpy together (SH at 3 bands; Haar at face 32 and 256 terms), and the
 # working memory of one chunk of rays (peak traced) besides the records.
-RAYS_PER_S = {"SH": 1.0e6, "HAAR": 1.0e6}
+RAYS_PER_S = {"SH": 1.0e6, "HAAR": 1.6e6}
 CHUNK_BYTES = 110 << 20
 
 
@@ -273,7 +273,7 @@ class Bake:
         the bounce's and the reference's), and a chunk's working memory plus the records."""
         per = self.rays_per_vertex() * (2 if self.bounce else 1) + (reference.LIGHTS // 2 if self.reading else 0)
         others = sum(len(g.points) - g.own for _, g in self.targets) if self.bounce else 0
-        stored = 4 * (self.terms if self.method == "HAAR" else sh.count(max(self.bands, 1)))
+        stored = haar_transfer.terms_size(self.terms) if self.method == "HAAR" else 4 * sh.count(max(self.bands, 1))
         rate = RAYS_PER_S["SH" if self.method == "SH" else "HAAR"]
         return per * (self.vertices + others) / rate, CHUNK_BYTES + self.vertices * (stored + 48)
 

@@ -219,8 +219,9 @@ def test_a_million_vertices_are_estimated_before_the_bake_and_can_be_cancelled(e
     assert len(big.data.vertices) == 1_000_000
     job = extension_module("addon.blender.transfer").Bake(bpy.context.scene, [big, objects[1]], face_size=32)
     seconds, size = job.estimate()
-    # 3,072 rays a vertex at 1 M rays/s and 1,048 + 48 bytes a vertex besides a chunk's 110 MB.
-    assert 2000 < seconds < 5000 and 1.0e9 < size < 1.5e9
+    # 3,072 rays a vertex at the measured 1.6 M rays/s (32 min), and 1,036 + 48 bytes a vertex
+    # besides a chunk's 110 MB: what the bake says before it starts.
+    assert 1800 < seconds < 2000 and 1.1e9 < size < 1.3e9
     told = job.estimate_text()
     assert f"{1_000_000 + len(objects[1].data.vertices):,} vertices x 3,072 rays: about" in told and " min and " in told
     steps = extension_module("addon.core.progress").Steps(job.steps())

@@ -220,12 +220,13 @@ def test_a_script_edits_the_world_and_renders(extension, tmp_path):
     assert np.abs(coefficients(world) - first).max() > 0.1 * np.abs(first).max()
 
 
-# 24 frames on the current release; each re-renders the sky with Cycles, so fewer on the others.
-SKY_FRAMES = 24 if bpy.app.version >= (5, 3, 0) else 6
+# Each frame re-renders the sky with Cycles (about 12 s): 6 frames keep the claim (every frame its
+# own lighting, the first and last 22 degrees of sun apart) at a quarter of 24's cost.
+SKY_FRAMES = 6
 
 
 def test_a_keyframed_sky_renders_each_frame_with_its_own_lighting(extension, tmp_path):
-    """A sunrise: the Sky Texture's sun elevation keyed from -2 to 20 degrees over 24 frames,
+    """A sunrise: the Sky Texture's sun elevation keyed from -2 to 20 degrees over SKY_FRAMES frames,
     rendered as an animation headless; each frame's preview against the model stored for that
     frame, and that model against the frame's own projection."""
     world = environment_world(load_bundled("forest"), name="Sunrise sky")

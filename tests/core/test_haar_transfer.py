@@ -62,7 +62,7 @@ def test_a_wall_through_the_vertex_blocks_half_of_a_constant_world():
     # the blocked light of a constant world is 1/2 to float16; the relit value 1 - 1/2.
     for n in (16, 32):
         packed, share, _ = baked([[0, 0, 0]], [[0, 0, 1]], lambda o, d: d[:, 0] > 0, n, terms=6 * n * n)
-        matrix = transfer.gather(packed, n, np.arange(6 * n * n), n)
+        matrix = transfer.Terms(packed, n).at(np.arange(6 * n * n), n)
         relit = transfer.relight(matrix, constant(n), np.ones((1, 3)))
         np.testing.assert_allclose(relit, 0.5, rtol=2 * FLOAT16)
         assert share[0] == pytest.approx(1.0)
@@ -76,7 +76,7 @@ def test_a_cap_blocks_sin_squared_of_its_angle():
     a = math.radians(35.0)
     caster = sphere_caster(np.array([0, 0, 1.0]), math.sin(a))
     packed, share, _ = baked([[0, 0, 0]], [[0, 0, 1]], caster, 32, terms=256)
-    blocked = transfer.gather(packed, 32, np.arange(6 * 32 * 32), 32) @ constant(32)
+    blocked = transfer.Terms(packed, 32).at(np.arange(6 * 32 * 32), 32) @ constant(32)
     assert blocked[0, 0] == pytest.approx(math.sin(a) ** 2, rel=0.015)
     assert share[0] > 0.99
 
@@ -89,7 +89,7 @@ def test_the_sparse_relight_is_the_dense_sum_of_kept_terms():
     light = rng.normal(size=(6 * n * n, 3))
     index, rgb = haar.select(light, 100, "MAGNITUDE")
     open_ = np.abs(rng.normal(size=(60, 3))) * 10
-    got = transfer.relight(transfer.gather(packed, n, index, n), rgb, open_)
+    got = transfer.relight(transfer.Terms(packed, n).at(index, n), rgb, open_)
     kept = np.zeros_like(light)
     kept[index] = rgb
     want = np.maximum(open_ - dense(packed, n) @ kept, 0.0)
@@ -104,8 +104,8 @@ def test_a_transfer_on_coarser_faces_relights_a_finer_world():
     normals = random_directions(80, seed=4)
     packed, _, _ = baked(np.zeros((80, 3)), normals, lambda o, d: d[:, 0] > 0.3, 32, 6 * 32 * 32)
     fine, coarse = haar.analyse(cubemap.from_equirect(img, 64)), haar.analyse(cubemap.from_equirect(img, 32))
-    a = transfer.gather(packed, 32, np.arange(len(fine)), 64) @ fine
-    b = transfer.gather(packed, 32, np.arange(len(coarse)), 32) @ coarse
+    a = transfer.Terms(packed, 32).at(np.arange(len(fine)), 64) @ fine
+    b = transfer.Terms(packed, 32).at(np.arange(len(coarse)), 32) @ coarse
     assert np.sqrt(np.mean((a - b) ** 2) / np.mean(b**2)) < 0.01
 
 
@@ -143,7 +143,7 @@ def test_a_sun_on_a_cube_edge_or_corner(sun):
     assert open_[0, 0] == pytest.approx(0.5 / math.pi, rel=0.01)
     for occluded, want in ((NOTHING, open_), (lambda o, d: d @ s > math.cos(math.radians(10)), 0.0 * open_)):
         packed, _, _ = baked([[0, 0, 0]], normal, occluded, n, 256)
-        relit = transfer.relight(transfer.gather(packed, n, *terms[:1], n), terms[1], open_)
+        relit = transfer.relight(transfer.Terms(packed, n).at(*terms[:1], n), terms[1], open_)
         assert np.abs(relit - want).max() < 0.02 * open_.max()
 
 
@@ -160,14 +160,14 @@ def test_the_shadowed_haar_preview_pops_no_more_than_its_sampling(hdris):
     normals = np.tile([0.0, 0.0, 1.0], (150, 1))
     n = 32
     packed, _, _ = baked(points, normals, wall, n, 256)
-    every = transfer.gather(packed, n, np.arange(6 * n * n), n)
+    every = transfer.Terms(packed, n).at(np.arange(6 * n * n), n)
     index, rgb = haar.select(haar.analyse(cubemap.from_equirect(img, n)), 128)
     model, floor = [], []
     for angle in STEPS[:21]:
         m = rotation.euler_xyz([0.0, 0.0, angle])
         k_index, k_rgb = haar.turned(index, rgb, n, m.T, 128)
         open_ = haar.irradiance_of(k_index, k_rgb, n, normals) / math.pi
-        model.append(transfer.relight(transfer.gather(packed, n, k_index, n), k_rgb, open_))
+        model.append(transfer.relight(transfer.Terms(packed, n).at(k_index, n), k_rgb, open_))
         full = haar.analyse(cubemap.from_equirect(img, n, m.T))
         floor.append(transfer.relight(every, full, haar.irradiance_of(np.arange(len(full)), full, n, normals) / math.pi))
     print(f"worst step: model {100 * worst_step(model):.2f} %, every term projected anew {100 * worst_step(floor):.2f} %")

@@ -59,11 +59,11 @@ def _label(method, size):
     return f"{method} {size}"
 
 
-def haar_shadowed(packed, n, normals, index, rgb):
-    """Haar's shadowed diffuse at the vertices (unit `normals`) of the kept lighting terms, its
-    unshadowed part the brute-force integral of the terms (the preview samples it from a map)."""
-    open_ = haar.irradiance_of(index, rgb, n, normals) / math.pi * np.any(normals != 0, axis=1, keepdims=True)
-    return haar_transfer.relight(haar_transfer.gather(packed, n, index, n), rgb, open_)
+def haar_shadowed(terms, normals, index, rgb):
+    """Haar's shadowed diffuse at the vertices (unit `normals`) of a bake's Terms under the kept
+    lighting terms (on the bake's faces), its unshadowed part the brute-force integral of them."""
+    open_ = haar.irradiance_of(index, rgb, terms.n, normals) / math.pi * np.any(normals != 0, axis=1, keepdims=True)
+    return haar_transfer.relight(terms.at(index, terms.n), rgb, open_)
 
 
 def choose_basis(sh_transfer, sh_coeffs, packed, n, normals, haar_coeffs, truth, tolerance, rule="IRRADIANCE"):
@@ -72,8 +72,9 @@ def choose_basis(sh_transfer, sh_coeffs, packed, n, normals, haar_coeffs, truth,
     kept by `rule`) whose shadowed diffuse meets `tolerance` against `truth`; if none does, the
     most accurate."""
     errors = {_label("SH", b): e for b, e in choose(sh_transfer, sh_coeffs, truth, tolerance).errors.items()}
+    terms = haar_transfer.Terms(packed, n)
     for k in HAAR_TERMS:
-        errors[_label("HAAR", k)] = metrics.errors(haar_shadowed(packed, n, normals, *haar.select(haar_coeffs, k, rule)),
+        errors[_label("HAAR", k)] = metrics.errors(haar_shadowed(terms, normals, *haar.select(haar_coeffs, k, rule)),
                                                    truth)
     options = [(m, int(s)) for m, s in (key.split() for key in errors)]
     met = [o for o in options if metrics.meets(errors[_label(*o)], tolerance)]

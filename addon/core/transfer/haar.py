@@ -29,7 +29,7 @@ from ..image import cubemap
 from . import rays
 from .sh import unshadowed
 
-__all__ = ["MAX_FACE", "TERMS", "texels", "bake", "pack", "unpack", "terms_size", "on_faces", "gather", "Unshadowed",
+__all__ = ["MAX_FACE", "TERMS", "texels", "bake", "pack", "unpack", "terms_size", "on_faces", "Terms", "Unshadowed",
            "relight"]
 
 MAX_FACE = 64
@@ -115,20 +115,32 @@ def on_faces(index, n_from, n):
     return np.where(inside, face * n * n + row * n + col, -1)
 
 
-def gather(packed, n, index, n_light):
-    """The transfer's terms (N, K) packed, on faces of size n, at the lighting's kept terms
-    (`index` on faces of size n_light): (N, k) float32, 0 where a vertex kept no such term. With
-    it a relight is one small dense product, and a value edit of the lighting needs nothing else."""
-    k = len(index)
-    lookup = np.full(6 * n * n, k, np.int32)  # k: not a lighting term
-    mapped = on_faces(index, n_light, n)
-    lookup[mapped[mapped >= 0]] = np.flatnonzero(mapped >= 0)
-    word = np.asarray(packed, np.int32).view(np.uint32)
-    slot = lookup[(word >> 16).astype(np.uint16)]
-    rows, cols = np.nonzero(slot < k)  # most terms meet no lighting term: only the others are written
-    out = np.zeros((len(word), k), np.float32)
-    out[rows, slot[rows, cols]] = (word[rows, cols] & 0xFFFF).astype(np.uint16).view(np.float16)
-    return out
+class Terms:
+    """A bake's packed terms (N, K) on faces of size n, indexed by term: a vertex's value of term
+    t, for every vertex that kept t, is found without reading the others, so gathering at k
+    lighting terms costs what those k hold (a turn of the world changes every kept index:
+    reading all N K words took 40 ms at 10 k vertices, this 1-3 ms). 4 bytes a term more."""
+
+    def __init__(self, packed, n):
+        self.packed, self.n = np.asarray(packed, np.int32), n
+        high = self.packed.view(np.uint16).reshape(*self.packed.shape, 2)[..., 1].ravel()  # little-endian
+        self.order = np.argsort(high, kind="stable").astype(np.int32)
+        self.starts = np.searchsorted(high[self.order], np.arange(6 * n * n + 1)).astype(np.int64)
+
+    def at(self, index, n_light):
+        """The terms at the lighting's kept terms (`index` on faces of size n_light): (N, k)
+        float32, 0 where a vertex kept no such term. With it a relight is one small dense product,
+        and a value edit of the lighting needs nothing else."""
+        mapped = on_faces(index, n_light, self.n)
+        columns = np.flatnonzero(mapped >= 0)
+        first, count = self.starts[mapped[columns]], np.diff(self.starts)[mapped[columns]]
+        ends = np.cumsum(count)
+        position = self.order[np.repeat(first - ends + count, count) + np.arange(ends[-1] if len(ends) else 0)]
+        words = self.packed.ravel()[position].view(np.uint32)
+        out = np.zeros((len(self.packed), len(index)), np.float32)
+        out[position // self.packed.shape[1], np.repeat(columns, count)] = \
+            (words & 0xFFFF).astype(np.uint16).view(np.float16)
+        return out
 
 
 class Unshadowed:
@@ -157,6 +169,6 @@ class Unshadowed:
 
 def relight(matrix, rgb, open_):
     """Shadowed outgoing radiance per unit albedo, max(0, E(n) / pi - B . l): (N, 3) from the
-    unshadowed diffuse per unit albedo at the vertices `open_` (N, 3), gather()'s matrix (N, k)
+    unshadowed diffuse per unit albedo at the vertices `open_` (N, 3), Terms.at()'s matrix (N, k)
     and the lighting's kept values (k, 3)."""
     return np.maximum(open_ - matrix @ np.asarray(rgb, np.float32).reshape(-1, 3), 0.0)
