@@ -141,6 +141,31 @@ def chart(rows, cycles, path):
     fig.savefig(path, dpi=110)
 
 
+def side_by_side(out, name, path):
+    """The half-degree sun's shadow as the previews at about 512 stored numbers and Cycles show
+    it: one exposure for all three, sRGB-encoded."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    panels = (("SH13", "SH, 13 bands (507 numbers)"), ("HAAR128", "Haar, 128 terms (512 numbers)"),
+              ("cycles", "Cycles, Diffuse Direct"))
+    images = []
+    for key, _ in panels:
+        parts = blender_scene.read_parts(os.path.join(out, f"shadows_{name}_{key}.exr"))
+        names = {"Diffuse Direct", blender_scene.SHORT_PASS_NAMES["Diffuse Direct"]} if key == "cycles" else {"Combined"}
+        keys = sorted((k for k in parts if k.split(".")[-2] in names and k[-1] in "RGB"), key=lambda k: "RGB".find(k[-1]))
+        images.append(np.stack([parts[k] for k in keys], -1))
+    scale = 0.8 / np.percentile(images[-1], 95)
+    fig, axes = plt.subplots(1, 3, figsize=(9, 3.3))
+    for ax, image, (_, title) in zip(axes, images, panels):
+        linear = np.clip(image * scale, 0.0, 1.0)
+        ax.imshow(np.where(linear <= 0.0031308, 12.92 * linear, 1.055 * linear ** (1 / 2.4) - 0.055),
+                  interpolation="nearest")
+        ax.set_title(title, fontsize=9), ax.axis("off")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
 def main():
     p = argparse.ArgumentParser()
     p.add_argument("--out", default=os.path.join(ROOT, "bench", "out"))
@@ -185,6 +210,7 @@ def main():
     with open(os.path.join(args.out, "shadows.md"), "w") as f:
         f.write(text)
     chart(rows, cycles, os.path.join(args.out, "shadows.png"))
+    side_by_side(args.out, "sky", os.path.join(args.out, "shadows_sun.png"))
     print(text)
 
 
