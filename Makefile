@@ -31,7 +31,7 @@ $(CONSUMERS): tests/consumers/package.json tests/consumers/package-lock.json
 	@touch $@
 
 test: $(VENV)/.installed wheels/.fetched $(CONSUMERS)  ## the whole suite on one Blender line (BLENDER=5.3 by default)
-	$(PY) -m pytest -q tests
+	$(PY) -m pytest -q --durations=25 tests
 
 test-core: $(VENV)/.installed $(CONSUMERS)  ## the core's tests alone, with `import bpy` blocked: they must not need Blender
 	$(PY) -c "import sys; sys.modules['bpy'] = sys.modules['bmesh'] = None; import pytest; sys.exit(pytest.main(['-q', 'tests/core']))"
