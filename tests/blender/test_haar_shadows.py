@@ -12,7 +12,8 @@ from basis_lighting.addon.core.basis import haar
 from tests.blender.scene import (clear_scene, environment_world, extension_module, load_bundled, look_along,
                                  preview_scene, render, reopened_without_auto_run, select_only, shadow_scene,
                                  with_mapping)
-from tests.blender.test_shadows import BAKED, KEY, SHADOWED, heavy, rel_rms, shown, white_diffuse
+from tests.blender.lines import heavy
+from tests.blender.test_shadows import BAKED, KEY, SHADOWED, rel_rms, shown, white_diffuse
 
 # The relight multiplies float16 terms in float32: what the test computes in float64 from the
 # same stored words agrees to float32 rounding of a sum of a few hundred products.

@@ -3,7 +3,6 @@ and a monkey, baked, previewed in EEVEE and compared with Cycles; the relight fo
 coefficient edits, strength and Mapping turns without a new bake; what goes stale; save, reopen
 and undo; and the meshes a bake refuses or gives a named result for."""
 import math
-import os
 
 import bpy
 import numpy as np
@@ -11,16 +10,12 @@ import pytest
 
 from basis_lighting.addon.core.basis import rotation
 from tests.blender import model
+from tests.blender.lines import EVERY_TEST, heavy
 from tests.blender.scene import (clear_scene, coefficients, environment_world, extension_module, load_bundled,
                                  render, render_animation, reopened_without_auto_run, select_only, shadow_scene,
                                  with_mapping, with_nodes)
 
 SHADOWED, BAKED, KEY = "basis_lighting_shadowed", "basis_lighting_baked", "basis_lighting_transfer"
-# CI runs every test here on the current release, and on the other lines the contact shadows
-# against Cycles and what a bake stores, refuses and relights; BASIS_LIGHTING_ALL_SHADOWS=1 runs
-# the rest there too (each renders or bakes for 20-50 s).
-EVERY_LINE = bpy.app.version >= (5, 3, 0) or os.environ.get("BASIS_LIGHTING_ALL_SHADOWS") == "1"
-heavy = pytest.mark.skipif(not EVERY_LINE, reason="the current release's (BASIS_LIGHTING_ALL_SHADOWS=1 runs it here)")
 # The relit colours are float32 products of a float32 transfer and the coefficients: 1e-5 relative.
 FLOAT32_RELIGHT = dict(rtol=1e-5, atol=1e-6)
 # Preview against Cycles beyond the 3-band truncation error: the issue's 1 %, plus the noise of
@@ -81,7 +76,7 @@ def rel_rms(a, b):
     return float(np.sqrt(((a - b) ** 2).mean() / (b ** 2).mean()))
 
 
-@pytest.mark.parametrize("hdri", ["forest", "studio", "sunrise"] if EVERY_LINE else ["forest"])
+@pytest.mark.parametrize("hdri", ["forest", "studio", "sunrise"] if EVERY_TEST else ["forest"])
 def test_baked_preview_shows_the_shadows_cycles_renders(extension, tmp_path, hdri):
     world, objects = shadow_scene(hdri, f"Shadows {hdri}")
     # The truncation error of 3 bands, measured at the baked vertices against 9 bands.

@@ -18,12 +18,12 @@ from hypothesis.stateful import (RuleBasedStateMachine, initialize, invariant, p
 
 from basis_lighting.addon.core.image import sphere
 from tests.blender import model
+from tests.blender.lines import CURRENT
 from tests.blender.scene import (camera_view, environment_world, extension_module, load_bundled, look_along,
                                  plane_facing, preview_material, preview_scene, render, select_only, unit)
 from tests.tolerances import PREVIEW_RMS, SAME_SH
 
 # CI: 3 sequences of 8 steps on the current release, 2 of 6 on the other lines (each step renders).
-CURRENT = bpy.app.version >= (5, 3, 0)
 SEQUENCES = int(os.environ.get("BASIS_LIGHTING_SEQUENCES", "3" if CURRENT else "2"))
 STEPS = int(os.environ.get("BASIS_LIGHTING_STEPS", "8" if CURRENT else "6"))
 WORLD = "Artist's world"
