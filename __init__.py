@@ -2,10 +2,14 @@
 import bpy
 
 from . import operators, ui
-from .addon.blender import auto_update, batch, live
+from .addon.blender import auto_update, batch, gltf_io, live
 
 _register_classes, _unregister_classes = bpy.utils.register_classes_factory(ui.classes + operators.classes)
 _cli = None
+
+# Blender's glTF exporter and importer look these up on every enabled add-on's module.
+glTF2ExportUserExtension, glTF2ImportUserExtension = gltf_io.Export, gltf_io.Import
+draw_export = gltf_io.draw_export
 
 
 def register():
@@ -14,6 +18,7 @@ def register():
     ui.register()
     auto_update.register()  # first: before a render, its update of the world runs before live's relight
     live.register()
+    gltf_io.register(__name__)
     _cli = bpy.utils.register_cli_command("basis_lighting", batch.command)
 
 
@@ -22,6 +27,7 @@ def unregister():
     if _cli is not None:
         bpy.utils.unregister_cli_command(_cli)
         _cli = None
+    gltf_io.unregister(__name__)
     live.unregister()
     auto_update.unregister()
     ui.unregister()

@@ -1,7 +1,8 @@
 // Babylon.js's own glTF loader on NullEngine: loads one asset and prints what its
 // EXT_lights_image_based light became: the pre-scaled harmonics of the environment texture's
 // spherical polynomial (what its PBR shader evaluates, DEFAULT_USE_SPHERICAL_HARMONICS), its
-// level, size and LOD scale, and the world matrix of the loader's root node (its handedness change).
+// level, size and LOD scale, the world matrix of the loader's root node (its handedness change), and
+// the meshes it loaded with their vertex counts.
 // usage: node babylon.mjs FILE.gltf [right-handed]
 // NullEngine has no GPU and node no image decoder, so the two calls that would need them (a raw
 // cube texture's creation, a PNG's decode for upload) are stand-ins that keep the face's bytes
@@ -41,4 +42,5 @@ console.log(JSON.stringify({
   level: texture.level, size: texture.getSize().width, lodGenerationScale: texture.lodGenerationScale,
   faces: faces.length, root: root ? Array.from(root.computeWorldMatrix(true).m) : null,
   rightHanded: scene.useRightHandedSystem,
+  meshes: Object.fromEntries(scene.meshes.filter((m) => m.getTotalVertices() > 0).map((m) => [m.name, m.getTotalVertices()])),
 }));

@@ -10,6 +10,7 @@ import functools
 import json
 import os
 import struct
+import tempfile
 import zlib
 
 import numpy as np
@@ -17,7 +18,7 @@ import numpy as np
 from .. import files
 from . import pixels as px
 
-__all__ = ["Image", "verify", "read", "write_exr", "png"]
+__all__ = ["Image", "verify", "read", "write_exr", "png", "bytes_rgba8"]
 
 # Only batch conversion and EXR export need these; the extension registers without them (a
 # Blender build whose Python lacks them still previews and projects worlds).
@@ -216,3 +217,28 @@ def png(rgba):
     return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IDAT", zlib.compress(rows.tobytes(), 9)) + \
         chunk(b"IEND", b"")
 
+
+
+def bytes_rgba8(data, name):
+    """The raw 8-bit RGBA (H, W, 4) uint8, top row first, of an image file's bytes (a PNG inside a
+    glTF): no colour conversion, since RGBD's bytes are not sRGB; a px.ImageError names `name`."""
+    _need(oiio, "OpenImageIO")
+    with tempfile.TemporaryDirectory() as folder:
+        path = os.path.join(folder, "image")
+        with open(path, "wb") as f:
+            f.write(data)
+        config = oiio.ImageSpec()
+        config.attribute("oiio:UnassociatedAlpha", 1)  # RGBD's alpha is a scale: keep the stored bytes
+        inp = oiio.ImageInput.open(path, config)
+        if inp is None:
+            raise px.ImageError(f"{name}: not a readable image ({_error_text(oiio.geterror, 'unknown format')})")
+        try:
+            spec = inp.spec()
+            pixels = inp.read_image(0, 0, 0, spec.nchannels, oiio.UINT8)
+            _check(inp, pixels)
+        finally:
+            inp.close()
+    pixels = pixels.reshape(spec.height, spec.width, spec.nchannels)
+    opaque = np.full(pixels.shape[:2] + (1,), 255, np.uint8)
+    rgb = np.repeat(pixels[..., :1], 3, -1) if spec.nchannels < 3 else pixels[..., :3]
+    return np.concatenate([rgb, pixels[..., -1:] if spec.nchannels in (2, 4) else opaque], -1)

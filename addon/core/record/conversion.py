@@ -11,7 +11,7 @@ from ..image import pixels as px
 from ..model import choose, fit
 from . import exports, maps, storage
 
-__all__ = ["EXPORTS", "parameters", "output_path", "outputs", "recorded", "up_to_date", "write_exports",
+__all__ = ["EXPORTS", "parameters", "output_path", "outputs", "recorded", "up_to_date", "specular_chain", "write_exports",
            "convert_image", "summary", "reason", "PROVENANCE", "stored_group"]
 
 EXPORTS = exports.KINDS + ("exr",)
@@ -63,6 +63,12 @@ def up_to_date(path, opts):
             and record.get("exports") == sorted(opts["exports"]))
 
 
+def specular_chain(kind, rgb, layout, strength=1.0, image_from_world=None, progress=None):
+    """The specular mip chain [(roughness, cube)] of the radiance that an asset `kind` holds."""
+    return fit.prefilter(rgb, layout, exports.SPECULAR_SIZE, strength, image_from_world, lowest=exports.ASSETS[kind][2],
+                         progress=progress)
+
+
 def write_exports(record, rgb, layout, path, opts, image_from_world=None, strength=1.0, progress=None,
                   shadows=None):
     """The requested exports beside the JSON, each atomically; the EXR error map compares with
@@ -75,9 +81,8 @@ def write_exports(record, rgb, layout, path, opts, image_from_world=None, streng
             write, suffix = exports.WRITERS[kind]
             files.write_atomic(output_path(path, opts, suffix), write(record))
         if kind in exports.ASSETS:
-            write, suffix, lowest = exports.ASSETS[kind]
-            chain = fit.prefilter(rgb, layout, exports.SPECULAR_SIZE, strength, image_from_world, lowest=lowest,
-                                  progress=part(kind))
+            write, suffix, _ = exports.ASSETS[kind]
+            chain = specular_chain(kind, rgb, layout, strength, image_from_world, part(kind))
             extra = {"shadows": shadows} if kind == "gltf" and shadows is not None else {}
             files.write_atomic(output_path(path, opts, suffix), write(record, chain, **extra))
     if "exr" in opts["exports"]:

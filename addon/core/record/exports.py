@@ -28,11 +28,12 @@ import numpy as np
 
 from ..basis import haar, irradiance, projection, rotation
 from ..basis import sh as sh_basis
-from ..image import cubemap, image_io
+from ..image import cubemap, image_io, sphere
 from . import storage
 
 __all__ = ["Y_UP", "CMGEN", "K", "CONDON_SHORTLEY", "NAMES", "KINDS", "GL_FACES", "RGBD_RANGE", "radiance_sh9",
-           "gl_face_directions", "rgbd", "gltf", "threejs", "filament", "ktx", "WRITERS", "ASSETS", "SPECULAR_SIZE"]
+           "gl_face_directions", "rgbd", "from_rgbd", "EXT", "ibl_light", "gltf", "gltf_radiance",
+           "gl_cube_lat_long", "threejs", "filament", "ktx", "WRITERS", "ASSETS", "SPECULAR_SIZE"]
 
 # Blender direction = Y_UP @ direction in the Y-up axes.
 Y_UP = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
@@ -45,6 +46,7 @@ K = np.array([_R / 2, math.sqrt(3) * _R / 2, math.sqrt(3) * _R / 2, math.sqrt(3)
               math.sqrt(15) * _R / 2, math.sqrt(15) * _R / 2, math.sqrt(5) * _R / 4,
               math.sqrt(15) * _R / 2, math.sqrt(15) * _R / 4])  # Y_i = K_i p_i
 CONDON_SHORTLEY = np.array([1, -1, 1, -1, 1, -1, 1, -1, 1.0])
+EXT = "EXT_lights_image_based"
 NAMES = ("L00", "L1-1", "L10", "L11", "L2-2", "L2-1", "L20", "L21", "L22")
 KINDS = ("gltf", "threejs", "filament", "ktx")
 
@@ -140,17 +142,12 @@ def _shadowed_meshes(doc, shadows):
     return nodes, extras
 
 
-def gltf(group, chain, shadows=None):
-    """A glTF 2.0 asset (.gltf, its images inline) holding one EXT_lights_image_based light,
-    referenced by its scene: the irradiance coefficients as Babylon.js reads them, and the
-    specular mip chain [(roughness, Blender-axis cube)] as RGBD PNG faces. Values are stored
-    divided by `intensity`, chosen so that the brightest texel fits RGBD's range.
-
-    With `shadows` = (radiance coefficients (n*n, 3) in Blender's world axes, [(name, points,
-    normals, triangles, transfer (N, n*n))]), the baked meshes come along: each vertex's transfer
-    as _BASIS_SH0, _BASIS_SH1, ... (VEC4 float, coefficients 4k..4k+3 in this project's SH basis,
-    zero-padded), and the radiance as the light's extras.basis_lighting_radiance; an engine's
-    shadowed diffuse is albedo * max(0, sum_i L_i T_i) per vertex."""
+def ibl_light(group, chain):
+    """One EXT_lights_image_based light and its images (glTF image objects, PNG data URIs, which
+    any glTF container holds): the irradiance coefficients as Babylon.js reads them and the
+    specular mip chain [(roughness, Blender-axis cube)] as RGBD cube faces, its specularImages
+    numbering the images from 0. Values are stored divided by `intensity`, chosen so that the
+    brightest texel fits RGBD's range."""
     peak = max(float(cube.max()) for _, cube in chain)
     intensity = max(peak / RGBD_RANGE, 1.0)
     images, mips = [], []
@@ -162,16 +159,76 @@ def gltf(group, chain, shadows=None):
     light = {"name": group.get("source", ""), "intensity": intensity, "rotation": [0.0, 0.0, 0.0, 1.0],
              "irradianceCoefficients": coeffs.tolist(), "specularImageSize": chain[0][1].shape[1],
              "specularImages": mips}
-    doc = {"asset": {"version": "2.0", "generator": "Basis Lighting"}, "extensionsUsed": ["EXT_lights_image_based"],
-           "extensions": {"EXT_lights_image_based": {"lights": [light]}}, "images": images, "scene": 0,
-           "scenes": [{"name": group.get("source", ""), "nodes": [0],
-                       "extensions": {"EXT_lights_image_based": {"light": 0}}}],
+    return light, images
+
+
+def gltf(group, chain, shadows=None):
+    """A glTF 2.0 asset (.gltf, its images inline) holding one EXT_lights_image_based light
+    (ibl_light), referenced by its scene.
+
+    With `shadows` = (radiance coefficients (n*n, 3) in Blender's world axes, [(name, points,
+    normals, triangles, transfer (N, n*n))]), the baked meshes come along: each vertex's transfer
+    as _BASIS_SH0, _BASIS_SH1, ... (VEC4 float, coefficients 4k..4k+3 in this project's SH basis,
+    zero-padded), and the radiance as the light's extras.basis_lighting_radiance; an engine's
+    shadowed diffuse is albedo * max(0, sum_i L_i T_i) per vertex."""
+    light, images = ibl_light(group, chain)
+    doc = {"asset": {"version": "2.0", "generator": "Basis Lighting"}, "extensionsUsed": [EXT],
+           "extensions": {EXT: {"lights": [light]}}, "images": images, "scene": 0,
+           "scenes": [{"name": group.get("source", ""), "nodes": [0], "extensions": {EXT: {"light": 0}}}],
            "nodes": [{"name": "Basis Lighting"}]}
     if shadows is not None:
         nodes, light["extras"] = _shadowed_meshes(doc, shadows)
         doc["scenes"][0]["nodes"] += list(range(1, 1 + len(nodes)))
         doc["nodes"] += nodes
     return json.dumps(doc, indent=1) + "\n"
+
+
+def gltf_radiance(light):
+    """The inverse of ibl_light's coefficients: a light's 9 irradianceCoefficients, as any tool
+    writes them for Babylon.js, as radiance coefficients (9, 3) of this project's SH in Blender's
+    axes. The light's rotation quaternion (x, y, z, w) turns the environment in glTF's axes."""
+    c = np.asarray(light["irradianceCoefficients"], np.float64).reshape(9, 3) * float(light.get("intensity", 1.0))
+    l, _ = sh_basis.degrees(3)
+    radiance = c * CONDON_SHORTLEY[:, None] / irradiance.lambert(3)[l, None]
+    x, y, z, w = light.get("rotation", (0.0, 0.0, 0.0, 1.0))
+    turn = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    return rotation.rotate(rotation.rotate(radiance, turn.T), Y_UP.T)
+
+
+def from_rgbd(rgba, intensity=1.0):
+    """Linear RGB (..., 3) of Babylon.js's RGBD bytes (..., 4) (rgbd()'s inverse) times `intensity`."""
+    value = rgba.astype(np.float64) / 255.0
+    return value[..., :3] ** 2.2 / np.maximum(value[..., 3:], 1.0 / 255.0) * intensity
+
+
+def gl_cube_lat_long(faces, height, supersample=4):
+    """A lat-long (height, 2 height, 3) in Blender's axes of glTF's cube faces (6, N, N, 3) in Y-up
+    axes (as ibl_light writes them), keeping each texel's energy: every pixel averages its
+    supersample^2 sub-pixels, each the value of the texel holding it, rescaled so that the
+    sub-pixels of a texel cover exactly its solid angle (nearest lookup alone put 10 % more of
+    sunrise's sun in the image)."""
+    n, s = faces.shape[1], supersample
+    dirs, weights = sphere.equirect_grid(height * s, 2 * height * s)
+    texel = np.ravel_multi_index(_gl_texel_of(dirs @ Y_UP, n), (6, n, n))
+    covered = np.bincount(texel.ravel(), weights.ravel(), minlength=6 * n * n)
+    texel_sa = np.tile(cubemap.solid_angles(n).ravel(), 6)
+    energy = faces.reshape(-1, 3)[texel] * (texel_sa / np.maximum(covered, 1e-30))[texel, None] * weights[..., None]
+    blocks = lambda a: a.reshape(height, s, 2 * height, s, *a.shape[2:]).sum((1, 3))
+    return blocks(energy) / blocks(weights)[..., None]
+
+
+def _gl_texel_of(d, n):
+    """(face, row, column) of glTF's cube texel holding each Y-up direction (..., 3): GL_FACES inverted."""
+    axis = np.argmax(np.abs(d), -1)
+    major = np.take_along_axis(d, axis[..., None], -1)[..., 0]
+    face = 2 * axis + (major < 0)
+    x, y, z = (d / np.abs(major)[..., None]).transpose(-1, *range(d.ndim - 1))
+    sc = np.choose(face, [-z, z, x, x, x, -x])
+    tc = np.choose(face, [-y, -y, z, -z, -y, -y])
+    texel = lambda t: np.clip(((t + 1.0) * 0.5 * n).astype(np.int64), 0, n - 1)
+    return face, texel(tc), texel(sc)
 
 
 def threejs(group):
