@@ -6,10 +6,11 @@ LINES := $(sort $(basename $(notdir $(wildcard requirements/[0-9]*.txt))))
 PYTHON ?=
 VENV := .venv/$(BLENDER)
 PY := $(VENV)/bin/python
-BLENDER_EXT = $(PY) $$($(PY) -c "import bpy; print(bpy.utils.system_resource('SCRIPTS', path='addons_core/bl_pkg/cli'))")/blender_ext.py
+# (the last line: bpy may log to stdout first, as it does under the test suite)
+BLENDER_EXT = $(PY) $$($(PY) -c "import bpy; print(bpy.utils.system_resource('SCRIPTS', path='addons_core/bl_pkg/cli'))" | tail -n 1)/blender_ext.py
 FOREST = $$($(PY) -c "import bpy, os; print(os.path.join(bpy.utils.system_resource('DATAFILES', path='studiolights/world'), 'forest.exr'))")
 
-.PHONY: demo test test-core test-all soak bench zip clean
+.PHONY: demo test test-core test-all soak bench zip repo clean
 
 $(VENV)/.installed: $(wildcard requirements/$(BLENDER).txt)
 	@tools/make-venv $(BLENDER) $(VENV) $(PYTHON)
@@ -77,6 +78,13 @@ zip: $(VENV)/.installed wheels/.fetched  ## one zip per platform, built and vali
 	$(BLENDER_EXT) validate .
 	@mkdir -p build
 	$(BLENDER_EXT) build --split-platforms --source-dir . --output-dir build
+
+REPO ?= build/repo
+repo: $(VENV)/.installed wheels/.fetched  ## a static extension repository in REPO: the platform zips, index.json and index.html
+	$(BLENDER_EXT) validate .
+	@rm -rf $(REPO) && mkdir -p $(REPO)
+	$(BLENDER_EXT) build --split-platforms --source-dir . --output-dir $(REPO)
+	$(BLENDER_EXT) server-generate --repo-dir $(REPO) --html
 
 clean:
 	rm -rf build demo bench/out wheels .pytest_cache tests/consumers/node_modules
