@@ -6,14 +6,15 @@ from bpy.props import IntProperty
 
 from ..addon.blender import pictures, properties
 from ..addon.blender import world as world_io
-from ..addon.core.image import pixels
+from ..addon.core.image import pixels, viewable
 from ..addon.core.record import maps
 from .common import stored_poll
 
 
 class BASISLIGHT_OT_make_pictures(bpy.types.Operator):
     """Make images of what the basis sees: the reconstructed environment, its irradiance and the
-    error against the true irradiance (open them in the Image Editor)"""
+    error against the true irradiance (open them in the Image Editor), and each as the scene's view
+    transform shows it (the error in blue - white - red, its range in the name)"""
 
     bl_idname = "basis_lighting.make_pictures"
     bl_label = "Make Pictures"
@@ -33,6 +34,10 @@ class BASISLIGHT_OT_make_pictures(bpy.types.Operator):
         except (world_io.WorldError, pixels.ImageError) as err:  # no source: no error map
             self.report({"WARNING"}, f"No error map: {err}")
             made = {"radiance": maps.radiance(group, self.height), "irradiance": maps.irradiance_map(group, self.height)}
-        images = pictures.update(world, group, made)
+        try:
+            images, _ = pictures.update(world, group, made, context.scene)
+        except viewable.ViewError as err:
+            self.report({"ERROR"}, f"Pictures not made: {err}")
+            return {"CANCELLED"}
         self.report({"INFO"}, f"Pictures {', '.join(i.name for i in images.values())} in {time.perf_counter() - t0:.2f} s")
         return {"FINISHED"}

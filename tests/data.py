@@ -34,6 +34,15 @@ def bundled_hdris():
     return {os.path.basename(p)[:-4]: p for p in sorted(glob.glob(os.path.join(folders[0], "*.exr")))}
 
 
+def blender_ocio_config():
+    """The bpy wheel's OpenColorIO config (its view transforms), found as bundled_hdris() finds them."""
+    pattern = os.path.join("bpy", "*", "datafiles", "colormanagement", "config.ocio")
+    found = [f for entry in sys.path for f in glob.glob(os.path.join(entry, pattern))]
+    if not found:
+        pytest.fail("the bpy wheel is not installed: its colour config gives the view transforms")
+    return found[0]
+
+
 def file_id(path):
     """The first 12 hex digits of a file's SHA-256."""
     with open(path, "rb") as f:

@@ -3,6 +3,7 @@ import json
 
 from ..addon.blender import auto_update, nodes, pictures, properties, transfer
 from ..addon.blender import world as world_io
+from ..addon.core.image import viewable
 from ..addon.core.model.metrics import NEGATIVE
 from ..addon.core.record import maps, storage
 from ..addon.core.record.storage import TABLE_KEY
@@ -90,14 +91,19 @@ def picture_lines(world):
     found = pictures.find(world) if world is not None else {}
     group = properties.read(world)
     stale = [image.name for image in found.values() if not pictures.current(image, group)]
-    return ["Pictures show an earlier projection: Make Pictures to refresh them"] if stale else []
+    lines = ["Pictures show an earlier projection: Make Pictures to refresh them"] if stale else []
+    error = found.get("error" + pictures.SHOWN)
+    if error is not None and storage.SHOWN_KEY in error:
+        limit = error[storage.SHOWN_KEY]["range"]
+        lines.append(f"Error colour map {viewable.range_text(limit)}: blue too dark, red too bright")
+    return lines
 
 
 def picture_thumbnails(world):
-    """(label, icon id) of the world's pictures that have a preview, in maps.KINDS order."""
+    """(label, icon id) of the world's pictures as seen that have a preview, in maps.KINDS order."""
     found = pictures.find(world) if world is not None else {}
-    return [(kind.title(), found[kind].preview.icon_id) for kind in maps.KINDS
-            if kind in found and found[kind].preview is not None]
+    shown = [(kind, found.get(kind + pictures.SHOWN)) for kind in maps.KINDS]
+    return [(kind.title(), image.preview.icon_id) for kind, image in shown if image is not None and image.preview is not None]
 
 
 def shadow_lines(scene):

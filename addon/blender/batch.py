@@ -19,13 +19,13 @@ import time
 import bpy
 
 from ..core import files
-from ..core.image import layouts, sphere
+from ..core.image import layouts, sphere, viewable
 from ..core.model.settings import SETTINGS
 from ..core.record import conversion, maps, storage
 from ..core.record import index
 from ..core.record.index import Index
 from ..core import progress
-from . import evaluate, nodes, relight, stage, transfer, versions
+from . import evaluate, nodes, pictures, relight, stage, transfer, versions
 from . import world as world_io
 
 WORKER = os.path.join(os.path.dirname(os.path.abspath(conversion.__file__)), "worker.py")
@@ -56,7 +56,13 @@ def parser():
     p.add_argument("--out", default=".", help="output folder (default: current folder)")
     p.add_argument("--export", default="", metavar="KINDS",
                    help=f"comma-separated extra outputs: {', '.join(conversion.EXPORTS)}, or all")
-    p.add_argument("--map-height", type=int, default=64, help="height of the EXR lat-long maps (default 64)")
+    p.add_argument("--map-height", type=int, default=64, help="height of the lat-long maps, EXR and PNG (default 64)")
+    p.add_argument("--pictures", action="store_true",
+                   help="also write the maps as viewable PNGs: <name>.radiance.png and .irradiance.png through a view "
+                        "transform, <name>.error.png in a blue-white-red colour map (its range in the JSON)")
+    p.add_argument("--view", choices=viewable.VIEWS, default=viewable.VIEWS[0],
+                   help=f"Blender's view transform of the --pictures (default {viewable.VIEWS[0]})")
+    p.add_argument("--exposure", type=float, default=0.0, help="exposure of the --pictures in stops (default 0)")
     p.add_argument("--jobs", type=int, default=1, help="worker processes for image inputs (default 1)")
     p.add_argument("--timeout", type=float, metavar="SECONDS",
                    help="fail an image input that takes longer than this (images then run in worker processes)")
@@ -76,7 +82,8 @@ def parser():
 
 def options(args):
     """The parsed arguments as the plain dict the core and the workers take."""
-    kinds = conversion.EXPORTS if args.export == "all" else [k for k in args.export.split(",") if k]
+    kinds = list(conversion.EXPORTS) if args.export == "all" else [k for k in args.export.split(",") if k]
+    kinds += ["pictures"] if args.pictures else []
     unknown = set(kinds) - set(conversion.EXPORTS)
     if unknown:
         parser().error(f"unknown export {', '.join(sorted(unknown))}; expected {', '.join(conversion.EXPORTS)} or all")
@@ -89,7 +96,8 @@ def options(args):
             parser().error(f"{name} must be between {low:g} and {high:g}, got {value:g}")
     return {**{name: getattr(args, name) for name in SETTINGS}, "layout": args.layout, "part": args.part,
             "out": args.out, "exports": sorted(set(kinds)), "map_height": args.map_height, "backup": args.backup,
-            "shadows": args.shadows, "rays": args.rays,
+            "shadows": args.shadows, "rays": args.rays, "view": args.view, "exposure": args.exposure,
+            "ocio": pictures.ocio_config(),
             "root": os.path.commonpath([_base(p) for p in args.inputs])}
 
 

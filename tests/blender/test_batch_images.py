@@ -304,9 +304,13 @@ def test_exports_and_exr_maps(hdris, tmp_path):
     result = run_convert("--export", "all", "--map-height", "32", "--out", str(tmp_path), hdris["sunset"], cwd=tmp_path)
     assert result.returncode == 0, result.stderr
     record = json.loads((tmp_path / "sunset.json").read_text())
-    assert record["exports"] == ["exr", "filament", "gltf", "ktx", "threejs"]
+    assert record["exports"] == ["exr", "filament", "gltf", "ktx", "pictures", "threejs"]
     for suffix in (".gltf", ".lightprobe.json", ".sh.txt", "_ibl.ktx"):
         assert (tmp_path / f"sunset{suffix}").stat().st_size > 100
+    assert record["pictures"]["view"] == "AgX" and record["pictures"]["error_range"] > 0
+    for name in ("radiance", "irradiance", "error"):  # the colours themselves: tests/core/test_viewable.py
+        spec = oiio.ImageInput.open(str(tmp_path / f"sunset.{name}.png")).spec()
+        assert (spec.width, spec.height, spec.nchannels) == (64, 32, 4)
     dirs, _ = sphere.equirect_grid(32, 64)
     truth = maps.truth(read_exr(hdris["sunset"]), "EQUIRECTANGULAR", 32)
     for name in ("radiance", "irradiance", "error"):
@@ -335,3 +339,15 @@ def test_out_of_range_options_are_named_before_any_work(hdris, tmp_path):
     result = run_convert("--export", "gltf,usd", "--out", str(tmp_path), hdris["night"], cwd=tmp_path)
     assert result.returncode == 2 and "unknown export usd" in result.stderr
     assert not list(tmp_path.glob("*.json"))
+
+
+def test_pictures_with_another_view_and_exposure(hdris, tmp_path):
+    import OpenImageIO as oiio
+    result = run_convert("--pictures", "--view", "Standard", "--exposure", "-2", "--map-height", "16",
+                         "--out", str(tmp_path), hdris["forest"], cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    record = json.loads((tmp_path / "forest.json").read_text())
+    assert record["exports"] == ["pictures"] and record["pictures"]["view"] == "Standard"
+    assert record["pictures"]["exposure"] == -2.0
+    radiance = np.asarray(oiio.ImageInput.open(str(tmp_path / "forest.radiance.png")).read_image(oiio.UINT8))
+    assert radiance.shape == (16, 32, 4) and 0 < radiance[..., :3].max() < 255  # two stops down: nothing clips

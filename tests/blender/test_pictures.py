@@ -48,7 +48,7 @@ def test_pictures_of_an_sh_model(extension, hdris):
     assert status.picture_thumbnails(world) == []
     assert bpy.ops.basis_lighting.make_pictures(height=32) == {"FINISHED"}
     found = extension_module("addon.blender.pictures").find(world)
-    assert sorted(found) == ["error", "irradiance", "radiance"]
+    assert sorted(found) == ["error", "error shown", "irradiance", "irradiance shown", "radiance", "radiance shown"]
     assert all(tuple(im.size) == (64, 32) for im in found.values())
     d = pixel_directions(32)
     c = coefficients(world)
@@ -80,14 +80,15 @@ def test_pictures_of_a_haar_model_and_regeneration(extension):
     # Edited terms: the panel says the pictures are stale; made again from the stored terms
     # alone, the same images are updated.
     status = extension_module("ui.status")
-    assert status.picture_lines(world) == []
-    names = {k: im.name for k, im in pictures.find(world).items()}
+    stale = "Pictures show an earlier projection: Make Pictures to refresh them"
+    assert stale not in status.picture_lines(world)
+    images = pictures.find(world)
     world["basis_lighting"]["haar_rgb"] = [2 * v for v in group["haar_rgb"]]
-    assert status.picture_lines(world) == ["Pictures show an earlier projection: Make Pictures to refresh them"]
+    assert stale in status.picture_lines(world)
     assert bpy.ops.basis_lighting.make_pictures(height=16) == {"FINISHED"}
-    assert status.picture_lines(world) == []
+    assert stale not in status.picture_lines(world)
     again = pictures.find(world)
-    assert {k: im.name for k, im in again.items()} == names
+    assert again == images  # the same images, updated
     np.testing.assert_allclose(image_rgb(again["irradiance"]), 2 * got, **FLOAT32_IMAGE)
 
 
@@ -140,3 +141,30 @@ def test_panel_lines_for_each_method(extension):
     no_env.node_tree.nodes["Background"].inputs["Color"].default_value = (0.2, 0.3, 0.4, 1)
     assert status.status_lines(no_env) == ["Source: the Background colour (0.2, 0.3, 0.4), strength 1",
                                            "Not projected yet"]
+
+
+def test_pictures_as_seen_are_blenders_own_view_and_the_colour_map(extension, tmp_path):
+    world = environment_world(load_bundled("sunrise"), name="Seen")
+    assert bpy.ops.basis_lighting.project_world(bands=3) == {"FINISHED"}
+    scene = bpy.context.scene
+    scene.view_settings.view_transform, scene.view_settings.look = "AgX", "None"
+    scene.view_settings.exposure, scene.view_settings.gamma = -1.0, 1.0
+    assert bpy.ops.basis_lighting.make_pictures(height=32) == {"FINISHED"}
+    found = extension_module("addon.blender.pictures").find(world)
+    shown = found["radiance shown"]
+    assert shown.name == "Basis Lighting radiance AgX (Seen)" and not shown.is_float
+
+    # Blender's own view transform: the float picture saved as a render is saved through it.
+    settings = scene.render.image_settings
+    settings.file_format, settings.color_mode, settings.color_depth = "PNG", "RGB", "8"
+    path = str(tmp_path / "blender.png")
+    found["radiance"].save_render(path, scene=scene)
+    blender = np.asarray(oiio.ImageInput.open(path).read_image(oiio.UINT8), np.int64)[..., :3]
+    ours = np.round(image_rgb(shown) * 255).astype(np.int64)
+    assert np.abs(ours - blender).max() <= 1  # one byte: the same OCIO transform, rounded apart
+
+    error = found["error shown"]
+    limit = error["basis_lighting_shown"]["range"]
+    assert error.name == f"Basis Lighting error \u00b1{100 * limit:g} % (Seen)"
+    lines = extension_module("ui.status").picture_lines(world)
+    assert f"Error colour map \u00b1{100 * limit:g} %: blue too dark, red too bright" in lines

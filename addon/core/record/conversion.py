@@ -4,9 +4,11 @@ import json
 import os
 import time
 
+import numpy as np
+
 from .. import files
 from .. import progress as pg
-from ..image import image_io, layouts
+from ..image import image_io, layouts, viewable
 from ..image import pixels as px
 from ..model import choose, fit
 from . import exports, maps, storage
@@ -14,7 +16,7 @@ from . import exports, maps, storage
 __all__ = ["EXPORTS", "parameters", "output_path", "outputs", "recorded", "up_to_date", "specular_chain", "write_exports",
            "convert_image", "summary", "reason", "PROVENANCE", "stored_group"]
 
-EXPORTS = exports.KINDS + ("exr",)
+EXPORTS = exports.KINDS + ("exr", "pictures")  # pictures: the maps as viewable PNGs (maps.for_display)
 
 
 def parameters(opts):
@@ -43,6 +45,7 @@ def outputs(path, opts):
     writers = {**exports.WRITERS, **exports.ASSETS}
     suffixes = [writers[k][1] for k in opts["exports"] if k in writers]
     suffixes += [f".{name}.exr" for name in maps.KINDS] if "exr" in opts["exports"] else []
+    suffixes += [f".{name}.png" for name in maps.KINDS] if "pictures" in opts["exports"] else []
     return [output_path(path, opts, s) for s in suffixes] + [output_path(path, opts)]
 
 
@@ -71,10 +74,11 @@ def specular_chain(kind, rgb, layout, strength=1.0, image_from_world=None, progr
 
 def write_exports(record, rgb, layout, path, opts, image_from_world=None, strength=1.0, progress=None,
                   shadows=None):
-    """The requested exports beside the JSON, each atomically; the EXR error map compares with
+    """The requested exports beside the JSON, each atomically; the maps' error compares with
     `rgb` seen through image_from_world and strength, as the projection saw it. `shadows` go with
-    the glTF (exports.gltf)."""
-    slow = [k for k in opts["exports"] if k in exports.ASSETS] + (["exr"] if "exr" in opts["exports"] else [])
+    the glTF (exports.gltf). Returns what the record keeps of them: the pictures' view and range."""
+    mapped = [k for k in ("exr", "pictures") if k in opts["exports"]]
+    slow = [k for k in opts["exports"] if k in exports.ASSETS] + mapped[:1]
     part = lambda kind: pg.span(progress, slow.index(kind) / len(slow), (slow.index(kind) + 1) / len(slow))
     for kind in opts["exports"]:
         if kind in exports.WRITERS:
@@ -85,13 +89,23 @@ def write_exports(record, rgb, layout, path, opts, image_from_world=None, streng
             chain = specular_chain(kind, rgb, layout, strength, image_from_world, part(kind))
             extra = {"shadows": shadows} if kind == "gltf" and shadows is not None else {}
             files.write_atomic(output_path(path, opts, suffix), write(record, chain, **extra))
-    if "exr" in opts["exports"]:
+    if not mapped:
+        return {}
+    pictures = maps.pictures(record, rgb, layout, opts["map_height"], image_from_world, strength)
+    pg.report(part(mapped[0]), 1.0)
+    if "exr" in mapped:
         header = {k: record[k] for k in ("method", "bands", "sh", "face_size", "haar_index", "haar_rgb", "layout",
                                          "parameters", "input_sha256", "error_rel_rms") if k in record}
-        pictures = maps.pictures(record, rgb, layout, opts["map_height"], image_from_world, strength)
-        pg.report(part("exr"), 1.0)
         for name, image in pictures.items():
             image_io.write_exr(output_path(path, opts, f".{name}.exr"), image, dict(header, map=name))
+    if "pictures" not in mapped:
+        return {}
+    view = {"view": opts.get("view", viewable.VIEWS[0]), "exposure": opts.get("exposure", 0.0)}
+    shown, limit = maps.for_display(pictures, config=opts.get("ocio"), **view)
+    for name, rgb8 in shown.items():
+        rgba = np.concatenate([rgb8, np.full(rgb8.shape[:2] + (1,), 255, np.uint8)], -1)
+        files.write_atomic(output_path(path, opts, f".{name}.png"), image_io.png(rgba))
+    return {"pictures": dict(view, error_range=limit)}
 
 
 def convert_image(path, opts):
@@ -111,7 +125,7 @@ def convert_image(path, opts):
     record = dict(group, input=os.path.abspath(path), input_sha256=files.sha256(path), image_size=[width, height],
                   layout=layout, part=image.part, encoding=image.encoding, parameters=params,
                   exports=sorted(opts["exports"]), notes=list(dict.fromkeys(guessed + image.notes + result.notes)))
-    write_exports(record, image.rgb, layout, path, opts)
+    record.update(write_exports(record, image.rgb, layout, path, opts))
     record["timings"] = {"read_s": t1 - t0, "project_s": t2 - t1, "total_s": time.perf_counter() - t0}
     files.write_atomic(output_path(path, opts), json.dumps(record, indent=1) + "\n")
     return record
@@ -129,7 +143,7 @@ def reason(err):
     return "out of memory" if isinstance(err, MemoryError) else text.splitlines()[0]
 
 
-PROVENANCE = ("input", "input_sha256", "image_size", "layout", "part", "encoding", "parameters", "exports", "notes",
+PROVENANCE = ("input", "input_sha256", "image_size", "layout", "part", "encoding", "parameters", "exports", "pictures", "notes",
               "timings")
 
 

@@ -6,12 +6,12 @@ Maps are float32 (H, W, 3), top row first, in the world axes of the equirect con
 import numpy as np
 
 from ..basis import haar, irradiance, sh
-from ..image import cubemap, sphere
+from ..image import cubemap, sphere, viewable
 from ..image import pixels as px
 from ..model import reference
 from . import storage
 
-__all__ = ["KINDS", "irradiance_at", "radiance", "irradiance_map", "truth", "error_map", "pictures"]
+__all__ = ["KINDS", "irradiance_at", "radiance", "irradiance_map", "truth", "error_map", "pictures", "for_display"]
 
 
 def irradiance_at(group, normals):
@@ -69,3 +69,18 @@ def pictures(group, rgb, layout, height=64, image_from_world=None, strength=1.0)
     model = irradiance_map(group, height)
     return {"radiance": radiance(group, height), "irradiance": model,
             "error": error_map(model, truth(rgb, layout, height, image_from_world, strength))}
+
+
+def for_display(made, view="AgX", exposure=0.0, config=None):
+    """({kind: (H, W, 3) uint8}, the error's range or None) of pictures(): radiance and irradiance
+    as `view` shows them after `exposure` stops (viewable.view, Blender's OCIO `config`), the
+    error's luminance (the signed relative error of brightness) through the diverging colour map."""
+    out, limit = {}, None
+    for kind, rgb in made.items():
+        if kind == "error":
+            signed = rgb @ px.LUMINANCE
+            limit = viewable.error_range(signed)
+            out[kind] = viewable.diverging(signed, limit)
+        else:
+            out[kind] = viewable.view(rgb, view, exposure, config)
+    return out, limit

@@ -11,7 +11,7 @@ import numpy as np
 from ..basis import sh
 from ..model.metrics import NEGATIVE
 
-__all__ = ["KEY", "MAPPING_ROTATION", "STRENGTH", "INPUTS", "RENDER_TIME", "TABLE_KEY", "MATERIALS_KEY", "MODEL_TAG", "PICTURE_TAG", "LEVEL_KEY", "HASH_KEY",
+__all__ = ["KEY", "MAPPING_ROTATION", "STRENGTH", "INPUTS", "RENDER_TIME", "TABLE_KEY", "MATERIALS_KEY", "MODEL_TAG", "PICTURE_TAG", "LEVEL_KEY", "HASH_KEY", "SHOWN_KEY",
            "TRANSFER_KEY", "SHADOWED", "BAKED",
            "FORMAT_VERSION", "StorageError", "group", "specular_fields", "sh_group", "haar_group", "haar_terms", "sh_coefficients",
            "validate", "at_strength", "model_digest", "params_of", "describe", "accuracy", "specular_text", "summary"]
@@ -27,6 +27,7 @@ MODEL_TAG = "basis_lighting_model"  # node groups, Haar maps and preview materia
 PICTURE_TAG = "basis_lighting_picture"  # pictures: {"world": World, "kind": maps.KINDS item}
 LEVEL_KEY = "basis_lighting_level"  # specular maps: their level on the preview's ladder
 HASH_KEY = "basis_lighting_hash"  # maps and pictures: model_digest() of what they show
+SHOWN_KEY = "basis_lighting_shown"  # pictures as seen: {"view", "exposure"}, or the error's {"range"}
 TRANSFER_KEY = "basis_lighting_transfer"  # Mesh: its baked SH transfer and what it was baked from
 SHADOWED = "basis_lighting_shadowed"  # Mesh colour attribute: L . T per vertex (derived, relit live)
 BAKED = "basis_lighting_baked"  # Mesh float attribute: 1 where the node group shows SHADOWED
