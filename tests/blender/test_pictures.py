@@ -156,6 +156,8 @@ def test_pictures_as_seen_are_blenders_own_view_and_the_colour_map(extension, tm
 
     # Blender's own view transform: the float picture saved as a render is saved through it.
     settings = scene.render.image_settings
+    if hasattr(settings, "media_type"):  # 5.0 and later: a PNG is an image, not a multilayer one
+        settings.media_type = "IMAGE"
     settings.file_format, settings.color_mode, settings.color_depth = "PNG", "RGB", "8"
     path = str(tmp_path / "blender.png")
     found["radiance"].save_render(path, scene=scene)
