@@ -33,7 +33,7 @@ def test_the_readme_fits_on_two_screens_and_links_every_page():
     readme = _text(PAGES[0])
     assert len(readme.splitlines()) <= README_LINES
     linked = {os.path.basename(t.split("#")[0]) for t in LINK.findall(readme)}
-    pages = {os.path.basename(p) for p in PAGES[1:]} - {"shadows.md", "specular.md", "tradeoff.md"}  # bench tables
+    pages = {os.path.basename(p) for p in PAGES[1:]} - {"eevee.md", "shadows.md", "specular.md", "tradeoff.md"}  # bench tables
     assert pages <= linked, f"pages the README does not link: {sorted(pages - linked)}"
 
 
