@@ -6,7 +6,7 @@ import bpy
 from bpy.props import EnumProperty, StringProperty
 from bpy_extras.io_utils import ExportHelper
 
-from ..addon.blender import exporting, properties
+from ..addon.blender import exporting, properties, relight
 from ..addon.core import files
 from ..addon.core.record import exports
 from .common import ERRORS, BackgroundJob, stored_poll
@@ -61,7 +61,8 @@ class BASISLIGHT_OT_export(BackgroundJob, bpy.types.Operator, ExportHelper):
 
     def execute(self, context):
         world = context.scene.world
-        group = properties.current(world)
+        # the stored group as JSON; the engines' files as the world lights now (a later turn included)
+        group = properties.current(world) if self.kind == "JSON" else relight.lit_group(world)
         path = self._path = with_suffix(self.filepath, self.kind)
         self._what = f"{self.kind} of world '{world.name}'"
         try:

@@ -16,7 +16,7 @@ from ..core.basis import irradiance
 from ..core.image import image_io
 from ..core.model import reference
 from ..core.record import conversion, exports, storage
-from . import inputs, nodes, projecting, properties, versions
+from . import inputs, nodes, projecting, properties, relight, versions
 
 __all__ = ["TOGGLE", "wanted", "draw_export", "Export", "Import", "register", "unregister"]
 
@@ -49,7 +49,7 @@ def _log(export_settings, text):
 def light_of(world):
     """(light, images) of a world's stored model and radiance, as exports.ibl_light makes them;
     a WorldError or ImageError when the world cannot be read."""
-    group = properties.current(world)
+    group = relight.lit_group(world)  # as the preview shows it now: a Mapping turned since is in it
     light = projecting.read(world).light  # renders a node-tree world here
     chain = conversion.specular_chain("gltf", light.pixels, light.layout, light.strength, light.image_from_world)
     return exports.ibl_light(dict(group, layout=light.layout), chain)

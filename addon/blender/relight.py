@@ -17,7 +17,7 @@ from ..core.transfer import sh as sh_transfer
 from . import properties, transfer
 from . import world as world_io
 
-__all__ = ["Light", "lighting", "relight", "relight_all", "clear", "rescan"]
+__all__ = ["Light", "lighting", "lit_group", "relight", "relight_all", "clear", "rescan"]
 
 _shown = {}  # mesh.session_uid: the signature of what its attribute shows
 _haar_kept = {}  # mesh.session_uid: what a Haar relight keeps between calls (_haar)
@@ -69,6 +69,17 @@ def lighting(world):
             _turned.pop(next(iter(_turned)))
         _turned[key] = _light(group, turn)
     return _turned[key]
+
+
+def lit_group(world):
+    """The stored group as the world lights now, for exports: at its live strength and turned by
+    its live Mapping rotation, as the preview shows it (None when nothing is stored)."""
+    group, light = properties.current(world), lighting(world)
+    if group is None or light is None:
+        return group
+    if light.method == "HAAR":
+        return dict(group, haar_index=[int(i) for i in light.index], haar_rgb=[float(v) for v in np.ravel(light.rgb)])
+    return dict(group, sh=[float(v) for v in np.ravel(light.rgb)])
 
 
 def _light(group, turn):

@@ -12,7 +12,8 @@ import pytest
 from basis_lighting.addon.core.basis import irradiance
 from basis_lighting.addon.core.image import sphere
 from basis_lighting.addon.core.record import exports
-from tests.blender.scene import clear_scene, coefficients, environment_world, extension_module, load_bundled, shadow_scene
+from tests.blender.scene import (clear_scene, coefficients, environment_world, extension_module, load_bundled,
+                                 shadow_scene, with_mapping)
 from tests.engines import node
 
 # Babylon's harmonics through its own code, float64 on our float64 coefficients: 0.1 % is loose
@@ -151,3 +152,21 @@ def test_the_exporters_panel_has_the_checkbox_while_enabled(extension):
     draw = extension_module("addon.blender.gltf_io").draw_export
     assert draw in exporter_extension_layout_draw.values()
     assert bpy.context.scene.basis_lighting_gltf_light  # on by default
+
+
+def test_a_world_turned_since_its_projection_exports_as_the_preview_shows_it(extension, tmp_path):
+    # SH turns exactly and live: the Mapping turned after projecting, nothing projected again.
+    world, _ = shadow_scene("sunrise", "Turned")
+    mapping = with_mapping(world)
+    assert bpy.ops.basis_lighting.project_world(bands=3) == {"FINISHED"}
+    stored = coefficients(world)
+    mapping.inputs["Rotation"].default_value = (0.0, 0.0, math.radians(90))
+    doc = _document(_export(str(tmp_path / "turned.gltf")))
+    light = doc["extensions"][exports.EXT]["lights"][0]
+    # The image looked up at Rz(90) d: the light seen along d is the stored light along Rz(90) d.
+    turn = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    d = sphere.fibonacci(100)
+    want = irradiance.evaluate(stored, d @ turn.T)
+    got = irradiance.evaluate(exports.gltf_radiance(light), d)
+    np.testing.assert_allclose(got, want, atol=ENGINE * np.abs(want).max())
+    assert np.abs(irradiance.evaluate(stored, d) - want).max() > 0.1 * np.abs(want).max()  # the turn matters
