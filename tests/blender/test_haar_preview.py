@@ -88,3 +88,29 @@ def test_failure_keeps_haar_terms(haar_preview):
         bpy.ops.basis_lighting.project_world(method="HAAR")
     env.image = load_bundled("forest")
     assert world["basis_lighting"].to_dict() == before
+
+
+def test_a_floor_reads_its_own_irradiance_under_a_low_sun(extension, tmp_path):
+    # A floor seen from above, unbaked, under sunrise's low sun. The map's top row is the pole's own
+    # irradiance; before, it held the row centre's, and a floor read the normal 0.7 degrees off the
+    # pole towards +X+Y (where a direction lifted off the axes looks): 0.9 % off here, more the lower
+    # the sun.
+    from tests.blender.scene import look_along, plane_facing, select_only
+    world = environment_world(load_bundled("sunrise"), name="Low sun")
+    assert bpy.ops.basis_lighting.project_world(method="HAAR", terms=128, face_size="32") == {"FINISHED"}
+    bpy.data.objects.remove(preview_scene())
+    floor = plane_facing((0.0, 0.0, 1.0), (0.0, 0.0, 0.0), size=4.0, name="Floor")
+    look_along(bpy.context.scene.camera, (0.0, 0.0, -1.0))
+    select_only(floor)
+    assert bpy.ops.basis_lighting.add_preview() == {"FINISHED"}
+    bpy.context.scene.eevee.taa_render_samples = 1
+    passes, mask = render(str(tmp_path / "floor.exr"))
+    assert mask.sum() > 5000
+    n, index, rgb = stored_terms(world)
+    truth = haar.irradiance_of(index, rgb, n, np.array([[0.0, 0.0, 1.0]]))[0] / math.pi
+    row = math.radians(90.0 - 90.0 / 128)  # the top row's centre of the 128-row map
+    old = haar.irradiance_of(index, rgb, n, np.array([[math.cos(row) * 0.5 ** 0.5] * 2 + [math.sin(row)]]))[0] / math.pi
+    floor_rgb = passes["Combined"][mask][:, :3]
+    # 0.2 %: EEVEE's float32 shading of an exact map texel; the row centre's value is 4x that off.
+    np.testing.assert_allclose(np.median(floor_rgb, axis=0), truth, rtol=2e-3)
+    assert np.abs(old - truth).max() > 4e-3 * truth.max()

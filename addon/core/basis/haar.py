@@ -17,7 +17,7 @@ from ..image.pixels import LUMINANCE
 from . import irradiance
 
 __all__ = ["RULES", "SQRT_HALF", "step", "forward", "inverse", "analyse", "synthesise", "support_side",
-           "support_fraction", "scores", "select", "turned", "irradiance_of", "irradiance_map", "edit_table", "map_change", "by_tiles"]
+           "support_fraction", "scores", "select", "turned", "irradiance_of", "map_normals", "irradiance_map", "edit_table", "map_change", "by_tiles"]
 
 RULES = ("MAGNITUDE", "AREA", "IRRADIANCE")
 SQRT_HALF = np.sqrt(0.5)
@@ -155,11 +155,20 @@ def irradiance_of(index, rgb, n, normals):
     return irradiance.over_cube(synthesise(index, rgb, n), normals)
 
 
-def irradiance_map(index, rgb, n, height, width):
-    """Lat-long irradiance (H, W, 3) of the kept terms at pixel-centre normals, top row first:
-    the texture the EEVEE node group samples by normal (bilinear, exact at pixel centres)."""
+def map_normals(height, width):
+    """The normals (H, W, 3) whose irradiance the lat-long map holds: its pixel centres, but the top
+    and bottom rows at the poles. A lookup along +-Z clamps to those rows, so a floor or a ceiling
+    reads its own irradiance (at the row centres, 0.7 degrees off, a floor under a low sun read 7 %
+    off); normals within a row of the poles blend towards the pole's value."""
     dirs, _ = sphere.equirect_grid(height, width)
-    return irradiance_of(index, rgb, n, dirs.reshape(-1, 3)).reshape(height, width, 3)
+    dirs[0], dirs[-1] = (0.0, 0.0, 1.0), (0.0, 0.0, -1.0)
+    return dirs
+
+
+def irradiance_map(index, rgb, n, height, width):
+    """Lat-long irradiance (H, W, 3) of the kept terms at map_normals, top row first: the texture
+    the EEVEE node group samples by normal (bilinear, exact at those normals)."""
+    return irradiance_of(index, rgb, n, map_normals(height, width).reshape(-1, 3)).reshape(height, width, 3)
 
 
 def edit_table(n, height, width):
@@ -177,8 +186,7 @@ _table_lock = threading.Lock()
 def _edit_table(n, height, width):
     if n > TABLE_FACE_MAX:
         return None
-    normals, _ = sphere.equirect_grid(height, width)
-    table = irradiance.tile_transfer(n, normals.reshape(-1, 3), EDIT_TILE)
+    table = irradiance.tile_transfer(n, map_normals(height, width).reshape(-1, 3), EDIT_TILE)
     table.flags.writeable = False
     return table
 
@@ -190,8 +198,8 @@ def map_change(old, new, n, height, width):
     coeffs = np.zeros((6 * n * n, 3))
     np.add.at(coeffs, np.asarray(new[0], dtype=np.int64), np.reshape(new[1], (-1, 3)))
     np.subtract.at(coeffs, np.asarray(old[0], dtype=np.int64), np.reshape(old[1], (-1, 3)))
-    normals, _ = sphere.equirect_grid(height, width)
-    return by_tiles(coeffs, n, normals.reshape(-1, 3), edit_table(n, height, width)).reshape(height, width, 3)
+    normals = map_normals(height, width).reshape(-1, 3)
+    return by_tiles(coeffs, n, normals, edit_table(n, height, width)).reshape(height, width, 3)
 
 
 def by_tiles(coeffs, n, normals, table):
