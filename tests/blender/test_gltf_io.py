@@ -170,3 +170,17 @@ def test_a_world_turned_since_its_projection_exports_as_the_preview_shows_it(ext
     got = irradiance.evaluate(exports.gltf_radiance(light), d)
     np.testing.assert_allclose(got, want, atol=ENGINE * np.abs(want).max())
     assert np.abs(irradiance.evaluate(stored, d) - want).max() > 0.1 * np.abs(want).max()  # the turn matters
+
+
+def test_the_export_buttons_gltf_imports_too(extension, tmp_path):
+    # Another writer of the same extension: the Export button's .gltf (the core's own writer, one node,
+    # its images inline) rather than Blender's exporter. No other tool writes EXT_lights_image_based
+    # that the suite can run (Babylon's serializer has no writer for it).
+    clear_scene()
+    world = environment_world(load_bundled("forest"), name="Button")
+    assert bpy.ops.basis_lighting.project_world(bands=3) == {"FINISHED"}
+    base = str(tmp_path / "forest")
+    assert bpy.ops.basis_lighting.export(filepath=base + ".json", kind="GLTF") == {"FINISHED"}
+    stored = coefficients(world)
+    imported = _import(base + ".gltf")
+    np.testing.assert_allclose(coefficients(imported), stored, atol=FLOAT32 * np.abs(stored).max())
