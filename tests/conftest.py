@@ -29,3 +29,21 @@ def hdris():
 @pytest.fixture(scope="session")
 def forest(hdris):
     return read_exr(hdris["forest"])
+
+
+_status = {}
+
+
+def pytest_sessionfinish(session, exitstatus):
+    _status["exit"] = int(exitstatus)
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_unconfigure(config):
+    """Once pytest has reported, a process that imported bpy leaves at once with pytest's status:
+    bpy's own C++ exit handlers crash after a glTF export on 4.2 (a plain script with one
+    export_scene.gltf exits 139) and can deadlock on 4.5 (its delayed-file-close thread), which
+    would fail or hang a suite whose every test passed (DESIGN.md)."""
+    if "bpy" in sys.modules and "exit" in _status:
+        sys.stdout.flush(), sys.stderr.flush()
+        os._exit(_status["exit"])
