@@ -38,15 +38,19 @@ test-core: $(VENV)/.installed $(CONSUMERS)  ## the core's tests alone, with `imp
 	$(PY) -c "import sys; sys.modules['bpy'] = sys.modules['bmesh'] = None; import pytest; sys.exit(pytest.main(['-q', 'tests/core']))"
 
 # test-all runs JOBS lines at once (2 cores: two suites together take about 1.5x one, not 2x), each
-# into its own log; the shared wheels, engines and venvs are made first, one at a time.
+# into its own log; the shared wheels, engines and venvs are made first, one at a time. A line that
+# runs past LINE_TIMEOUT seconds (a hang: bpy 4.5 once deadlocked at exit) fails instead of stalling CI.
 JOBS ?= 2
+LINE_TIMEOUT ?= 2400
 LOGS := build/test-logs
 test-all:  ## the whole suite on every tested line, each in its own venv, JOBS at a time; all run, then any failure fails
 	@for line in $(LINES); do $(MAKE) --no-print-directory .venv/$$line/.installed BLENDER=$$line PYTHON= || exit 1; done
 	@$(MAKE) --no-print-directory wheels/.fetched $(CONSUMERS)
 	@rm -rf $(LOGS) && mkdir -p $(LOGS)
 	@printf '%s\n' $(LINES) | xargs -P $(JOBS) -I LINE sh -c 'start=$$(date +%s); \
-	  $(MAKE) --no-print-directory test BLENDER=LINE PYTHON= > $(LOGS)/LINE.log 2>&1 || touch $(LOGS)/LINE.failed; \
+	  timeout -k 30 $(LINE_TIMEOUT) $(MAKE) --no-print-directory test BLENDER=LINE PYTHON= > $(LOGS)/LINE.log 2>&1; rc=$$?; \
+	  [ $$rc -eq 124 ] && echo "timed out after $(LINE_TIMEOUT) s (LINE_TIMEOUT)" >> $(LOGS)/LINE.log; \
+	  [ $$rc -eq 0 ] || touch $(LOGS)/LINE.failed; \
 	  echo "Blender LINE: $$(tail -n 1 $(LOGS)/LINE.log) ($$(( $$(date +%s) - start )) s)"'
 	@for line in $(LINES); do echo "=== Blender $$line"; cat $(LOGS)/$$line.log; done
 	@failed=$$(cd $(LOGS) && ls *.failed 2>/dev/null | sed 's/.failed//' | tr '\n' ' '); \
