@@ -2,12 +2,12 @@
 
     make bench            (writes bench/out/accuracy.md)
 """
-import argparse
 import os
 import sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
+import arguments  # noqa: E402  (the script's own folder, bench/, is on sys.path)
 from tests.data import extension_package  # noqa: E402
 
 extension_package()  # the repository as the package basis_lighting
@@ -19,10 +19,7 @@ MODELS = [(3, "NONE"), (3, "AUTO"), (5, "NONE"), (9, "NONE")]
 
 
 def main():
-    p = argparse.ArgumentParser()
-    p.add_argument("--out", default=os.path.join(ROOT, "bench", "out"))
-    args = p.parse_args()
-    os.makedirs(args.out, exist_ok=True)
+    args = arguments.parse()
     head = "| HDRI | " + " | ".join(f"{b} bands{' auto window' if w == 'AUTO' else ''}" for b, w in MODELS)
     lines = [head + " |", "|---" * (len(MODELS) + 1) + "|"]
     for name, path in bundled_hdris().items():

@@ -11,7 +11,6 @@ Peak memory is the largest resident set of any worker (getrusage of the children
 `convert --jobs 2` converts two 16k x 8k files, against the 12 bytes per pixel of one
 decoded float32 RGB image.
 """
-import argparse
 import os
 import platform
 import resource
@@ -30,6 +29,7 @@ extension_package()  # the repository as the package basis_lighting
 from basis_lighting.addon.core.image import image_io  # noqa: E402
 from basis_lighting.addon.core.model import fit  # noqa: E402
 from tests.data import bundled_hdris  # noqa: E402
+import arguments  # noqa: E402
 from timing import best_of  # noqa: E402
 
 
@@ -71,10 +71,7 @@ def worker_peak(paths, out):
 
 
 def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--out", default="bench/out")
-    args = ap.parse_args()
-    os.makedirs(args.out, exist_ok=True)
+    args = arguments.parse()
     hdris = bundled_hdris()
     with tempfile.TemporaryDirectory() as tmp:
         rows = decode_vs_project(list(hdris.values()))

@@ -7,7 +7,6 @@ sphere's pixels against the brute-force integral of the HDRI at each pixel's ren
 (exact, and free of Cycles' noise, which is given beside them).
    make bench  (bench/out/eevee.{md,png}, eevee_spheres.png; docs/ gets the charts)
 """
-import argparse
 import math
 import os
 import platform
@@ -17,6 +16,7 @@ import tempfile
 os.environ.setdefault("HOME", tempfile.mkdtemp(prefix="basis-lighting-bench-"))
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
+import arguments  # noqa: E402  (the script's own folder, bench/, is on sys.path)
 from tests.data import bundled_hdris, extension_package, read_exr  # noqa: E402
 
 extension_package()
@@ -118,10 +118,7 @@ def chart(rows, path):
 
 
 def main():
-    p = argparse.ArgumentParser()
-    p.add_argument("--out", default=os.path.join(ROOT, "bench", "out"))
-    args = p.parse_args()
-    os.makedirs(args.out, exist_ok=True)
+    args = arguments.parse()
     blender_scene.install_extension(tempfile.mkdtemp())
     rows = []
     for name, hdri in sorted(bundled_hdris().items()):

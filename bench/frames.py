@@ -4,7 +4,6 @@ node group, never projected), and a keyframed Sky Texture (projected again each 
 Cycles render in a process of its own). Each against one EEVEE render of the 32 x 32 preview
 sphere in the same process.   make bench  (writes bench/out/frames.md)
 """
-import argparse
 import math
 import os
 import platform
@@ -22,6 +21,7 @@ extension_package()  # the repository as the package basis_lighting
 
 import bpy  # noqa: E402
 
+import arguments  # noqa: E402
 from timing import best_of  # noqa: E402
 from tests.blender import scene as blender_scene  # noqa: E402
 
@@ -43,10 +43,7 @@ def per_frame(updater, frames):
 
 
 def main():
-    p = argparse.ArgumentParser()
-    p.add_argument("--out", default=os.path.join(ROOT, "bench", "out"))
-    args = p.parse_args()
-    os.makedirs(args.out, exist_ok=True)
+    args = arguments.parse()
     blender_scene.install_extension(tempfile.mkdtemp())
     updater = blender_scene.extension_module("addon.blender.auto_update")
     world = blender_scene.environment_world(blender_scene.load_bundled("forest"), rotation=(0.0, 0.0, 0.3))

@@ -3,7 +3,6 @@ terms, without the error estimate), the node group's whole irradiance map (128 x
 map's update after an edit of one stored term, by level, as ratios to a float32 sum of the same
 pixels measured in the same run.   make bench  (writes bench/out/haar.md)
 """
-import argparse
 import os
 import platform
 import sys
@@ -21,6 +20,7 @@ from basis_lighting.addon.core.basis import haar, irradiance  # noqa: E402
 from basis_lighting.addon.core.image import cubemap, sphere  # noqa: E402
 from basis_lighting.addon.core.image import pixels as px  # noqa: E402
 from tests.data import bundled_hdris, read_exr  # noqa: E402
+import arguments  # noqa: E402
 from timing import best_of  # noqa: E402
 
 N, TERMS, MAP = 64, 128, (128, 128)
@@ -57,11 +57,7 @@ def blender_edit(repeats):
 
 
 def main():
-    p = argparse.ArgumentParser()
-    p.add_argument("--out", default=os.path.join(ROOT, "bench", "out"))
-    p.add_argument("--repeats", type=int, default=5)
-    args = p.parse_args()
-    os.makedirs(args.out, exist_ok=True)
+    args = arguments.parse(("--repeats", {"type": int, "default": 5}))
     img, _ = px.sanitize(read_exr(bundled_hdris()["forest"]))
     base = best_of(lambda: img.sum(dtype=np.float32), args.repeats)
 

@@ -9,7 +9,6 @@ The images are Blender's eight bundled HDRIs, box-filtered down or repeated up, 
 random azimuth and scaled, so no two files are the same. Small files are EXR (float) and Radiance
 HDR; the 4k ones half-float EXR. Peak memory is each process's VmHWM, polled every 20 ms.
 """
-import argparse
 import os
 import platform
 import subprocess
@@ -22,6 +21,7 @@ import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
+import arguments  # noqa: E402  (the script's own folder, bench/, is on sys.path)
 from tests.data import extension_package  # noqa: E402
 
 extension_package()  # the repository as the package basis_lighting
@@ -104,10 +104,7 @@ def run(inputs, out, jobs):
 
 
 def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--out", default=os.path.join(ROOT, "bench", "out"))
-    args = ap.parse_args()
-    os.makedirs(args.out, exist_ok=True)
+    args = arguments.parse()
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()

@@ -5,7 +5,6 @@ replaced by an Attribute node reading a flat, pre-scaled World property), and me
 one process: node count, EEVEE first render (shader compile), a second render, and an edit of
 one coefficient followed by a render.   make bench  (writes bench/out/live_update.md)
 """
-import argparse
 import os
 import platform
 import sys
@@ -16,6 +15,7 @@ os.environ.setdefault("HOME", tempfile.mkdtemp(prefix="basis-lighting-bench-"))
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 sys.path.insert(0, ROOT)
+import arguments  # noqa: E402  (the script's own folder, bench/, is on sys.path)
 from tests.data import extension_package  # noqa: E402
 
 extension_package()  # the repository as the package basis_lighting
@@ -68,10 +68,7 @@ def measure(label, material, edit, out_dir):
 
 
 def main():
-    p = argparse.ArgumentParser()
-    p.add_argument("--out", default=os.path.join(ROOT, "bench", "out"))
-    args = p.parse_args()
-    os.makedirs(args.out, exist_ok=True)
+    args = arguments.parse()
     blender_scene.install_extension(tempfile.mkdtemp())
     rows = []
     for bands in BANDS:

@@ -3,7 +3,6 @@ same pixels measured in the same run, and against pyshtools' SHExpandDH on the s
 
     make bench            (writes bench/out/projection.md and .csv)
 """
-import argparse
 import os
 import platform
 import sys
@@ -19,6 +18,7 @@ extension_package()  # the repository as the package basis_lighting
 
 from basis_lighting.addon.core.basis import projection  # noqa: E402
 from tests.data import bundled_hdris, read_exr  # noqa: E402
+import arguments  # noqa: E402
 from timing import best_of  # noqa: E402
 
 BANDS = (3, 5, 9, 17)
@@ -54,11 +54,7 @@ def kernel_times(img, bands, repeats):
 
 
 def main():
-    p = argparse.ArgumentParser()
-    p.add_argument("--out", default=os.path.join(ROOT, "bench", "out"))
-    p.add_argument("--repeats", type=int, default=7)
-    args = p.parse_args()
-    os.makedirs(args.out, exist_ok=True)
+    args = arguments.parse(("--repeats", {"type": int, "default": 7}))
     forest = read_exr(bundled_hdris()["forest"])
     images = {"1k (1024x512)": forest, "4k (4096x2048)": np.repeat(np.repeat(forest, 4, 0), 4, 1)}
     machine = f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, numpy {np.__version__}"

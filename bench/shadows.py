@@ -12,7 +12,6 @@ sun, the EEVEE preview at a few sizes of each against Cycles' Diffuse Direct (25
 Then the crossovers: the fewest stored numbers each basis needs for 5 % and 2 % RMS, and the
 bake time and size of each.   make bench  (bench/out/shadows.{md,png}, docs/shadows.{md,png})
 """
-import argparse
 import os
 import platform
 import sys
@@ -22,6 +21,7 @@ import time
 os.environ.setdefault("HOME", tempfile.mkdtemp(prefix="basis-lighting-bench-"))
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
+import arguments  # noqa: E402  (the script's own folder, bench/, is on sys.path)
 from tests.data import bundled_hdris, extension_package  # noqa: E402
 
 extension_package()
@@ -167,10 +167,7 @@ def side_by_side(out, name, path):
 
 
 def main():
-    p = argparse.ArgumentParser()
-    p.add_argument("--out", default=os.path.join(ROOT, "bench", "out"))
-    args = p.parse_args()
-    os.makedirs(args.out, exist_ok=True)
+    args = arguments.parse()
     blender_scene.install_extension(tempfile.mkdtemp())
     module = blender_scene.extension_module
     rows = [(name, *at_vertices(module, name)) for name in sorted(bundled_hdris())]

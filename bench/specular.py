@@ -3,7 +3,6 @@ each bundled 1k HDRI, as a ratio to a float32 sum of the same pixels measured in
 first call of a process also builds the resampling plans of the image's size.
     make bench  (writes bench/out/specular.md)
 """
-import argparse
 import os
 import platform
 import sys
@@ -20,17 +19,14 @@ extension_package()  # the repository as the package basis_lighting
 from basis_lighting.addon.core.image import pixels as px  # noqa: E402
 from basis_lighting.addon.core.model import fit  # noqa: E402
 from tests.data import bundled_hdris, read_exr  # noqa: E402
+import arguments  # noqa: E402
 from timing import best_of  # noqa: E402
 
 SIZE = 128
 
 
 def main():
-    p = argparse.ArgumentParser()
-    p.add_argument("--out", default=os.path.join(ROOT, "bench", "out"))
-    p.add_argument("--repeats", type=int, default=3)
-    args = p.parse_args()
-    os.makedirs(args.out, exist_ok=True)
+    args = arguments.parse(("--repeats", {"type": int, "default": 3}))
     rows = []
     for name, path in bundled_hdris().items():
         img, _ = px.sanitize(read_exr(path))

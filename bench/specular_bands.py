@@ -4,7 +4,6 @@ of the brute-force GGX prefilter of the 1k HDRI itself, at 256 equal-area direct
 about roughness 0.3 SH stops paying (more than 33 bands) and the preview's maps serve instead.
     make bench  (writes bench/out/specular_bands.{md,png,svg}; docs/specular.md and the chart are copies)
 """
-import argparse
 import os
 import platform
 import sys
@@ -13,6 +12,7 @@ import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
+import arguments  # noqa: E402  (the script's own folder, bench/, is on sys.path)
 from tests.data import extension_package  # noqa: E402
 
 extension_package()  # the repository as the package basis_lighting
@@ -58,10 +58,7 @@ def chart(table, out_dir):
 
 
 def main():
-    p = argparse.ArgumentParser()
-    p.add_argument("--out", default=os.path.join(ROOT, "bench", "out"))
-    args = p.parse_args()
-    os.makedirs(args.out, exist_ok=True)
+    args = arguments.parse()
     dirs, table = sphere.fibonacci(256), {}
     for name, path in bundled_hdris().items():
         rgb, _ = px.sanitize(read_exr(path))

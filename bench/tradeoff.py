@@ -7,7 +7,6 @@ preview sphere at that model. Writes bench/out/tradeoff.{csv,md} and tradeoff.{p
 
     make bench
 """
-import argparse
 import csv
 import math
 import os
@@ -29,6 +28,7 @@ from basis_lighting.addon.core.basis import haar, irradiance, projection, shader
 from basis_lighting.addon.core.image import cubemap, pixels, sphere  # noqa: E402
 from basis_lighting.addon.core.model import metrics, reference  # noqa: E402
 from tests.data import bundled_hdris, read_exr  # noqa: E402
+import arguments  # noqa: E402
 from timing import best_of  # noqa: E402
 
 SH_BANDS = (1, 2, 3, 5, 7, 9, 13, 17)
@@ -148,11 +148,7 @@ def chart(summary, out_dir):
 
 
 def main():
-    p = argparse.ArgumentParser()
-    p.add_argument("--out", default=os.path.join(ROOT, "bench", "out"))
-    p.add_argument("--no-eevee", action="store_true")
-    args = p.parse_args()
-    os.makedirs(args.out, exist_ok=True)
+    args = arguments.parse(("--no-eevee", {"action": "store_true"}))
     worlds = {name: read_exr(path) for name, path in bundled_hdris().items()}
     hdri_names = list(worlds)
     worlds.update(synthetic_worlds())

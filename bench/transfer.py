@@ -6,7 +6,6 @@ of 100 k vertices at 9 bands (target 20 ms). Haar: the bake of 10 k vertices on 
 after a term's edit at k = 128 (target 20 ms) and after a turn of the world, which resamples the
 lighting cube (target 100 ms).   make bench  (bench/out/transfer.md and .png)
 """
-import argparse
 import math
 import os
 import platform
@@ -25,6 +24,7 @@ extension_package()
 import bpy  # noqa: E402
 import numpy as np  # noqa: E402
 
+import arguments  # noqa: E402
 from timing import best_of  # noqa: E402
 from tests.blender import scene as blender_scene  # noqa: E402
 
@@ -149,10 +149,7 @@ def chart(rows, path):
 
 
 def main():
-    p = argparse.ArgumentParser()
-    p.add_argument("--out", default=os.path.join(ROOT, "bench", "out"))
-    args = p.parse_args()
-    os.makedirs(args.out, exist_ok=True)
+    args = arguments.parse()
     blender_scene.install_extension(tempfile.mkdtemp())
     module = blender_scene.extension_module
     transfer, rays_module, relight = module("addon.blender.transfer"), module("addon.blender.rays"), \

@@ -2,7 +2,6 @@
 project it (SH 3 bands with the error estimate), and how far the rendered image's irradiance is
 from that of a render 4x finer per axis with the same sun refinement.   make bench  (bench/out/worlds.md)
 """
-import argparse
 import math
 import os
 import platform
@@ -14,6 +13,7 @@ os.environ.setdefault("HOME", tempfile.mkdtemp(prefix="basis-lighting-bench-"))
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 sys.path.insert(0, ROOT)
+import arguments  # noqa: E402  (the script's own folder, bench/, is on sys.path)
 from tests.data import extension_package  # noqa: E402
 
 extension_package()  # the repository as the package basis_lighting
@@ -113,10 +113,7 @@ def measure(world, normals):
 
 
 def main():
-    p = argparse.ArgumentParser()
-    p.add_argument("--out", default=os.path.join(ROOT, "bench", "out"))
-    args = p.parse_args()
-    os.makedirs(args.out, exist_ok=True)
+    args = arguments.parse()
     kinds = [i.identifier for i in bpy.types.ShaderNodeTexSky.bl_rna.properties["sky_type"].enum_items]
     builders = [plain, hdri, graded, mixed, backplate] + [sky(k) for k in kinds]
     normals = sphere.fibonacci(400)
