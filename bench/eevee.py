@@ -25,6 +25,7 @@ import bpy  # noqa: E402
 import numpy as np  # noqa: E402
 
 from basis_lighting.addon.core.basis import irradiance  # noqa: E402
+from basis_lighting.addon.core.image import pixels as px  # noqa: E402
 from basis_lighting.addon.core.image import sphere, viewable  # noqa: E402
 from basis_lighting.addon.core.model import metrics  # noqa: E402
 from tests.blender import scene as blender_scene  # noqa: E402
@@ -35,10 +36,11 @@ PICTURED = "forest"
 PICTURED_RANGE = 0.2  # the error maps' colour range: EEVEE's errors saturate, the preview's stay readable
 
 
-def truth_at(hdri, normals):
+def sky(hdri):
+    """The HDRI as brute_force takes it (pixel directions, radiance, solid angles), read once."""
     img = np.maximum(np.nan_to_num(read_exr(hdri)), 0.0)
     dirs, weights = sphere.equirect_grid(*img.shape[:2])
-    return irradiance.brute_force(dirs.reshape(-1, 3), img, weights, normals) / math.pi
+    return dirs.reshape(-1, 3), img, weights
 
 
 def renders(name, hdri, out):
@@ -57,14 +59,15 @@ def renders(name, hdri, out):
     shots["preview Auto"] = blender_scene.render(os.path.join(out, f"eevee_{name}_auto.exr"))
     model = blender_scene.extension_module("addon.core.record.storage").describe(
         bpy.context.scene.world["basis_lighting"].to_dict())
-    result = {}
+    result, light = {}, sky(hdri)
     for kind in KINDS:
         passes, mask = shots[kind]
         image = passes["Diffuse Direct" if kind == "Cycles" else "Combined"][..., :3].astype(np.float64)
         truth = np.zeros_like(image)
-        truth[mask] = truth_at(hdri, blender_scene.unit(passes["Normal"][mask].astype(np.float64)))
-        lum = truth @ [0.2126, 0.7152, 0.0722]
-        error = np.where(mask, (image - truth) @ [0.2126, 0.7152, 0.0722] / np.maximum(lum, 1e-9), 0.0)
+        normals = blender_scene.unit(passes["Normal"][mask].astype(np.float64))
+        truth[mask] = irradiance.brute_force(*light, normals) / math.pi
+        lum = truth @ px.LUMINANCE
+        error = np.where(mask, (image - truth) @ px.LUMINANCE / np.maximum(lum, 1e-9), 0.0)
         result[kind] = (image, mask, error, metrics.errors(image[mask], truth[mask])["rel_rms"])
     return result, model
 

@@ -14,9 +14,10 @@ import numpy as np
 
 from ..core.basis import irradiance
 from ..core.image import image_io
-from ..core.model import reference
+from ..core.model import reference, results
 from ..core.record import conversion, exports, storage
 from . import inputs, nodes, projecting, properties, relight, versions
+from .nodes.common import write_image
 
 __all__ = ["TOGGLE", "wanted", "draw_export", "Export", "Import", "register", "unregister"]
 
@@ -102,10 +103,7 @@ def _background(gltf, light, name):
     faces = np.stack([image_io.bytes_rgba8(_image_bytes(gltf, i), f"glTF image {i}") for i in level])
     rgb = exports.gl_cube_lat_long(exports.from_rgbd(faces, float(light.get("intensity", 1.0))), BACKGROUND_HEIGHT)
     image = bpy.data.images.new(name, rgb.shape[1], rgb.shape[0], alpha=False, float_buffer=True)
-    rgba = np.concatenate([rgb, np.ones(rgb.shape[:2] + (1,))], -1)[::-1]
-    image.pixels.foreach_set(rgba.astype(np.float32).ravel())
-    image.file_format = "OPEN_EXR"
-    image.pack()
+    write_image(image, rgb)
     return image, rgb
 
 
@@ -127,11 +125,9 @@ def imported_world(gltf, light, name):
     image, rgb = _background(gltf, light, name)
     world = _world(image, name)
     errors = reference.estimate_errors(rgb, "EQUIRECTANGULAR", lambda n: irradiance.evaluate(coeffs, n))
-    group = {"format_version": storage.FORMAT_VERSION, "method": "SH", "bands": 3,
-             "sh": [float(v) for v in coeffs.ravel()], "window": "NONE", "window_weights": [1.0, 1.0, 1.0],
-             "error_rel_rms": errors["rel_rms"], "error_max_rel": errors["max_rel"],
-             "error_min_rel": errors["min_rel"], "project_time_s": 0.0, "source": f"{name} ({exports.EXT})",
-             storage.MAPPING_ROTATION: [0.0, 0.0, 0.0], storage.STRENGTH: 1.0, storage.INPUTS: inputs.digests(world)}
+    result = results.SHResult(coeffs, 3, "NONE", np.ones(3), errors, {"total_s": 0.0})
+    group = dict(storage.sh_group(result, source=f"{name} ({exports.EXT})"), **{
+        storage.MAPPING_ROTATION: [0.0, 0.0, 0.0], storage.STRENGTH: 1.0, storage.INPUTS: inputs.digests(world)})
     nodes.store(world, group)
     return world
 

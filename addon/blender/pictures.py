@@ -10,6 +10,7 @@ import numpy as np
 from ..core.image import viewable
 from ..core.record import maps, storage
 from ..core.record.storage import HASH_KEY, PICTURE_TAG, SHOWN_KEY
+from .nodes.common import write_image
 
 
 def find(world):
@@ -47,11 +48,8 @@ def _image(world, kind, height, existing, name):
 
 
 def _write(image, rgb, group):
-    rgba = np.concatenate([rgb[::-1], np.ones(rgb.shape[:2] + (1,), np.float32)], axis=-1)  # rows bottom first
-    image.pixels.foreach_set(rgba.astype(np.float32).ravel())
-    image.pack()  # generated pixels are otherwise lost on save
+    write_image(image, rgb)
     image[HASH_KEY] = storage.model_digest(group)
-    image.update()
     image.preview_ensure()
 
 

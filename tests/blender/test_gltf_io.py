@@ -14,7 +14,7 @@ from basis_lighting.addon.core.image import sphere
 from basis_lighting.addon.core.record import exports
 from tests.blender.scene import (clear_scene, coefficients, environment_world, extension_module, load_bundled,
                                  shadow_scene, with_mapping)
-from tests.engines import node
+from tests.engines import node, sh9_terms
 
 # Babylon's harmonics through its own code, float64 on our float64 coefficients: 0.1 % is loose
 # and catches any sign, axis, scale or order slip (as tests/core/test_consumers.py).
@@ -33,6 +33,13 @@ def _export(path, **options):
         options.setdefault("export_format", "GLTF_EMBEDDED")
     assert bpy.ops.export_scene.gltf(filepath=path, **options) == {"FINISHED"}
     return path
+
+
+def babylon_irradiance(path, d_yup):
+    """Irradiance at Y-up directions as Babylon's loader reads the file: its PBR shader's pre-scaled
+    harmonics give E / pi in the scene's frame (right-handed, so the glTF's axes)."""
+    got = node("babylon.mjs", path, "right-handed")
+    return math.pi * sh9_terms(d_yup) @ np.asarray(got["harmonics"]), got
 
 
 def _document(path):
@@ -62,14 +69,12 @@ def test_blenders_exporter_writes_the_light_the_engines_read(forest_scene, tmp_p
         assert issues["numErrors"] == 0, issues["messages"][:5]
 
     # Babylon: the meshes and the light together, the light's harmonics those of the stored model.
-    got = node("babylon.mjs", gltf, "right-handed")
+    d = sphere.fibonacci(100)
+    babylon, got = babylon_irradiance(gltf, d)
     counts = {obj.name: len(obj.data.vertices) for obj in meshes}
     assert set(got["meshes"]) >= set(counts), got["meshes"]
-    d = sphere.fibonacci(100)
-    x, y, z = d.T
-    terms = np.stack([np.ones_like(x), y, z, x, y * x, y * z, 3 * z * z - 1, z * x, x * x - y * y], -1)
     want = irradiance.evaluate(coefficients(world), d @ exports.Y_UP.T)
-    np.testing.assert_allclose(math.pi * terms @ np.asarray(got["harmonics"]), want, atol=ENGINE * np.abs(want).max())
+    np.testing.assert_allclose(babylon, want, atol=ENGINE * np.abs(want).max())
     assert got["size"] == exports.SPECULAR_SIZE
 
     # three.js's GLTFLoader reads the same file's meshes (glTF splits vertices at seams: at least as many).
@@ -161,15 +166,14 @@ def test_a_world_turned_since_its_projection_exports_as_the_preview_shows_it(ext
     assert bpy.ops.basis_lighting.project_world(bands=3) == {"FINISHED"}
     stored = coefficients(world)
     mapping.inputs["Rotation"].default_value = (0.0, 0.0, math.radians(90))
-    doc = _document(_export(str(tmp_path / "turned.gltf")))
-    light = doc["extensions"][exports.EXT]["lights"][0]
     # The image looked up at Rz(90) d: the light seen along d is the stored light along Rz(90) d.
     turn = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
-    d = sphere.fibonacci(100)
-    want = irradiance.evaluate(stored, d @ turn.T)
-    got = irradiance.evaluate(exports.gltf_radiance(light), d)
-    np.testing.assert_allclose(got, want, atol=ENGINE * np.abs(want).max())
-    assert np.abs(irradiance.evaluate(stored, d) - want).max() > 0.1 * np.abs(want).max()  # the turn matters
+    d = sphere.fibonacci(100)  # Y-up, as Babylon reads the file
+    blender = d @ exports.Y_UP.T
+    want = irradiance.evaluate(stored, blender @ turn.T)
+    babylon, _ = babylon_irradiance(_export(str(tmp_path / "turned.gltf")), d)
+    np.testing.assert_allclose(babylon, want, atol=ENGINE * np.abs(want).max())
+    assert np.abs(irradiance.evaluate(stored, blender) - want).max() > 0.1 * np.abs(want).max()  # the turn matters
 
 
 def test_the_export_buttons_gltf_imports_too(extension, tmp_path):

@@ -93,7 +93,7 @@ def test_failure_keeps_haar_terms(haar_preview):
 def test_a_floor_reads_its_own_irradiance_under_a_low_sun(extension, tmp_path):
     # A floor seen from above, unbaked, under sunrise's low sun. The map's top row is the pole's own
     # irradiance; before, it held the row centre's, and a floor read the normal 0.7 degrees off the
-    # pole towards +X+Y (where a direction lifted off the axes looks): 0.9 % off here, more the lower
+    # pole towards +X+Y (where a direction lifted off the axes looks): 0.8 % off here, more the lower
     # the sun.
     from tests.blender.scene import look_along, plane_facing, select_only
     world = environment_world(load_bundled("sunrise"), name="Low sun")

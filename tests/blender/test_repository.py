@@ -28,7 +28,9 @@ installed = bpy.ops.extensions.package_install(repo_directory=repo.directory, re
                                                pkg_id="basis_lighting", enable_on_install=True)
 print(json.dumps({"synced": sorted(synced), "installed": sorted(installed),
                   "enabled": "bl_ext.studio.basis_lighting" in prefs.addons,
-                  "operator": hasattr(bpy.ops.basis_lighting, "project_world")}))
+                  "operator": hasattr(bpy.ops.basis_lighting, "project_world")}), flush=True)
+import os
+os._exit(0)  # what was asked is printed; bpy's own exit can hang or crash on some lines (tests/conftest.py)
 """
 
 

@@ -158,8 +158,9 @@ def irradiance_of(index, rgb, n, normals):
 def map_normals(height, width):
     """The normals (H, W, 3) whose irradiance the lat-long map holds: its pixel centres, but the top
     and bottom rows at the poles. A lookup along +-Z clamps to those rows, so a floor or a ceiling
-    reads its own irradiance (at the row centres, 0.7 degrees off, a floor under a low sun read 7 %
-    off); normals within a row of the poles blend towards the pole's value."""
+    reads its own irradiance (at the row centres, 0.7 degrees off, a floor under sunrise's low sun
+    read 0.8 % off, more under a lower sun); normals within a row of the poles blend towards the
+    pole's value."""
     dirs, _ = sphere.equirect_grid(height, width)
     dirs[0], dirs[-1] = (0.0, 0.0, 1.0), (0.0, 0.0, -1.0)
     return dirs

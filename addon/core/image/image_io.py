@@ -218,7 +218,6 @@ def png(rgba):
         chunk(b"IEND", b"")
 
 
-
 def bytes_rgba8(data, name):
     """The raw 8-bit RGBA (H, W, 4) uint8, top row first, of an image file's bytes (a PNG inside a
     glTF): no colour conversion, since RGBD's bytes are not sRGB; a px.ImageError names `name`."""
