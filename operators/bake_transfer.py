@@ -42,6 +42,15 @@ class BASISLIGHT_OT_bake_transfer(BackgroundJob, bpy.types.Operator):
                                        description="Auto: relative RMS error of the shadowed diffuse allowed")
     max_bands: bpy.props.IntProperty(name="Most Bands", default=9, min=1, max=17,
                                      description="Auto Bands: the largest band count tried (the bake runs at it)")
+    sampling: bpy.props.EnumProperty(name="Sampling", default="AUTO", items=(
+        ("AUTO", "Auto", "Texels where the mesh's vertices are sparser than the texels would be (a 4-vertex floor, "
+                         "a Subdivision cage), where objects share a mesh or modifiers copy vertices; else vertices"),
+        ("TEXELS", "Texels", "At the texels of a lightmap over the surface after its modifiers, each object its own "
+                             "(its UV map where it can serve, else a Lightmap Pack kept apart from the UV maps)"),
+        ("VERTICES", "Vertices", "At the mesh's own vertices (per mesh: dense meshes, and the glTF export's shadows)")))
+    density: bpy.props.FloatProperty(name="Density", default=0.0, min=0.0, max=1e5, subtype="NONE",
+                                     description="Texels a metre; 0: Auto, about one texel a rendered pixel where the "
+                                                 "camera sees the baked objects, within a bake time")
 
     @classmethod
     def poll(cls, context):
@@ -63,7 +72,7 @@ class BASISLIGHT_OT_bake_transfer(BackgroundJob, bpy.types.Operator):
                 raise transfer.BakeError(world_io.not_saved(world))
             reading = projecting.read(world) if auto else None
             bake = transfer.Bake(context.scene, targets, self.rays, reading, self.tolerance, self.max_bands,
-                                 self.bounce, self.basis, int(self.face_size), self.terms)
+                                 self.bounce, self.basis, int(self.face_size), self.terms, self.sampling, self.density)
         except ERRORS as err:
             self.report({"ERROR"}, str(err))
             return None
@@ -99,6 +108,7 @@ class BASISLIGHT_OT_bake_transfer(BackgroundJob, bpy.types.Operator):
         return f"baking {self._bake.estimate_text()}"
 
     def job_cancelled(self):
+        self._bake.discard()
         self.report({"WARNING"}, "Bake cancelled; the stored transfer is unchanged")
 
     def job_finished(self, context, transfers):

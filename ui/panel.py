@@ -112,6 +112,7 @@ class BASISLIGHT_PT_shadows(SubPanel, bpy.types.Panel):
         row = layout.row(align=True)
         row.operator("basis_lighting.bake_transfer", icon="LIGHT_SUN")
         row.operator("basis_lighting.bake_transfer", text="Auto", icon="AUTO").basis = "AUTO"
+        layout.operator("basis_lighting.remove_shadows", icon="X")
         col = layout.column(align=True)
         col.label(text="Baked meshes show the scene's shadows in Diffuse: soft with SH,")
         col.label(text="sharp with Haar. Specular stays unshadowed.")

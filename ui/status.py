@@ -107,15 +107,16 @@ def picture_thumbnails(world):
 
 
 def shadow_lines(scene):
-    """(text, stale) per baked mesh of the scene: its bake, or what changed since."""
+    """(text, stale) per baked mesh object of the scene: its bake, or what changed since."""
     lines = []
-    for obj in sorted((o for o in scene.objects if o.type == "MESH" and transfer.record(o.data)), key=lambda o: o.name):
-        rec, why = transfer.record(obj.data), transfer.stale(obj)
+    for obj in sorted((o for o in scene.objects if transfer.record_of(o)), key=lambda o: o.name):
+        rec, why = transfer.record_of(obj), transfer.stale(obj)
         if why:
             lines.append((f"'{obj.name}' stale: {', '.join(why)}; Bake Transfer again", True))
         else:
             model = (f"Haar {rec['terms']} terms on 6x{rec['face_size']}^2 ({100 * rec['energy']:.1f} % energy)"
                      if transfer.method_of(rec) == "HAAR" else f"{rec['bands']} bands")
-            lines.append((f"'{obj.name}': {rec['vertices']} vertices, {model}, {rec['rays']} rays, "
-                          f"{rec['seconds']:.1f} s", False))
+            where = (f"{transfer.samples_of(rec):,} texels ({rec['side']}^2)" if rec.get("sampling") == "TEXELS"
+                     else f"{transfer.samples_of(rec)} vertices")
+            lines.append((f"'{obj.name}': {where}, {model}, {rec['rays']} rays, {rec['seconds']:.1f} s", False))
     return lines

@@ -224,7 +224,8 @@ def _bake_shadows(scene, rays):
         return {"baked": [], "skipped": skipped, "error": str(err)}
     job.store(progress.drain(job.steps()))
     relight.relight_all(force=True)
-    return {"baked": [o.name for o in targets], "skipped": skipped, "vertices": job.vertices, "method": job.method,
+    return {"baked": [o.name for o in targets], "skipped": skipped, "samples": job.vertices, "method": job.method,
+            "sampling": {o.name: "VERTICES" if t is None else "TEXELS" for o, _, t in job.targets},
             "bands": job.bands, "rays": job.rays_per_vertex(), "seconds": job.seconds}
 
 

@@ -1,6 +1,8 @@
 """Relighting of baked meshes: the shadowed diffuse L . T of each vertex, written to the mesh's
-colour attribute that the world's node group reads (storage.SHADOWED, shown where
-storage.BAKED is 1). L is the stored model as the world lights now: its live strength, and
+vector attribute that the world's node group reads (storage.SHADOWED, shown where storage.BAKED
+is 1), and of each texel of texel-baked objects, written to the world's atlas image (each
+object's square placed by core.transfer.atlas.pack, storage.RECT on the object saying where,
+which the group reads with the object's lightmap). L is the stored model as the world lights now: its live strength, and
 turned by the same Mapping rotation the group turns normals by (SH: exact rotation; Haar: its
 cube sampled again and its terms kept again, haar.turned), so a coefficient or term edit, a
 strength change or a turn needs no new bake. live.py calls this before renders and after
@@ -12,31 +14,35 @@ import numpy as np
 
 from ..core.basis import haar, rotation
 from ..core.record import storage
+from ..core.transfer import atlas
 from ..core.transfer import haar as haar_transfer
 from ..core.transfer import sh as sh_transfer
 from . import properties, transfer
 from . import world as world_io
+from .nodes import common
 
 __all__ = ["Light", "lighting", "lit_group", "relight", "relight_all", "clear", "rescan"]
 
-_shown = {}  # mesh.session_uid: the signature of what its attribute shows
+_shown = {}  # mesh.session_uid (world.session_uid for its atlas): the signature of what it shows
 _haar_kept = {}  # mesh.session_uid: what a Haar relight keeps between calls (_haar)
 # The baked meshes' names, found again when the file's meshes change in number, a name no longer
 # leads to a baked mesh, or rescan() says so (a new bake, a file load, undo): a depsgraph update
 # then costs the baked meshes, not every mesh of the file (2.6 us a mesh, measured).
-_baked = {"count": -1, "names": []}
+_baked = {"meshes": (-1, []), "objects": (-1, [])}
 
 
 def rescan(*_args):
-    _baked["count"] = -1
+    _baked.update(meshes=(-1, []), objects=(-1, []))
 
 
-def _baked_meshes():
-    meshes = [bpy.data.meshes.get(name) for name in _baked["names"]]
-    if _baked["count"] != len(bpy.data.meshes) or any(m is None or transfer.record(m) is None for m in meshes):
-        meshes = [m for m in bpy.data.meshes if transfer.record(m) is not None]
-        _baked.update(count=len(bpy.data.meshes), names=[m.name for m in meshes])
-    return meshes
+def _baked_in(kind):
+    """The meshes or objects (bpy.data's `kind`) holding a bake record."""
+    every, (count, names) = getattr(bpy.data, kind), _baked[kind]
+    found = [every.get(name) for name in names]
+    if count != len(every) or any(d is None or transfer.record(d) is None for d in found):
+        found = [d for d in every if transfer.record(d) is not None]
+        _baked[kind] = (len(every), [d.name for d in found])
+    return found
 
 
 class Light(NamedTuple):
@@ -96,7 +102,7 @@ def _light(group, turn):
     return Light("SH", int(group["bands"]), None, coeffs if still else rotation.rotate(coeffs, turn))
 
 
-def _attribute(mesh, name, kind):
+def _attribute(mesh, name, kind):  # (an attribute of another type, as older bakes wrote, is made anew)
     found = mesh.attributes.get(name)
     if found is not None and (found.data_type, found.domain) != (kind, "POINT"):
         mesh.attributes.remove(found)
@@ -113,33 +119,37 @@ def clear(mesh):
     _haar_kept.pop(mesh.session_uid, None)
 
 
-def _haar(mesh, light):
-    """Haar L . T of the mesh: its unshadowed diffuse at the baked normals (kept up to date by
-    each change, haar_transfer.Unshadowed) less what it blocks, its transfer gathered at the
-    lighting's kept terms once per index set (haar_transfer.Terms; a term's value edit costs one
-    small product); None when the mesh has no Haar bake."""
-    found = transfer.haar_of(mesh)
+def _haar(holder, light):
+    """Haar L . T of a mesh's or object's bake: its unshadowed diffuse at the baked normals (kept
+    up to date by each change, haar_transfer.Unshadowed) less what its stored rows block, their
+    transfer gathered at the lighting's kept terms once per index set (haar_transfer.Terms; a
+    term's value edit costs one small product); None when it has no Haar bake."""
+    found = transfer.haar_of(holder)
     if found is None:
         return None
-    (n, packed), rec = found, transfer.record(mesh)
+    (n, packed, rows), rec = found, transfer.record(holder)
     key = (rec["shape"], rec["seconds"], light.size)
-    kept = _haar_kept.get(mesh.session_uid)
+    kept = _haar_kept.get(holder.session_uid)
     if kept is None or kept["key"] != key:
         normals = np.frombuffer(rec["normals"], np.float32).reshape(-1, 3)
-        kept = _haar_kept[mesh.session_uid] = {"key": key, "open": haar_transfer.Unshadowed(normals, light.size),
-                                               "terms": haar_transfer.Terms(packed, n)}
+        kept = _haar_kept[holder.session_uid] = {"key": key, "open": haar_transfer.Unshadowed(normals, light.size),
+                                                 "terms": haar_transfer.Terms(packed, n)}
     if kept.get("index") != light.index.tobytes():
         kept.update(index=light.index.tobytes(), matrix=kept["terms"].at(light.index, light.size))
-    return haar_transfer.relight(kept["matrix"], light.rgb, kept["open"](light.index, light.rgb))
+    open_ = kept["open"](light.index, light.rgb)
+    if rows is None:
+        return haar_transfer.relight(kept["matrix"], light.rgb, open_)
+    open_[rows] = haar_transfer.relight(kept["matrix"], light.rgb, open_[rows])
+    return open_
 
 
-def _relit(mesh, light):
-    """(vertices, 3) shadowed diffuse of the mesh's bake under `light`, or None when they do not fit."""
+def _relit(holder, light):
+    """(samples, 3) shadowed diffuse of a bake under `light`, or None when they do not fit."""
     if light is None:
         return None
     if light.method == "HAAR":
-        return _haar(mesh, light)
-    t = transfer.transfer_of(mesh)
+        return _haar(holder, light)
+    t = transfer.transfer_of(holder)
     return None if t is None else sh_transfer.relight(t, light.rgb)
 
 
@@ -147,13 +157,12 @@ def relight(mesh, light):
     """Writes L . T into the mesh's attribute; clears it when the bake no longer fits the mesh
     or the world's model (a Haar bake under an SH world, and the other way round)."""
     rec = transfer.record(mesh)
-    relit = _relit(mesh, light) if rec is not None and rec["vertices"] == len(mesh.vertices) else None
+    relit = _relit(mesh, light) if rec is not None and transfer.samples_of(rec) == len(mesh.vertices) else None
     if relit is None:
         clear(mesh)
         return
-    rgba = np.ones((len(relit), 4), np.float32)
-    rgba[:, :3] = relit
-    _attribute(mesh, storage.SHADOWED, "FLOAT_COLOR").data.foreach_set("color", rgba.ravel())
+    _attribute(mesh, storage.SHADOWED, "FLOAT_VECTOR").data.foreach_set(
+        "vector", np.ascontiguousarray(relit, np.float32).ravel())
     _attribute(mesh, storage.BAKED, "FLOAT").data.foreach_set("value", np.ones(len(relit), np.float32))
     mesh.update_tag()
 
@@ -163,6 +172,46 @@ def _signature(mesh, light):
     return (rec["shape"], rec["seconds"], len(mesh.vertices), None if light is None else light.signature())
 
 
+def _place(obj, rect):
+    """Sets the object's square in the atlas (None: it shows no texels), tagging it only on a change."""
+    old = obj.get(storage.RECT)
+    if rect is None and old is not None:
+        del obj[storage.RECT]
+        obj.update_tag()
+    elif rect is not None and (old is None or not np.allclose(list(old), rect, rtol=0, atol=1e-9)):
+        obj[storage.RECT] = rect
+        obj.update_tag()
+
+
+def _relight_atlas(world, light, objects):
+    """Relights the texel bakes that `world` lights into its atlas: each object's L . T per
+    sample spread over its square by the stored fill (core.transfer.atlas.fill), the squares
+    packed anew whenever the set of objects changes. An object whose bake does not fit the
+    world's model shows none (its square is taken away)."""
+    relit = [(obj, _relit(obj, light)) for obj in objects]
+    shown = [(obj, values) for obj, values in relit if values is not None]
+    for obj, values in relit:
+        if values is None:
+            _place(obj, None)
+    sides = [int(transfer.record(obj)["side"]) for obj, _ in shown]
+    positions, width = atlas.pack(sides)
+    rgba = np.zeros((width, width, 4), np.float32)
+    rgba[..., 3] = 1.0
+    for (obj, values), (x, y), n in zip(shown, positions, sides):
+        fill = np.frombuffer(transfer.record(obj)["fill"], np.int32)
+        square = np.where(fill[:, None] >= 0, values[np.maximum(fill, 0)], 0.0)
+        rgba[y : y + n, x : x + n, :3] = square.reshape(n, n, 3)
+        _place(obj, (x / width, y / width, n / width))
+    image = common.atlas_image(world)
+    resized = tuple(image.size) != (width, width)
+    if resized:
+        image.generated_width = image.generated_height = width
+    image.pixels.foreach_set(rgba.ravel())  # rows bottom first, as the squares' texels are
+    image.update()
+    if resized:  # the GPU's texture keeps its old size otherwise, and a render reads it scrambled
+        image.gl_free()
+
+
 def relight_all(force=False):
     """Relights every baked mesh whose lighting changed since it was last written (with `force`,
     every baked mesh, looked for anew). A mesh no object uses is not shown, so it waits: undo
@@ -170,7 +219,7 @@ def relight_all(force=False):
     if force:
         rescan()
     worlds = {}
-    for mesh in _baked_meshes():
+    for mesh in _baked_in("meshes"):
         rec = transfer.record(mesh)
         if mesh.library is not None or not mesh.users:
             continue
@@ -182,3 +231,18 @@ def relight_all(force=False):
         if force or _shown.get(mesh.session_uid) != signature:
             relight(mesh, worlds[world])
             _shown[mesh.session_uid] = signature
+    lit = {}  # world: its texel-baked objects
+    for obj in _baked_in("objects"):
+        rec = transfer.record(obj)
+        scene = bpy.data.scenes.get(rec.get("scene", ""))
+        if obj.library is None and obj.users_scene and scene is not None and scene.world is not None:
+            lit.setdefault(scene.world, []).append(obj)
+    for world, objects in lit.items():
+        if world not in worlds:
+            worlds[world] = lighting(world)
+        light = worlds[world]
+        signature = (None if light is None else light.signature(),
+                     tuple((o.session_uid, transfer.record(o)["shape"], transfer.record(o)["seconds"]) for o in objects))
+        if force or _shown.get(world.session_uid) != signature:
+            _relight_atlas(world, light, objects)
+            _shown[world.session_uid] = signature

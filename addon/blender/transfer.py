@@ -3,10 +3,15 @@ modifiers, in world space, and the scene's visible meshes as occluders, with the
 the bounce), the bake itself (SH or Haar, with Auto Bands or Auto basis), the record stored on
 each mesh, and what went stale since.
 
-A mesh's record (storage.TRANSFER_KEY) holds its transfer (SH: vertex-major float32, n*n per
-vertex; Haar: int32 packed terms, core.transfer.haar, K per vertex), how it was baked, the name
-of the scene baked in (whose world relights it), and digests of the mesh, its transform and
-each occluder, which tell the panel what changed."""
+A bake samples each target at its mesh's own vertices, or at the texels of a lightmap over its
+evaluated surface (lightmap.py, core.transfer.atlas): texels where the vertices are sparser than
+the texels would be (a 4-vertex floor, a Subdivision cage), where objects share the mesh (each
+object gets its own shadows) or where modifiers copy vertices. A vertex bake's record
+(storage.TRANSFER_KEY) is on the mesh, a texel bake's on the object. It holds the transfer (SH:
+sample-major float32, n*n per sample; Haar: int32 packed terms, core.transfer.haar, K per
+sample, on texels only for the samples something blocks), how it was baked, the name of the
+scene baked in (whose world relights it), and digests of the surface, its transform and each
+occluder, which tell the panel what changed."""
 import hashlib
 import time
 
@@ -23,11 +28,12 @@ from ..core.record import storage
 from ..core.transfer import choose, reference
 from ..core.transfer import haar as haar_transfer
 from ..core.transfer import sh as sh_transfer
-from . import properties
+from ..core.transfer import atlas
+from . import lightmap, properties
 from .rays import Occluders
 
-__all__ = ["BakeError", "Geometry", "keeps_vertices", "surface", "refusal", "bakeable", "record", "method_of",
-           "transfer_of", "haar_of", "Bake", "stale", "forget"]
+__all__ = ["BakeError", "Geometry", "keeps_vertices", "surface", "refusal", "bakeable", "record", "record_of",
+           "samples_of", "method_of", "transfer_of", "haar_of", "texel_size", "Bake", "stale", "forget", "remove"]
 
 OFFSET = 1e-4  # rays leave this fraction of the scene's size along the normal, off their own faces
 # What a bake's estimate assumes, measured on 2 cores (bench/transfer.py): the rays a second of the
@@ -35,6 +41,13 @@ OFFSET = 1e-4  # rays leave this fraction of the scene's size along the normal, 
 # working memory of one chunk of rays (peak traced) besides the records.
 RAYS_PER_S = {"SH": 1.0e6, "HAAR": 1.6e6}
 CHUNK_BYTES = 110 << 20
+# Auto density: TEXELS_PER_PIXEL texels across a rendered pixel where the camera sees the targets
+# (shown closest, one a pixel leaves a flat-shaded face's edge on its neighbour's texel: a scanned
+# character's self-shadowing read 10.8 % off Cycles at 1, 6.3 % at 3), within this much bake time
+# (texels cut evenly past it); an asked-for density is refused past MAX_TEXELS (a 2048^2 atlas).
+TEXELS_PER_PIXEL = 2.0
+AUTO_SECONDS = {"SH": 40.0, "HAAR": 200.0}
+MAX_TEXELS = 1 << 22
 
 
 class BakeError(ValueError):
@@ -70,6 +83,8 @@ class Geometry:
         self.shape = hashlib.sha1(self.local.tobytes() + self.triangles.tobytes()).hexdigest()[:16]
         self.transform = hashlib.sha1(matrix.astype(np.float32).tobytes()).hexdigest()[:16]
         self.own = min(len(obj.data.vertices), len(self.points))
+        a, b, c = (self.points[self.triangles[:, k]] for k in range(3))
+        self.area = 0.5 * float(np.linalg.norm(np.cross(b - a, c - a), axis=1).sum())
 
 
 _PROBE = "basis_lighting_probe"
@@ -125,30 +140,44 @@ def _on_a_face(points, triangles):
     return on
 
 
-def record(mesh):
-    """The mesh's bake record (an ID-property group), or None."""
-    found = mesh.get(storage.TRANSFER_KEY) if mesh is not None else None
+def record(holder):
+    """The bake record (an ID-property group) of a mesh (per vertex) or an object (per texel), or None."""
+    found = holder.get(storage.TRANSFER_KEY) if holder is not None else None
     return found if hasattr(found, "keys") else None
+
+
+def record_of(obj):
+    """An object's bake record: its own (per texel), else its mesh's (per vertex); or None."""
+    if obj.type != "MESH":
+        return None
+    return record(obj) or record(obj.data)
+
+
+def samples_of(rec):
+    return int(rec.get("samples", rec.get("vertices", 0)))
 
 
 def method_of(rec):
     return rec.get("method", "SH")
 
 
-def transfer_of(mesh):
-    """The stored SH transfer vectors (vertices, n*n) float32 (a view of the property), or None."""
-    rec = record(mesh)
+def transfer_of(holder):
+    """The stored SH transfer vectors (samples, n*n) float32 (a view of the property), or None."""
+    rec = record(holder)
     if rec is None or method_of(rec) != "SH":
         return None
-    return np.frombuffer(rec["transfer"], dtype=np.float32).reshape(int(rec["vertices"]), -1)
+    return np.frombuffer(rec["transfer"], dtype=np.float32).reshape(samples_of(rec), -1)
 
 
-def haar_of(mesh):
-    """The stored Haar transfer: (face size, packed terms (vertices, K) int32, a view), or None."""
-    rec = record(mesh)
+def haar_of(holder):
+    """The stored Haar transfer: (face size, packed terms (rows, K) int32, a view, the samples the
+    rows belong to (None: every sample, in order)), or None."""
+    rec = record(holder)
     if rec is None or method_of(rec) != "HAAR":
         return None
-    return int(rec["face_size"]), np.frombuffer(rec["haar"], dtype=np.int32).reshape(int(rec["vertices"]), -1)
+    rows = np.frombuffer(rec["rows"], dtype=np.int32) if "rows" in rec else None
+    count = samples_of(rec) if rows is None else len(rows)
+    return int(rec["face_size"]), np.frombuffer(rec["haar"], dtype=np.int32).reshape(count, int(rec["terms"])), rows
 
 
 def _occluders(scene, targets):
@@ -156,23 +185,56 @@ def _occluders(scene, targets):
     return [o for o in scene.objects if o.type == "MESH" and (o.visible_get() or o in targets)]
 
 
-def refusal(obj, geometry):
-    """Why `obj` (with its Geometry) cannot be baked, in words naming it and what to do; or None."""
+def _sharing(obj):
+    return [o.name for o in bpy.data.objects if o.data == obj.data and o != obj]
+
+
+def refusal(obj, geometry, texels=True):
+    """Why `obj` (with its Geometry) cannot be baked, at texels or at its mesh's vertices, in
+    words naming it and what to do; or None."""
     mesh = obj.data
-    sharing = [o.name for o in bpy.data.objects if o.data == mesh and o != obj]
-    if sharing:
-        return (f"'{obj.name}' shares its mesh '{mesh.name}' with {', '.join(sharing)}: each place needs its "
-                "own shadows. Make it single user (Object > Relations > Make Single User) first")
-    if not keeps_vertices(obj):
-        changing = ", ".join(f"'{m.name}'" for m in obj.modifiers if m.show_viewport)
-        return (f"'{obj.name}': {changing} copy, drop or reorder the mesh's vertices ({len(mesh.vertices)} in the "
-                f"mesh, {len(geometry.points)} after them), and the shadows are stored per mesh vertex: apply "
-                "them first (Subdivision Surface and modifiers that deform are baked as they shape the surface)")
     if not len(geometry.triangles):
         return f"'{obj.name}' has no faces: there is no surface to shadow"
     if mesh.library is not None:
         return f"'{obj.name}': its mesh is linked from '{mesh.library.filepath}'; make it local first"
+    if texels:
+        return None
+    sharing = _sharing(obj)
+    if sharing:
+        return (f"'{obj.name}' shares its mesh '{mesh.name}' with {', '.join(sharing)}, and Vertices stores the "
+                "shadows per mesh: bake with Sampling Texels or Auto, which give each object its own")
+    if not keeps_vertices(obj):
+        changing = ", ".join(f"'{m.name}'" for m in obj.modifiers if m.show_viewport)
+        return (f"'{obj.name}': {changing} copy, drop or reorder the mesh's vertices ({len(mesh.vertices)} in the "
+                f"mesh, {len(geometry.points)} after them), and Vertices stores the shadows per mesh vertex: bake "
+                "with Sampling Texels or Auto, or apply them first")
     return None
+
+
+def _at_vertices(obj, geometry, sampling, texel):
+    """Whether Auto (or the asked-for sampling) bakes `obj` at its mesh's vertices: where they are
+    at least as many as its texels would be, its mesh is its own and its modifiers keep them."""
+    if sampling != "AUTO":
+        return sampling == "VERTICES"
+    return (geometry.own >= geometry.area / texel ** 2 and not _sharing(obj)
+            and obj.data.library is None and keeps_vertices(obj))
+
+
+def texel_size(scene, geometries):
+    """Auto's texel in world units: a rendered pixel of the scene's camera at the targets' centre
+    (orthographic: its view width over the pixels) over TEXELS_PER_PIXEL, else the targets'
+    extent over 512."""
+    corners = np.concatenate([g.points for g in geometries])
+    centre, extent = corners.mean(axis=0), float(np.linalg.norm(np.ptp(corners, axis=0)))
+    camera, r = scene.camera, scene.render
+    pixels = max(r.resolution_x, r.resolution_y) * r.resolution_percentage / 100.0 * TEXELS_PER_PIXEL
+    if camera is None or camera.type != "CAMERA":
+        return max(extent, 1e-3) / 512.0
+    data = camera.data
+    if data.type == "ORTHO":
+        return data.ortho_scale / pixels
+    distance = float(np.linalg.norm(centre - np.array(camera.matrix_world.translation)))
+    return 2.0 * max(distance, 1e-3) * np.tan(data.angle / 2.0) / pixels
 
 
 def _model(world):
@@ -229,10 +291,13 @@ class Bake:
     `reading` of the world (projecting.read) and SH, the band count is Auto: the bake runs at
     `max_bands` and `choice` is the smallest band count that meets `tolerance`. Auto's
     world_params() are what to project the world with. With `bounce` (SH), every occluder is
-    baked too and the targets get one interreflected bounce off them (their grey albedo)."""
+    baked too and the targets get one interreflected bounce off them (their grey albedo).
+
+    `sampling` is "VERTICES", "TEXELS" or "AUTO" (texels where vertices are sparser, _at_vertices);
+    texels are `density` a metre, or with 0 Auto's (texel_size, within AUTO_SECONDS)."""
 
     def __init__(self, scene, targets, rays=256, reading=None, tolerance=0.05, max_bands=9, bounce=False,
-                 basis="WORLD", face_size=32, terms=haar_transfer.TERMS):
+                 basis="WORLD", face_size=32, terms=haar_transfer.TERMS, sampling="AUTO", density=0.0):
         self.scene, self.rays, self.reading, self.tolerance, self.bounce = scene, int(rays), reading, tolerance, bounce
         self.method, bands = _model(scene.world) if basis == "WORLD" else (basis, 0)
         self.bands = int(max_bands) if reading is not None else bands
@@ -251,28 +316,57 @@ class Bake:
             raise BakeError("Select the mesh objects to bake")
         depsgraph = bpy.context.evaluated_depsgraph_get()
         self.occluders = {o.name: Geometry(o, depsgraph) for o in _occluders(scene, targets)}
-        self.targets = []
-        for obj in targets:
-            geometry = self.occluders.get(obj.name) or Geometry(obj, depsgraph)
-            why = refusal(obj, geometry)
+        geometries = [self.occluders.get(o.name) or Geometry(o, depsgraph) for o in targets]
+        self.texel = 1.0 / density if density > 0 else texel_size(scene, geometries)
+        at_vertices = [_at_vertices(o, g, sampling, self.texel) for o, g in zip(targets, geometries)]
+        for obj, geometry, vertices in zip(targets, geometries, at_vertices):
+            why = refusal(obj, geometry, texels=not vertices)
             if why:
                 raise BakeError(why)
-            self.targets.append((obj, geometry))
+        if bounce and not all(at_vertices):
+            raise BakeError("Bounce is baked at mesh vertices only: set Sampling to Vertices, or turn Bounce off")
+        self._texels_within(density, [g.area for g, v in zip(geometries, at_vertices) if not v])
+        self.made = []  # the meshes this bake gave a lightmap: discard() takes them back
+        self.targets = [(obj, g, None if v else self._texels(obj, depsgraph))
+                        for obj, g, v in zip(targets, geometries, at_vertices)]
         corners = np.concatenate([g.points for g in self.occluders.values()])
         self.offset = OFFSET * max(float(np.linalg.norm(np.ptp(corners, axis=0))), 1e-2)
-        self.vertices = sum(g.own for _, g in self.targets)
+        self.vertices = sum(len(_points(g, t)) for _, g, t in self.targets)
         self.albedo = {name: albedo(scene.objects[name]) for name in self.occluders} if bounce else {}
         self.seconds = 0.0
 
+    def _texels_within(self, density, areas):
+        """Auto's texel grown to fit AUTO_SECONDS; an asked-for density past MAX_TEXELS refused."""
+        wanted = sum(areas) / self.texel ** 2
+        if density > 0 and wanted > MAX_TEXELS:
+            raise BakeError(f"Density {density:g} texels a metre gives about {wanted / 1e6:,.0f} M texels, more than "
+                            f"the {MAX_TEXELS / 1e6:.1f} M a bake holds: lower Density, or set it to 0 for Auto")
+        most = AUTO_SECONDS["SH" if self.method == "SH" else "HAAR"] * RAYS_PER_S["SH" if self.method == "SH" else
+                                                                                   "HAAR"] / self.rays_per_vertex()
+        if density <= 0 and wanted > min(most, MAX_TEXELS):
+            self.texel *= float(np.sqrt(wanted / min(most, MAX_TEXELS)))
+
+    def _texels(self, obj, depsgraph):
+        if lightmap.ensure(obj) != "kept":
+            self.made.append(obj.data)
+            depsgraph = bpy.context.evaluated_depsgraph_get()
+        return lightmap.Surface(obj, depsgraph).texels(self.texel)
+
+    def discard(self):
+        """Takes back the lightmaps this bake made (a cancelled bake leaves each mesh as it was)."""
+        for mesh in self.made:
+            lightmap.remove(mesh)
+        self.made = []
+
     def rays_per_vertex(self):
-        """Rays cast from each baked vertex: its rays, or its hemisphere's texels (about half)."""
+        """Rays cast from each baked sample: its rays, or its hemisphere's texels (about half)."""
         return self.rays if self.method == "SH" else 3 * self.face_size ** 2
 
     def estimate(self):
         """(seconds, bytes) the bake will take, told before it starts: its rays at RAYS_PER_S (with
         the bounce's and the reference's), and a chunk's working memory plus the records."""
         per = self.rays_per_vertex() * (2 if self.bounce else 1) + (reference.LIGHTS // 2 if self.reading else 0)
-        others = sum(len(g.points) - g.own for _, g in self.targets) if self.bounce else 0
+        others = sum(len(g.points) - g.own for _, g, _ in self.targets) if self.bounce else 0
         stored = haar_transfer.terms_size(self.terms) if self.method == "HAAR" else 4 * sh.count(max(self.bands, 1))
         rate = RAYS_PER_S["SH" if self.method == "SH" else "HAAR"]
         return per * (self.vertices + others) / rate, CHUNK_BYTES + self.vertices * (stored + 48)
@@ -280,8 +374,15 @@ class Bake:
     def estimate_text(self):
         seconds, size = self.estimate()
         spent = f"{seconds / 60:.0f} min" if seconds >= 120 else f"{seconds:.0f} s"
-        return (f"{self.vertices:,} vertices x {self.rays_per_vertex():,} rays: about {spent} and "
+        return (f"{self._counted()} x {self.rays_per_vertex():,} rays: about {spent} and "
                 f"{size / 2**20:,.0f} MB")
+
+    def _counted(self):
+        texels = sum(len(t.index) for _, _, t in self.targets if t is not None)
+        vertices = self.vertices - texels
+        parts = ([f"{vertices:,} vertices"] if vertices or not texels else []) + \
+            ([f"{texels:,} texels ({1 / self.texel:.3g} a metre)"] if texels else [])
+        return " and ".join(parts)
 
     def lighting(self):
         """(the dense reference's lights, the world's SH coefficients at max_bands, and for Auto
@@ -303,7 +404,7 @@ class Bake:
             return t, None
         # Each occluder vertex's row: the targets' own vertices first, so that their rays are those
         # of a bake without the bounce; then their other evaluated vertices, then other occluders.
-        own = dict(zip((o.name for o, _ in self.targets), np.cumsum([0] + [g.own for _, g in self.targets])))
+        own = dict(zip((o.name for o, _, _ in self.targets), np.cumsum([0] + [g.own for _, g, _ in self.targets])))
         kept = {n: (g.own if n in own else 0) for n, g in self.occluders.items()}
         rows, tail = [], len(points)
         for name, g in self.occluders.items():
@@ -359,14 +460,14 @@ class Bake:
                               np.concatenate([g.triangles + b for g, b in zip(parts, base)]), nearest=self.bounce)
         split = 1.0 if self.reading is None else 0.4 if self.method == "SH" else 0.6
         try:
-            points = np.concatenate([g.points[: g.own] for _, g in self.targets])
-            normals = np.concatenate([g.normals[: g.own] for _, g in self.targets])
+            points = np.concatenate([_points(g, t) for _, g, t in self.targets])
+            normals = np.concatenate([_normals(g, t) for _, g, t in self.targets])
             bake = self._sh if self.method == "SH" else self._haar
             result = yield from bake(occluders, points, normals, split)
         finally:
             occluders.close()
         self.seconds = time.perf_counter() - start
-        ends = np.cumsum([g.own for _, g in self.targets])
+        ends = np.cumsum([len(_points(g, t)) for _, g, t in self.targets])
         return np.split(result, ends[:-1])
 
     def world_params(self, group):
@@ -389,31 +490,47 @@ class Bake:
         return {"auto": {"tolerance": self.tolerance, "met": c.met, "method": c.method, "size": c.size, "why": c.why,
                          "errors": {k: e["rel_rms"] for k, e in c.errors.items()}}}
 
-    def _fields(self, transfer, geometry, first):
+    def _fields(self, transfer, normals, texels, first):
         """The record's transfer fields of one target (rows first .. of the bake): Haar's with the
-        baked normals, at which the relight reads the unshadowed diffuse it subtracts from."""
+        baked normals, at which the relight reads the unshadowed diffuse it subtracts from; on
+        texels only the rows something blocks are kept (`rows`: an open floor stores nothing)."""
         if self.method == "SH":
             return {"method": "SH", "transfer": np.ascontiguousarray(transfer, np.float32).ravel(), "bands": self.bands}
         count = len(transfer)
         share = self.energy[first : first + count]
-        return {"method": "HAAR", "haar": np.ascontiguousarray(transfer, np.int32).ravel(), "face_size": self.face_size,
-                "normals": np.ascontiguousarray(geometry.normals[: geometry.own], np.float32).ravel(),
-                "terms": transfer.shape[1], "bytes_per_vertex": haar_transfer.terms_size(transfer.shape[1]),
-                "energy": float(share.mean()) if count else 1.0, "energy_min": float(share.min()) if count else 1.0}
+        out = {"method": "HAAR", "face_size": self.face_size, "normals": np.ascontiguousarray(normals, np.float32).ravel(),
+               "terms": transfer.shape[1], "energy": float(share.mean()) if count else 1.0,
+               "energy_min": float(share.min()) if count else 1.0}
+        if texels is None:
+            return dict(out, haar=np.ascontiguousarray(transfer, np.int32).ravel(),
+                        bytes_per_vertex=haar_transfer.terms_size(transfer.shape[1]))
+        rows = np.flatnonzero(np.any(transfer.view(np.uint32) & 0xFFFF, axis=1)).astype(np.int32)
+        size = 4 * transfer.shape[1] * len(rows) + 4 * len(rows) + 12 * count
+        return dict(out, haar=np.ascontiguousarray(transfer[rows], np.int32).ravel(), rows=rows, bytes=size,
+                    bytes_per_texel=size / max(count, 1))
 
     def store(self, transfers):
-        """Writes each target's record (replacing the old one whole)."""
+        """Writes each target's record (replacing the old one whole): on the mesh for a vertex
+        bake, on the object for a texel bake (whose mesh's vertex record, if any, goes)."""
         seen = {name: f"{g.shape} {g.transform}" for name, g in self.occluders.items()}
         first = 0
-        for (obj, geometry), transfer in zip(self.targets, transfers):
-            obj.data[storage.TRANSFER_KEY] = {
-                **self._fields(transfer, geometry, first),
-                "vertices": len(transfer), "rays": self.rays_per_vertex(), "scene": self.scene.name,
-                "shape": geometry.shape, "transform": geometry.transform, "occluders": seen,
-                "dark": int((~np.any(geometry.normals[: geometry.own], axis=1)).sum()), "seconds": self.seconds,
-                "bounce": self.bounce,
-                "rays_per_s": self.rays_per_vertex() * self.vertices / max(self.seconds, 1e-9), **self._auto()}
+        for (obj, geometry, texels), transfer in zip(self.targets, transfers):
+            normals = _normals(geometry, texels)
+            rec = {**self._fields(transfer, normals, texels, first),
+                   "samples": len(transfer), "rays": self.rays_per_vertex(), "scene": self.scene.name,
+                   "shape": geometry.shape, "transform": geometry.transform, "occluders": seen,
+                   "dark": int((~np.any(normals, axis=1)).sum()), "seconds": self.seconds, "bounce": self.bounce,
+                   "rays_per_s": self.rays_per_vertex() * self.vertices / max(self.seconds, 1e-9), **self._auto()}
+            if texels is None:
+                obj.data[storage.TRANSFER_KEY] = dict(rec, sampling="VERTICES", vertices=len(transfer))
+                obj.pop(storage.TRANSFER_KEY, None)
+            else:
+                obj[storage.TRANSFER_KEY] = dict(rec, sampling="TEXELS", side=texels.n, texels=texels.index,
+                                                 fill=atlas.fill(texels.index, texels.n), texel=self.texel)
+                if record(obj.data) is not None and not any(record(o) is None for o in _users(obj.data)):
+                    forget_vertices(obj.data)
             obj.data.update_tag()
+            obj.update_tag()
             first += len(transfer)
 
     def model_text(self):
@@ -423,7 +540,7 @@ class Bake:
                 f"({haar_transfer.terms_size(self.terms)} bytes; {100 * float(np.mean(self.energy)):.1f} % of the energy)")
 
     def summary(self):
-        text = (f"{len(self.targets)} mesh{'es' if len(self.targets) > 1 else ''}, {self.vertices} vertices, "
+        text = (f"{len(self.targets)} mesh{'es' if len(self.targets) > 1 else ''}, {self._counted()}, "
                 f"{self.model_text()}, {self.rays_per_vertex()} rays each against "
                 f"{len(self.occluders)} occluder{'s' if len(self.occluders) > 1 else ''}, in {self.seconds:.2f} s")
         c = self.choice
@@ -434,6 +551,41 @@ class Bake:
         verdict = "meets" if c.met else "nothing up to {} bands met it; most accurate:".format(max(c.errors))
         return (text + f"; Auto ({100 * c.tolerance:g} % at the baked vertices) {verdict} {c.bands} bands, "
                 f"{100 * c.errors[c.bands]['rel_rms']:.2f} % RMS")
+
+
+def _points(geometry, texels):
+    return geometry.points[: geometry.own] if texels is None else texels.points
+
+
+def _normals(geometry, texels):
+    return geometry.normals[: geometry.own] if texels is None else texels.normals
+
+
+def _users(mesh):
+    return [o for o in bpy.data.objects if o.data == mesh]
+
+
+def forget_vertices(mesh):
+    """Drops a mesh's vertex bake and what the preview shows of it."""
+    mesh.pop(storage.TRANSFER_KEY, None)
+    for name in (storage.SHADOWED, storage.BAKED):
+        if mesh.attributes.get(name) is not None:
+            mesh.attributes.remove(mesh.attributes[name])
+    mesh.update_tag()
+
+
+def remove(obj):
+    """Takes an object's shadows away: its texel bake (and its mesh's lightmap once no other
+    object's bake is laid on it) and its mesh's vertex bake; True if it had any."""
+    had = record_of(obj) is not None
+    for key in (storage.TRANSFER_KEY, storage.RECT):
+        obj.pop(key, None)
+    if record(obj.data) is not None:
+        forget_vertices(obj.data)
+    if not any(record(o) is not None for o in _users(obj.data)):
+        lightmap.remove(obj.data)
+    obj.update_tag()
+    return had
 
 
 _seen = {}  # object name: Geometry, until the next depsgraph update that touches objects
@@ -453,7 +605,7 @@ def _now(obj):
 
 def stale(obj):
     """What changed since the object's bake, in words ([] when current, None without a bake)."""
-    rec = record(obj.data) if obj.type == "MESH" else None
+    rec = record_of(obj)
     if rec is None:
         return None
     why, scene = [], bpy.data.scenes.get(rec.get("scene", ""))
@@ -464,8 +616,8 @@ def stale(obj):
     elif method == "SH" and int(group["bands"]) != rec["bands"]:
         why.append(f"bands {rec['bands']} -> {group['bands']}")
     now = _now(obj)
-    if len(obj.data.vertices) != rec["vertices"]:
-        return why + [f"{len(obj.data.vertices)} vertices now, {rec['vertices']} baked"]
+    if rec.get("sampling") != "TEXELS" and len(obj.data.vertices) != samples_of(rec):
+        return why + [f"{len(obj.data.vertices)} vertices now, {samples_of(rec)} baked"]
     if now.shape != rec["shape"]:
         why.append("mesh edited")
     if now.transform != rec["transform"]:

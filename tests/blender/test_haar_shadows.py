@@ -49,7 +49,7 @@ def haar_lit(obj, world):
 def bake_haar(objects, terms=64, face_size=32, transfer_terms=256):
     assert bpy.ops.basis_lighting.project_world(method="HAAR", terms=terms, face_size=str(face_size)) == {"FINISHED"}
     select_only(*objects)
-    assert bpy.ops.basis_lighting.bake_transfer(face_size=str(face_size), terms=transfer_terms) == {"FINISHED"}
+    assert bpy.ops.basis_lighting.bake_transfer(sampling="VERTICES", face_size=str(face_size), terms=transfer_terms) == {"FINISHED"}
     return shown(objects)
 
 
@@ -171,7 +171,7 @@ def test_a_half_degree_sun_shadow_is_sharper_with_haar_than_sh_of_the_same_size(
                                     ("HAAR", dict(method="HAAR", terms=128, face_size="32"), 4 * 128)):
         assert bpy.ops.basis_lighting.project_world(**projection) == {"FINISHED"}
         select_only(*objects)
-        assert bpy.ops.basis_lighting.bake_transfer(face_size="32") == {"FINISHED"}
+        assert bpy.ops.basis_lighting.bake_transfer(sampling="VERTICES", face_size="32") == {"FINISHED"}
         for slot in (s for obj in objects for s in obj.material_slots):
             slot.material = None  # Add Preview gives each its preview material again
         assert bpy.ops.basis_lighting.add_preview() == {"FINISHED"}
@@ -197,7 +197,7 @@ def test_auto_with_shadows_takes_the_cheaper_basis_and_says_why(extension):
         world, objects = sharp_scene(hdri, f"Auto {hdri}")
         assert bpy.ops.basis_lighting.project_world(method="SH", bands=3) == {"FINISHED"}
         select_only(*objects)
-        assert bpy.ops.basis_lighting.bake_transfer(basis="AUTO", tolerance=0.05) == {"FINISHED"}
+        assert bpy.ops.basis_lighting.bake_transfer(sampling="VERTICES", basis="AUTO", tolerance=0.05) == {"FINISHED"}
         rec = objects[0].data[KEY]
         auto, group = rec["auto"].to_dict(), world["basis_lighting"].to_dict()
         assert (auto["method"], rec["method"], group["method"]) == (method, method, method), auto["why"]
@@ -218,7 +218,8 @@ def test_a_million_vertices_are_estimated_before_the_bake_and_can_be_cancelled(e
     bpy.ops.mesh.primitive_grid_add(x_subdivisions=999, y_subdivisions=999, size=4, location=(0, 0, -0.01))
     big = bpy.context.object
     assert len(big.data.vertices) == 1_000_000
-    job = extension_module("addon.blender.transfer").Bake(bpy.context.scene, [big, objects[1]], face_size=32)
+    job = extension_module("addon.blender.transfer").Bake(bpy.context.scene, [big, objects[1]], face_size=32,
+                                                                 sampling="VERTICES")
     seconds, size = job.estimate()
     # 3,072 rays a vertex at the measured 1.6 M rays/s (32 min), and 1,036 + 48 bytes a vertex
     # besides a chunk's 110 MB: what the bake says before it starts.

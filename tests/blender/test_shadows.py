@@ -35,13 +35,13 @@ def transfer_module():
 
 
 def shown(objects):
-    """The relit colours the preview reads, all objects' vertices in order."""
+    """The relit values the preview reads, all objects' vertices in order."""
     out = []
     for obj in objects:
         data = obj.data.attributes[SHADOWED].data
-        rgba = np.empty(4 * len(data), np.float32)
-        data.foreach_get("color", rgba)
-        out.append(rgba.reshape(-1, 4)[:, :3])
+        rgb = np.empty(3 * len(data), np.float32)
+        data.foreach_get("vector", rgb)
+        out.append(rgb.reshape(-1, 3))
     return np.concatenate(out)
 
 
@@ -53,7 +53,7 @@ def stored_transfer(obj):
 def bake(bands, objects):
     assert bpy.ops.basis_lighting.project_world(method="SH", bands=bands) == {"FINISHED"}
     select_only(*objects)
-    assert bpy.ops.basis_lighting.bake_transfer(rays=256) == {"FINISHED"}
+    assert bpy.ops.basis_lighting.bake_transfer(sampling="VERTICES", rays=256) == {"FINISHED"}
     return shown(objects)
 
 
@@ -110,7 +110,7 @@ def test_the_bounce_brings_the_preview_nearer_cycles_with_one_bounce(extension, 
     direct_only = bake(3, objects)
     assert bpy.ops.basis_lighting.add_preview() == {"FINISHED"}
     without, covered = render(str(tmp_path / "direct.exr"))
-    assert bpy.ops.basis_lighting.bake_transfer(rays=256, bounce=True) == {"FINISHED"}
+    assert bpy.ops.basis_lighting.bake_transfer(sampling="VERTICES", rays=256, bounce=True) == {"FINISHED"}
     bounced = shown(objects)
     # Light only adds: the direct rays are the same, and only a neighbour's ringing 3-band light
     # (negative where clamped) takes a little off (one vertex in 13,289 by 0.11 % of the peak, measured).
@@ -175,7 +175,7 @@ def test_stale_lines_name_what_changed(extension):
     bpy.ops.mesh.primitive_cube_add(location=(3, 3, 0.5))
     cube = bpy.context.object
     select_only(cube)
-    assert bpy.ops.basis_lighting.bake_transfer(rays=64) == {"FINISHED"}
+    assert bpy.ops.basis_lighting.bake_transfer(sampling="VERTICES", rays=64) == {"FINISHED"}
     assert cube.data.attributes.get(SHADOWED) is not None
     cube.data.vertices.add(1)
     cube.data.update()
@@ -226,17 +226,17 @@ def test_meshes_a_bake_refuses_name_the_problem(extension):
     for obj, words in cases.items():
         select_only(plane, obj)
         with pytest.raises(RuntimeError, match=words):
-            bpy.ops.basis_lighting.bake_transfer(rays=64)
+            bpy.ops.basis_lighting.bake_transfer(sampling="VERTICES", rays=64)
         assert np.array_equal(stored_transfer(plane), kept)  # the old bake is untouched
     monkey.modifiers.clear()
     bpy.data.objects.remove(shared)
     assert bpy.ops.basis_lighting.project_world(method="HAAR", terms=64, face_size="32") == {"FINISHED"}
     select_only(plane)
     with pytest.raises(RuntimeError, match="Bounce is baked for SH transfer only"):
-        bpy.ops.basis_lighting.bake_transfer(rays=64, bounce=True)
+        bpy.ops.basis_lighting.bake_transfer(sampling="VERTICES", rays=64, bounce=True)
     del bpy.context.scene.world["basis_lighting"]
     with pytest.raises(RuntimeError, match="has no model: project it first"):
-        bpy.ops.basis_lighting.bake_transfer(rays=64)
+        bpy.ops.basis_lighting.bake_transfer(sampling="VERTICES", rays=64)
     assert np.array_equal(stored_transfer(plane), kept)
 
 
@@ -251,7 +251,7 @@ def test_enclosed_and_degenerate_vertices_get_zero(extension):
     # A triangle of zero area: no surface, so its vertices see nothing (Blender gives them a normal).
     flat = mesh_object("Degenerate", [(5, 0, 0), (6, 0, 0), (7, 0, 0)], [(0, 1, 2)])
     select_only(box, inner, flat)
-    assert bpy.ops.basis_lighting.bake_transfer(rays=128) == {"FINISHED"}
+    assert bpy.ops.basis_lighting.bake_transfer(sampling="VERTICES", rays=128) == {"FINISHED"}
     assert not stored_transfer(inner).any()  # inside a closed mesh: exactly 0, not noise
     assert not stored_transfer(flat).any()
     assert flat.data[KEY]["dark"] == 3
@@ -294,7 +294,7 @@ def test_batch_bakes_the_shadows_of_a_blend_file(extension, tmp_path):
     import sys
     from tests.data import ROOT
     world, (plane, ball, monkey) = shadow_scene("forest", "Shadows batch")
-    twin = bpy.data.objects.new("Twin", ball.data)  # shares the sphere's mesh: skipped, with why
+    twin = bpy.data.objects.new("Twin", ball.data)  # shares the sphere's mesh: baked per texel, its own shadows
     bpy.context.scene.collection.objects.link(twin)
     twin.location.x = 2.0
     path = str(tmp_path / "scene.blend")
@@ -303,15 +303,17 @@ def test_batch_bakes_the_shadows_of_a_blend_file(extension, tmp_path):
                            str(tmp_path), path], capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr
     shadows = json.load(open(tmp_path / "scene.json"))["shadows"]
-    assert sorted(shadows["baked"]) == sorted([plane.name, monkey.name])
-    assert set(shadows["skipped"]) == {ball.name, "Twin"} and "shares its mesh" in shadows["skipped"]["Twin"]
-    sphere = ball.name
+    assert sorted(shadows["baked"]) == sorted([plane.name, ball.name, monkey.name, "Twin"]) and not shadows["skipped"]
+    assert shadows["sampling"][ball.name] == shadows["sampling"]["Twin"] == "TEXELS"
+    sphere_name = ball.name
     bpy.ops.wm.open_mainfile(filepath=path)  # the batch's output, as an artist opens it
-    baked = [bpy.data.objects[n] for n in shadows["baked"]]
-    want = np.concatenate([lit(stored_transfer(o), coefficients(bpy.context.scene.world))
-                           for o in baked])
-    np.testing.assert_allclose(shown(baked), want, **FLOAT32_RELIGHT)
-    assert bpy.data.objects[sphere].data.get(KEY) is None
+    at_vertices = [bpy.data.objects[n] for n, how in shadows["sampling"].items() if how == "VERTICES"]
+    assert at_vertices
+    want = np.concatenate([lit(stored_transfer(o), coefficients(bpy.context.scene.world)) for o in at_vertices])
+    np.testing.assert_allclose(shown(at_vertices), want, **FLOAT32_RELIGHT)
+    sphere, twin = bpy.data.objects[sphere_name], bpy.data.objects["Twin"]
+    assert sphere.data.get(KEY) is None and sphere.get(KEY) is not None and twin.get(KEY) is not None
+    assert list(sphere["basis_lighting_rect"]) != list(twin["basis_lighting_rect"])  # a square each in the atlas
 
 
 @heavy
@@ -319,7 +321,7 @@ def test_auto_bands_picks_the_smallest_that_meets_the_tolerance_in_shadow(extens
     world, objects = shadow_scene("forest", "Shadows auto")
     assert bpy.ops.basis_lighting.project_world(method="SH", bands=2) == {"FINISHED"}
     select_only(*objects)
-    assert bpy.ops.basis_lighting.bake_transfer(rays=256, auto=True, tolerance=0.05, max_bands=7) == {"FINISHED"}
+    assert bpy.ops.basis_lighting.bake_transfer(sampling="VERTICES", rays=256, auto=True, tolerance=0.05, max_bands=7) == {"FINISHED"}
     rec = objects[0].data[KEY]
     errors = {int(n): e for n, e in rec["auto"]["errors"].to_dict().items()}
     chosen = rec["bands"]
@@ -423,7 +425,7 @@ def test_auto_update_previews_and_back_faces_on_baked_meshes(extension, tmp_path
         bpy.context.object.name = name
     up, down = bpy.data.objects["Up"], bpy.data.objects["Down"]
     select_only(up, down)
-    assert bpy.ops.basis_lighting.bake_transfer(rays=256) == {"FINISHED"}
+    assert bpy.ops.basis_lighting.bake_transfer(sampling="VERTICES", rays=256) == {"FINISHED"}
     assert 0.0 < shown((down,)).mean() < 0.2 * shown((up,)).mean()
 
 
@@ -443,10 +445,10 @@ def test_a_live_subdivision_is_baked_at_the_mesh_vertices_on_its_surface(extensi
     baked_live = stored_transfer(live)
     # The modifier carries the relit colours onto the subdivided surface the preview renders.
     evaluated = live.evaluated_get(bpy.context.evaluated_depsgraph_get()).data
-    rgba = np.empty(4 * len(evaluated.vertices), np.float32)
-    evaluated.attributes[SHADOWED].data.foreach_get("color", rgba)
+    rgba = np.empty(3 * len(evaluated.vertices), np.float32)
+    evaluated.attributes[SHADOWED].data.foreach_get("vector", rgba)
     assert len(evaluated.vertices) > 10 * own
-    np.testing.assert_allclose(rgba.reshape(-1, 4)[:own, :3], shown((live,)), rtol=1e-6)
+    np.testing.assert_allclose(rgba.reshape(-1, 3)[:own], shown((live,)), rtol=1e-6)
     bpy.ops.object.select_all(action="DESELECT")
     select_only(live)
     bpy.ops.object.modifier_apply(modifier="Subdivision")

@@ -1,8 +1,11 @@
 """Sequences of artist actions drawn by Hypothesis (a RuleBasedStateMachine): projections with
 random settings, previews added to new and existing objects and removed, shading and camera
-changes, world edits, broken images, undo, save and reopen. After every step each object that
-shows the preview renders as its stored model predicts, a settled model is what a new projection
-of the world gives, and the panel's stale line says exactly when it is not.
+changes, world edits, broken images, undo, save and reopen; shadows baked at texels, a 4-vertex
+floor, linked duplicates and Subdivision modifiers added, baked objects moved. After every step
+each object that shows the preview renders as its stored model predicts (a texel-baked one, the
+texels of its atlas square, which hold max(0, L . T) of its stored transfer), a settled model is
+what a new projection of the world gives, and the panel's stale lines say exactly when they are
+not.
 
 BASIS_LIGHTING_SEQUENCES and BASIS_LIGHTING_STEPS size the run (`make soak` runs a long one);
 the sequence it draws is fixed by its seed, so CI runs the same one every time."""
@@ -19,8 +22,8 @@ from hypothesis.stateful import (RuleBasedStateMachine, initialize, invariant, p
 from basis_lighting.addon.core.image import sphere
 from tests.blender import model
 from tests.blender.lines import CURRENT
-from tests.blender.scene import (camera_view, environment_world, extension_module, load_bundled, look_along,
-                                 plane_facing, preview_material, preview_scene, render, select_only, unit)
+from tests.blender.scene import (camera_view, coefficients, environment_world, extension_module, load_bundled,
+                                 look_along, plane_facing, preview_material, preview_scene, render, select_only, unit)
 from tests.tolerances import PREVIEW_RMS, SAME_SH
 
 # CI: 3 sequences of 8 steps on the current release, 2 of 6 on the other lines (each step renders).
@@ -31,6 +34,11 @@ IMAGES = ("forest", "sunset", "city")
 # A settled model against a new projection, as irradiance at 200 directions: the same pixels
 # projected again agree to SAME_SH; a live strength and an SH rotation are exact in float64.
 SETTLED = 1e-4
+
+KEY, RECT = "basis_lighting_transfer", "basis_lighting_rect"
+# A texel-baked pixel shows one texel of its square (closest lookup), written as float32 and
+# rendered through a half-float-free EXR: within float32 rounding of the product's magnitude.
+TEXEL_SHOWN = 1e-4
 
 directions = st.tuples(*[st.floats(-1, 1)] * 3).filter(lambda v: 0.2 < math.hypot(*v))
 
@@ -198,6 +206,57 @@ class Artist(RuleBasedStateMachine):
             assert "file not found" in (updater.state(self.world) or ""), updater.state(self.world)
         self.step("broken image")
 
+    # --- shadows --------------------------------------------------------------------------
+    def meshes(self):
+        return [o for o in (bpy.data.objects.get(n) for n in self.objects) if o is not None and o.type == "MESH"]
+
+    @rule()
+    def bake(self):
+        """Bake Transfer at texels on every object (a fast bake: 32 rays, or Haar 6 x 16^2, 32 terms)."""
+        meshes = self.meshes()
+        if self.world.get("basis_lighting") is not None and meshes:
+            select_only(*meshes)
+            assert bpy.ops.basis_lighting.bake_transfer(sampling="TEXELS", rays=32, face_size="16",
+                                                        terms=32) == {"FINISHED"}
+            assert all(ext("addon.blender.transfer").stale(o) == [] for o in meshes)
+        self.step("bake")
+
+    @rule()
+    def add_floor(self):
+        """A 4-vertex floor plane under everything."""
+        bpy.ops.mesh.primitive_plane_add(size=9, location=(0.0, 0.0, -1.6))
+        self.count += 1
+        bpy.context.active_object.name = f"Floor {self.count}"
+        self.objects.append(bpy.context.active_object.name)
+        self.step("add floor")
+
+    @precondition(lambda self: self.meshes())
+    @rule(data=st.data())
+    def add_linked_duplicate(self, data):
+        source = data.draw(st.sampled_from(self.meshes()))
+        self.count += 1
+        twin = source.copy()  # Alt+D: the same mesh and materials, its own transform
+        twin.name, twin.location = f"Twin {self.count}", (-2.5 * math.cos(self.count), 2.0, -0.5)
+        bpy.context.scene.collection.objects.link(twin)
+        self.objects.append(twin.name)
+        self.step("add linked duplicate")
+
+    @precondition(lambda self: self.meshes())
+    @rule(data=st.data())
+    def add_subdivision(self, data):
+        obj = data.draw(st.sampled_from(self.meshes()))
+        obj.modifiers.new("Subdivision", "SUBSURF").levels = 1
+        self.step("add subdivision")
+
+    @precondition(lambda self: any(o.get(KEY) is not None for o in self.meshes()))
+    @rule(data=st.data())
+    def move_baked(self, data):
+        obj = data.draw(st.sampled_from([o for o in self.meshes() if o.get(KEY) is not None]))
+        obj.location.z += 0.3
+        bpy.context.view_layer.update()
+        assert "moved" in ext("addon.blender.transfer").stale(obj)
+        self.step("move baked")
+
     # --- the file -------------------------------------------------------------------------
     @precondition(lambda self: self.undoable)  # never past this sequence's start
     @rule()
@@ -218,11 +277,13 @@ class Artist(RuleBasedStateMachine):
     def group_node(self):
         return next(n for n in preview_material(self.world).node_tree.nodes if n.type == "GROUP")
 
-    def showing(self):
-        """The scene's mesh objects that show this world's preview material."""
+    def showing(self, baked=False):
+        """The scene's mesh objects that show this world's preview material, unshadowed (or with
+        `baked`, those that show texel shadows)."""
         mat = preview_material(self.world)
         return [o for o in bpy.context.scene.objects
-                if o.type == "MESH" and mat is not None and any(s.material == mat for s in o.material_slots)]
+                if o.type == "MESH" and mat is not None and any(s.material == mat for s in o.material_slots)
+                and (o.get(RECT) is not None) == baked]
 
     @invariant()
     def settled_and_said(self):
@@ -270,6 +331,48 @@ class Artist(RuleBasedStateMachine):
         # Twice the suite's budget: 24 x 24 renders of small objects in any orientation leave few
         # pixels, many at grazing normals, where the half-float Normal pass counts most.
         assert error < 2 * PREVIEW_RMS, f"preview {100 * error:.2f} % RMS off its stored model"
+
+    @invariant()
+    def shadows_show_their_transfer_and_stale_bakes_say_so(self):
+        transfer, status = ext("addon.blender.transfer"), ext("ui.status")
+        ext("addon.blender.relight").relight_all()  # what the handlers run before a render
+        said = {line.split("'")[1]: stale for line, stale in status.shadow_lines(bpy.context.scene)}
+        for obj in self.meshes():
+            if transfer.record_of(obj) is not None:
+                assert said[obj.name] == bool(transfer.stale(obj)), (obj.name, transfer.stale(obj))
+        shown = self.showing(baked=True)
+        group = self.world.get("basis_lighting")
+        if not shown or group is None or group["method"] != "SH" or model.mapping(self.world) is not None:
+            return  # Haar and turned worlds: the atlas holds the relight of the turned terms, checked in test_shadows
+        atlas = next(im for im in bpy.data.images if im.get("basis_lighting_level") == "shadows"
+                     and im.get("basis_lighting_model") == self.world)
+        width = atlas.size[0]
+        pixels = np.array(atlas.pixels[:], np.float32).reshape(width, width, 4)[..., :3]
+        coeffs = coefficients(self.world) * model.strength_factor(self.world)
+        hidden = [o for o in bpy.context.scene.objects if o.type == "MESH" and not o.hide_render]
+        for obj in shown:
+            rec, (u0, v0, size) = obj[KEY], obj[RECT]
+            n = rec["side"]
+            t = np.array(rec["transfer"], np.float64).reshape(rec["samples"], -1)
+            want = np.maximum(t @ coeffs[: t.shape[1]], 0.0)
+            x0, y0 = round(u0 * width), round(v0 * width)
+            j, i = np.divmod(np.array(rec["texels"]), n)
+            np.testing.assert_allclose(pixels[y0 + j, x0 + i], want, rtol=1e-4, atol=1e-5)  # the atlas: max(0, L . T)
+            for o in hidden:
+                o.hide_render = o != obj
+            try:
+                passes, mask = render(os.path.join(self.folder, "baked.exr"))
+            finally:
+                for o in hidden:
+                    o.hide_render = False
+            if mask.sum() < 20 or preview_material(self.world).get("basis_lighting_shading", "DIFFUSE") != "DIFFUSE":
+                continue
+            Artist.ran["renders"] += 1
+            seen = passes["Combined"][mask][:, :3].astype(np.float64)
+            square = pixels[y0 : y0 + n, x0 : x0 + n].reshape(-1, 3).astype(np.float64)
+            nearest = np.abs(seen[:, None, :] - square[None, :, :]).max(axis=2).min(axis=1)
+            assert (nearest <= TEXEL_SHOWN * max(square.max(), 1e-6) + 1e-4).mean() > 0.95, \
+                f"'{obj.name}' renders values that are not its texels"
 
 
 def test_artist_sequences(extension):

@@ -10,18 +10,21 @@ import math
 import bpy
 import numpy as np
 
-from ...core.record.storage import BAKED, KEY, LEVEL_KEY, MAPPING_ROTATION, MODEL_TAG, SHADOWED, STRENGTH
+from ...core.record.storage import (ATLAS, BAKED, KEY, LEVEL_KEY, LIGHTMAP, MAPPING_ROTATION, MODEL_TAG, RECT, SHADOWED,
+                                    STRENGTH)
 from .. import world as world_io
 
 __all__ = ["SOCKETS", "INSIDE", "driver_expression", "drive", "start", "reflection", "latlong", "finish", "live_key", "tag_of",
-           "built_for", "model_group", "tree_for", "revalidate", "level_image", "float_image", "write_image"]
+           "built_for", "model_group", "tree_for", "revalidate", "level_image", "float_image", "write_image",
+           "atlas_image"]
 
 # The group's interface, what materials link to: (name, in_out, socket type).
 SOCKETS = (("Normal", "INPUT", "NodeSocketVector"), ("Albedo", "INPUT", "NodeSocketColor"),
            ("Roughness", "INPUT", "NodeSocketFloat"), ("Irradiance", "OUTPUT", "NodeSocketColor"),
            ("Diffuse", "OUTPUT", "NodeSocketColor"), ("Specular", "OUTPUT", "NodeSocketColor"))
 
-INSIDE = 2  # what groups are built like: a group built otherwise (an older version) is rebuilt
+ATLAS_NODE = "Basis Lighting shadows"  # the group's Image Texture of the atlas, which relight.py fills in
+INSIDE = 3  # what groups are built like: a group built otherwise (an older version) is rebuilt
 
 
 def driver_expression(k):
@@ -168,24 +171,69 @@ def _scaled(tree, colour, factor, at):
     return node.outputs["Vector"]
 
 
-def _shadowed(tree, irradiance):
-    """E, or on a baked mesh pi times its relit colour (relight.py), which is already at the
-    live strength and rotation: mix(E, pi * shadowed, baked), baked being 0 on other meshes."""
+def _mix(tree, factor, a, b, at, label):
+    mix = tree.nodes.new("ShaderNodeMix")
+    mix.data_type, mix.location, mix.label = "VECTOR", at, label
+    vector = lambda sockets, name: next(s for s in sockets if s.name == name and s.type == "VECTOR")
+    tree.links.new(factor, mix.inputs["Factor"])
+    tree.links.new(a, vector(mix.inputs, "A"))
+    tree.links.new(b, vector(mix.inputs, "B"))
+    return vector(mix.outputs, "Result")
+
+
+def _times_pi(tree, colour, at):
+    node = tree.nodes.new("ShaderNodeVectorMath")
+    node.operation, node.location = "SCALE", at
+    node.inputs["Scale"].default_value = math.pi
+    tree.links.new(colour, node.inputs[0])
+    return node.outputs["Vector"]
+
+
+def _texels(tree, world):
+    """(pi times the object's relit texel under its lightmap, 1 on a texel-baked object): the
+    lightmap (u, v) scaled into the object's square of the world's atlas, (u0, v0, size) read
+    from the object (0 on others, whatever shares their mesh or material)."""
     nodes, links = tree.nodes, tree.links
+    uv, rect = nodes.new("ShaderNodeAttribute"), nodes.new("ShaderNodeAttribute")
+    uv.attribute_name, rect.attribute_type, rect.attribute_name = LIGHTMAP, "OBJECT", RECT
+    uv.location, rect.location = (2350, 1100), (2350, 900)
+    size = nodes.new("ShaderNodeSeparateXYZ")
+    size.location = (2500, 900)
+    links.new(rect.outputs["Vector"], size.inputs[0])
+    place = nodes.new("ShaderNodeVectorMath")
+    place.operation, place.location = "MULTIPLY_ADD", (2650, 1100)
+    links.new(uv.outputs["Vector"], place.inputs[0])
+    scale = nodes.new("ShaderNodeCombineXYZ")
+    scale.location = (2650, 900)
+    for k in range(3):  # uv * (size, size, size) + (u0, v0, size): the sum's Z is not read
+        links.new(size.outputs["Z"], scale.inputs[k])
+    links.new(scale.outputs[0], place.inputs[1])
+    links.new(rect.outputs["Vector"], place.inputs[2])
+    image = nodes.new("ShaderNodeTexImage")
+    # Closest: EEVEE's mipmaps of a generated float image rewritten from Python stay those of its
+    # first upload (seen here: scrambled texels under Linear), and at Auto a texel is about a pixel.
+    image.image, image.interpolation, image.extension = level_image(world, ATLAS), "Closest", "EXTEND"
+    image.name, image.location = ATLAS_NODE, (2800, 1100)
+    links.new(place.outputs["Vector"], image.inputs["Vector"])
+    baked = nodes.new("ShaderNodeMath")
+    baked.operation, baked.location = "GREATER_THAN", (2800, 900)
+    baked.inputs[1].default_value = 0.0
+    links.new(size.outputs["Z"], baked.inputs[0])
+    return _times_pi(tree, image.outputs["Color"], (2950, 1100)), baked.outputs["Value"]
+
+
+def _shadowed(tree, world, irradiance):
+    """E, or on a baked mesh pi times its relit value (relight.py), which is already at the live
+    strength and rotation: per vertex mix(E, pi * shadowed, baked), baked being 0 on other
+    meshes, and over that per texel where the object has a square in the atlas."""
+    nodes = tree.nodes
     colour, baked = nodes.new("ShaderNodeAttribute"), nodes.new("ShaderNodeAttribute")
     colour.attribute_name, baked.attribute_name = SHADOWED, BAKED
     colour.location, baked.location = (2750, 700), (2750, 500)
-    times_pi = nodes.new("ShaderNodeVectorMath")
-    times_pi.operation, times_pi.location = "SCALE", (2950, 700)
-    times_pi.inputs["Scale"].default_value = math.pi
-    links.new(colour.outputs["Color"], times_pi.inputs[0])
-    mix = nodes.new("ShaderNodeMix")
-    mix.data_type, mix.location, mix.label = "VECTOR", (3100, 400), "Shadowed where baked"
-    vector = lambda sockets, name: next(s for s in sockets if s.name == name and s.type == "VECTOR")
-    links.new(baked.outputs["Fac"], mix.inputs["Factor"])
-    links.new(irradiance, vector(mix.inputs, "A"))
-    links.new(times_pi.outputs["Vector"], vector(mix.inputs, "B"))
-    return vector(mix.outputs, "Result")
+    vertices = _mix(tree, baked.outputs["Fac"], irradiance, _times_pi(tree, colour.outputs["Vector"], (2950, 700)),
+                    (3100, 400), "Shadowed where baked")
+    texels, on = _texels(tree, world)
+    return _mix(tree, on, vertices, texels, (3100, 800), "Shadowed per texel")
 
 
 def finish(tree, world, group, inp, out, irradiance, specular=None):
@@ -193,7 +241,7 @@ def finish(tree, world, group, inp, out, irradiance, specular=None):
     strength; a baked mesh's Irradiance and Diffuse are shadowed. Specular is not."""
     nodes, links = tree.nodes, tree.links
     factor = _strength_factor(tree, world, group)
-    irradiance = _shadowed(tree, _scaled(tree, irradiance, factor, (3000, 200)))
+    irradiance = _shadowed(tree, world, _scaled(tree, irradiance, factor, (3000, 200)))
     if specular is not None:
         links.new(_scaled(tree, specular, factor, (3000, -200)), out.inputs["Specular"])
     diffuse = nodes.new("ShaderNodeVectorMath")
@@ -285,3 +333,14 @@ def write_image(image, rgb):
     image.pixels.foreach_set(rgba.ravel())
     image.pack()
     image.update()
+
+
+def atlas_image(world):
+    """The world's atlas of relit texels (relight.py), made on a first texel bake, and set in the
+    world's group."""
+    image = float_image(f"Basis Lighting shadows ({world.name})", world, 4, 4, level=ATLAS)
+    tree = model_group(world)
+    node = tree.nodes.get(ATLAS_NODE) if tree is not None else None
+    if node is not None and node.image != image:
+        node.image = image
+    return image

@@ -12,7 +12,7 @@ from ..basis import sh
 from ..model.metrics import NEGATIVE
 
 __all__ = ["KEY", "MAPPING_ROTATION", "STRENGTH", "INPUTS", "RENDER_TIME", "TABLE_KEY", "MATERIALS_KEY", "MODEL_TAG", "PICTURE_TAG", "LEVEL_KEY", "HASH_KEY", "SHOWN_KEY",
-           "TRANSFER_KEY", "SHADOWED", "BAKED",
+           "TRANSFER_KEY", "SHADOWED", "BAKED", "LIGHTMAP", "RECT", "ATLAS",
            "FORMAT_VERSION", "StorageError", "group", "specular_fields", "sh_group", "haar_group", "haar_terms", "sh_coefficients",
            "validate", "at_strength", "model_digest", "params_of", "describe", "accuracy", "specular_text", "summary"]
 
@@ -28,9 +28,16 @@ PICTURE_TAG = "basis_lighting_picture"  # pictures: {"world": World, "kind": map
 LEVEL_KEY = "basis_lighting_level"  # specular maps: their level on the preview's ladder
 HASH_KEY = "basis_lighting_hash"  # maps and pictures: model_digest() of what they show
 SHOWN_KEY = "basis_lighting_shown"  # pictures as seen: {"view", "exposure"}, or the error's {"range"}
-TRANSFER_KEY = "basis_lighting_transfer"  # Mesh: its baked SH transfer and what it was baked from
-SHADOWED = "basis_lighting_shadowed"  # Mesh colour attribute: L . T per vertex (derived, relit live)
+TRANSFER_KEY = "basis_lighting_transfer"  # Mesh (per vertex) or Object (per texel): its bake and what it was baked from
+# Mesh vector attribute (not a colour attribute: a bake leaves the active, render and exported
+# colours alone): L . T per vertex (derived, relit live)
+SHADOWED = "basis_lighting_shadowed"
 BAKED = "basis_lighting_baked"  # Mesh float attribute: 1 where the node group shows SHADOWED
+# Mesh corner vector attribute (not a UV map, so exports and UV editing never see it): the
+# lightmap UV (u, v, 0) that per-texel transfer is laid on
+LIGHTMAP = "basis_lighting_lightmap"
+RECT = "basis_lighting_rect"  # Object: (u0, v0, size) of its lightmap's square in the world's atlas (derived)
+ATLAS = "shadows"  # LEVEL_KEY of the world's atlas image: L . T per texel of every texel-baked object (derived)
 FORMAT_VERSION = 1
 
 
