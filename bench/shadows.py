@@ -80,7 +80,7 @@ def against_cycles(module, name, out):
             if method == "SH" or size == sizes[0]:  # Haar: one bake serves every k
                 blender_scene.select_only(*objects)
                 t0 = time.perf_counter()
-                assert bpy.ops.basis_lighting.bake_transfer(face_size=str(FACE)) == {"FINISHED"}
+                assert bpy.ops.basis_lighting.bake_transfer(sampling="VERTICES", face_size=str(FACE)) == {"FINISHED"}
                 seconds[(method, size)] = time.perf_counter() - t0
             for slot in (s for obj in objects for s in obj.material_slots):
                 slot.material = None

@@ -87,7 +87,7 @@ def grid_scene(vertices):
 def bake(transfer, progress, objects, bands=3, **haar):
     """(vertices, seconds, peak traced MB, estimated seconds) of one bake of `objects` (SH at
     `bands`, or Haar with `haar`'s basis, face_size and terms)."""
-    job = transfer.Bake(bpy.context.scene, objects, RAYS, **haar)
+    job = transfer.Bake(bpy.context.scene, objects, RAYS, sampling="VERTICES", **haar)
     job.bands = bands if not haar else 0
     told = job.estimate()[0]
     tracemalloc.start()
@@ -115,7 +115,7 @@ def haar_relight(module, objects):
     world = bpy.context.scene.world
     assert bpy.ops.basis_lighting.project_world(method="HAAR", terms=128, face_size="32") == {"FINISHED"}
     blender_scene.select_only(*objects)
-    assert bpy.ops.basis_lighting.bake_transfer(face_size="32") == {"FINISHED"}
+    assert bpy.ops.basis_lighting.bake_transfer(sampling="VERTICES", face_size="32") == {"FINISHED"}
     group = world[storage.KEY]
 
     def edit():
