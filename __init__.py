@@ -2,7 +2,8 @@
 import bpy
 
 from . import operators, ui
-from .addon.blender import auto_update, batch, gltf_io, live
+from .addon.blender import auto_update, batch, gltf_io
+from .addon.blender.transfer import live
 
 _register_classes, _unregister_classes = bpy.utils.register_classes_factory(ui.classes + operators.classes)
 _cli = None

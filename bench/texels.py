@@ -73,7 +73,7 @@ def atlas_record(floor, method, bands=5, terms=128, rows=0.1):
 
 def relight_times(module, floor, method):
     """(ms after a coefficient or term edit, ms after a turn) of relighting the 1 M-texel atlas."""
-    relight, storage = module("addon.blender.relight"), module("addon.core.record.storage")
+    relight, storage = module("addon.blender.transfer.relight"), module("addon.core.record.storage")
     world = bpy.context.scene.world
     project = dict(method="SH", bands=5) if method == "SH" else dict(method="HAAR", terms=128, face_size="32")
     assert bpy.ops.basis_lighting.project_world(**project) == {"FINISHED"}
@@ -98,7 +98,7 @@ def main():
     args = arguments.parse()
     blender_scene.install_extension(tempfile.mkdtemp())
     module = blender_scene.extension_module
-    transfer, progress = module("addon.blender.transfer"), module("addon.core.progress")
+    transfer, progress = module("addon.blender.transfer.bake"), module("addon.core.progress")
     blender_scene.environment_world(blender_scene.load_bundled("sunrise"))
     floor, bunny = character_scene()
     assert bpy.ops.basis_lighting.project_world(method="SH", bands=5) == {"FINISHED"}

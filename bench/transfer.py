@@ -111,7 +111,7 @@ def haar_relight(module, objects):
     """(ms of a relight after a term's edit, ms after a turn of the world) of Haar-baked
     `objects` (the world's model: 128 terms on 6 x 32^2), both after the first relight has built
     what it keeps, as relight_all runs them from the handlers."""
-    relight, storage = module("addon.blender.relight"), module("addon.core.record.storage")
+    relight, storage = module("addon.blender.transfer.relight"), module("addon.core.record.storage")
     world = bpy.context.scene.world
     assert bpy.ops.basis_lighting.project_world(method="HAAR", terms=128, face_size="32") == {"FINISHED"}
     blender_scene.select_only(*objects)
@@ -152,8 +152,8 @@ def main():
     args = arguments.parse()
     blender_scene.install_extension(tempfile.mkdtemp())
     module = blender_scene.extension_module
-    transfer, rays_module, relight = module("addon.blender.transfer"), module("addon.blender.rays"), \
-        module("addon.blender.relight")
+    transfer, rays_module, relight = module("addon.blender.transfer.bake"), module("addon.blender.transfer.rays"), \
+        module("addon.blender.transfer.relight")
     progress = module("addon.core.progress")
     blender_scene.environment_world(blender_scene.load_bundled("forest"))
     assert bpy.ops.basis_lighting.project_world(bands=3) == {"FINISHED"}

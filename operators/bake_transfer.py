@@ -2,7 +2,8 @@
 or Haar, or the cheaper one that meets a tolerance (Auto), stored on each mesh."""
 import bpy
 
-from ..addon.blender import projecting, properties, relight, transfer
+from ..addon.blender import projecting, properties
+from ..addon.blender.transfer import bake, relight
 from ..addon.blender import world as world_io
 from ..addon.core import progress
 from ..addon.core.transfer import haar as haar_transfer
@@ -69,24 +70,24 @@ class BASISLIGHT_OT_bake_transfer(BackgroundJob, bpy.types.Operator):
         auto = self.basis == "AUTO" or (self.auto and group is not None and group.get("method") == "SH")
         try:
             if auto and world_io.not_saved(world):
-                raise transfer.BakeError(world_io.not_saved(world))
+                raise bake.BakeError(world_io.not_saved(world))
             reading = projecting.read(world) if auto else None
-            bake = transfer.Bake(context.scene, targets, self.rays, reading, self.tolerance, self.max_bands,
-                                 self.bounce, self.basis, int(self.face_size), self.terms, self.sampling, self.density)
+            job = bake.Bake(context.scene, targets, self.rays, reading, self.tolerance, self.max_bands,
+                            self.bounce, self.basis, int(self.face_size), self.terms, self.sampling, self.density)
         except ERRORS as err:
             self.report({"ERROR"}, str(err))
             return None
-        self.report({"INFO"}, f"Baking {bake.estimate_text()}")
-        return bake
+        self.report({"INFO"}, f"Baking {job.estimate_text()}")
+        return job
 
     def _finish(self, transfers):
-        bake = self._bake
-        if bake.choice is not None:  # the world's model at the band count chosen
-            world = bake.scene.world
-            projecting.store(world, bake.reading, projecting.run(bake.reading, bake.world_params(properties.read(world))))
-        bake.store(transfers)
+        job = self._bake
+        if job.choice is not None:  # the world's model at the band count chosen
+            world = job.scene.world
+            projecting.store(world, job.reading, projecting.run(job.reading, job.world_params(properties.read(world))))
+        job.store(transfers)
         relight.relight_all(force=True)
-        self.report({"INFO"}, "Baked " + self._bake.summary())
+        self.report({"INFO"}, "Baked " + job.summary())
         return {"FINISHED"}
 
     def execute(self, context):

@@ -6,7 +6,8 @@ import bpy
 from bpy.props import EnumProperty, StringProperty
 from bpy_extras.io_utils import ExportHelper
 
-from ..addon.blender import exporting, properties, relight
+from ..addon.blender import exporting, properties
+from ..addon.blender.transfer import relight
 from ..addon.core import files
 from ..addon.core.record import exports
 from .common import ERRORS, BackgroundJob, stored_poll

@@ -1,7 +1,7 @@
 """Remove Shadows: the selected objects' bakes go, and their meshes are as before the bake."""
 import bpy
 
-from ..addon.blender import relight, transfer
+from ..addon.blender.transfer import bake, relight
 
 
 class BASISLIGHT_OT_remove_shadows(bpy.types.Operator):
@@ -14,13 +14,13 @@ class BASISLIGHT_OT_remove_shadows(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if not any(transfer.record_of(o) is not None for o in context.selected_objects):
+        if not any(bake.record_of(o) is not None for o in context.selected_objects):
             cls.poll_message_set("Select baked objects")
             return False
         return True
 
     def execute(self, context):
-        removed = [o.name for o in context.selected_objects if transfer.remove(o)]
+        removed = [o.name for o in context.selected_objects if bake.remove(o)]
         relight.relight_all(force=True)
         self.report({"INFO"}, f"Removed the shadows of {len(removed)} object(s): {', '.join(removed)}")
         return {"FINISHED"}

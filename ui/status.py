@@ -1,7 +1,8 @@
 """What the World panel shows, as plain functions of the World (tests call them directly)."""
 import json
 
-from ..addon.blender import auto_update, nodes, pictures, properties, transfer
+from ..addon.blender import auto_update, nodes, pictures, properties
+from ..addon.blender.transfer import bake
 from ..addon.blender import world as world_io
 from ..addon.core.image import viewable
 from ..addon.core.model.metrics import NEGATIVE
@@ -109,14 +110,14 @@ def picture_thumbnails(world):
 def shadow_lines(scene):
     """(text, stale) per baked mesh object of the scene: its bake, or what changed since."""
     lines = []
-    for obj in sorted((o for o in scene.objects if transfer.record_of(o)), key=lambda o: o.name):
-        rec, why = transfer.record_of(obj), transfer.stale(obj)
+    for obj in sorted((o for o in scene.objects if bake.record_of(o)), key=lambda o: o.name):
+        rec, why = bake.record_of(obj), bake.stale(obj)
         if why:
             lines.append((f"'{obj.name}' stale: {', '.join(why)}; Bake Transfer again", True))
         else:
             model = (f"Haar {rec['terms']} terms on 6x{rec['face_size']}^2 ({100 * rec['energy']:.1f} % energy)"
-                     if transfer.method_of(rec) == "HAAR" else f"{rec['bands']} bands")
-            where = (f"{transfer.samples_of(rec):,} texels ({rec['side']}^2)" if rec.get("sampling") == "TEXELS"
-                     else f"{transfer.samples_of(rec)} vertices")
+                     if bake.method_of(rec) == "HAAR" else f"{rec['bands']} bands")
+            where = (f"{bake.samples_of(rec):,} texels ({rec['side']}^2)" if rec.get("sampling") == "TEXELS"
+                     else f"{bake.samples_of(rec)} vertices")
             lines.append((f"'{obj.name}': {where}, {model}, {rec['rays']} rays, {rec['seconds']:.1f} s", False))
     return lines

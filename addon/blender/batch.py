@@ -25,7 +25,8 @@ from ..core.record import conversion, maps, storage
 from ..core.record import index
 from ..core.record.index import Index
 from ..core import progress
-from . import evaluate, nodes, pictures, relight, stage, transfer, versions
+from . import evaluate, nodes, pictures, stage, versions
+from .transfer import bake, relight
 from . import world as world_io
 
 WORKER = os.path.join(os.path.dirname(os.path.abspath(conversion.__file__)), "worker.py")
@@ -217,10 +218,10 @@ def convert_blend(path, opts):
 
 def _bake_shadows(scene, rays):
     """--shadows: bakes the scene's visible meshes that can be baked; what it baked and skipped, and why."""
-    targets, skipped = transfer.bakeable(scene)
+    targets, skipped = bake.bakeable(scene)
     try:
-        job = transfer.Bake(scene, targets, rays)
-    except transfer.BakeError as err:  # no model, or nothing to bake
+        job = bake.Bake(scene, targets, rays)
+    except bake.BakeError as err:  # no model, or nothing to bake
         return {"baked": [], "skipped": skipped, "error": str(err)}
     job.store(progress.drain(job.steps()))
     relight.relight_all(force=True)

@@ -8,7 +8,8 @@ import bpy
 
 from ..core import progress
 from ..core.record import conversion
-from . import projecting, relight, transfer
+from . import projecting
+from .transfer import bake, relight
 
 __all__ = ["shadows", "start", "run"]
 
@@ -32,9 +33,9 @@ def shadows(scene):
     depsgraph = bpy.context.evaluated_depsgraph_get()
     meshes = []
     for obj in scene.objects:
-        t = transfer.transfer_of(obj.data) if obj.type == "MESH" else None
+        t = bake.transfer_of(obj.data) if obj.type == "MESH" else None
         if t is not None and len(t) == len(obj.data.vertices):
-            meshes.append((obj.name, *transfer.surface(obj, depsgraph), t))
+            meshes.append((obj.name, *bake.surface(obj, depsgraph), t))
     return (coeffs, meshes) if meshes and coeffs is not None else None
 
 

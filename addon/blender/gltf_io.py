@@ -16,7 +16,8 @@ from ..core.basis import irradiance
 from ..core.image import image_io
 from ..core.model import reference, results
 from ..core.record import conversion, exports, storage
-from . import inputs, nodes, projecting, properties, relight, versions
+from . import inputs, nodes, projecting, properties, versions
+from .transfer import relight
 from .nodes.common import write_image
 
 __all__ = ["TOGGLE", "wanted", "draw_export", "Export", "Import", "register", "unregister"]

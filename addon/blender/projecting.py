@@ -6,7 +6,8 @@ from dataclasses import dataclass
 from ..core import progress
 from ..core.model import choose
 from ..core.record import storage
-from . import inputs, nodes, relight
+from . import inputs, nodes
+from .transfer import relight
 from . import world as world_io
 
 __all__ = ["Reading", "read", "loaded", "start", "run", "store"]

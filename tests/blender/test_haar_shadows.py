@@ -125,13 +125,13 @@ def test_saving_and_reopening_keep_the_haar_bake(extension, tmp_path):
         objects = [bpy.data.objects[n] for n in names]
         assert all(np.array_equal(np.array(o.data[KEY]["haar"]), w) for o, w in zip(objects, words))
         np.testing.assert_allclose(shown(objects), colours, **FLOAT32_SUM)
-        assert all(extension_module("addon.blender.transfer").stale(o) == [] for o in objects)
+        assert all(extension_module("addon.blender.transfer.bake").stale(o) == [] for o in objects)
         lines = dict(extension_module("ui.status").shadow_lines(bpy.context.scene))
         assert any("Haar 64 terms on 6x16^2" in line for line in lines)
     # The world projected with SH instead: the Haar bake no longer fits, and says so.
     assert bpy.ops.basis_lighting.project_world(method="SH", bands=3) == {"FINISHED"}
     plane = bpy.data.objects[names[0]]
-    assert extension_module("addon.blender.transfer").stale(plane)[0] == "the world has no Haar model"
+    assert extension_module("addon.blender.transfer.bake").stale(plane)[0] == "the world has no Haar model"
     assert plane.data.attributes.get(SHADOWED) is None and plane.data.attributes.get(BAKED) is None
 
 
@@ -218,7 +218,7 @@ def test_a_million_vertices_are_estimated_before_the_bake_and_can_be_cancelled(e
     bpy.ops.mesh.primitive_grid_add(x_subdivisions=999, y_subdivisions=999, size=4, location=(0, 0, -0.01))
     big = bpy.context.object
     assert len(big.data.vertices) == 1_000_000
-    job = extension_module("addon.blender.transfer").Bake(bpy.context.scene, [big, objects[1]], face_size=32,
+    job = extension_module("addon.blender.transfer.bake").Bake(bpy.context.scene, [big, objects[1]], face_size=32,
                                                                  sampling="VERTICES")
     seconds, size = job.estimate()
     # 3,072 rays a vertex at the measured 1.6 M rays/s (32 min), and 1,036 + 48 bytes a vertex

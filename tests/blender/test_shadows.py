@@ -31,7 +31,7 @@ def lit(transfer, coeffs):
 
 
 def transfer_module():
-    return extension_module("addon.blender.transfer")
+    return extension_module("addon.blender.transfer.bake")
 
 
 def shown(objects):

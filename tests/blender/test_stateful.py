@@ -218,7 +218,7 @@ class Artist(RuleBasedStateMachine):
             select_only(*meshes)
             assert bpy.ops.basis_lighting.bake_transfer(sampling="TEXELS", rays=32, face_size="16",
                                                         terms=32) == {"FINISHED"}
-            assert all(ext("addon.blender.transfer").stale(o) == [] for o in meshes)
+            assert all(ext("addon.blender.transfer.bake").stale(o) == [] for o in meshes)
         self.step("bake")
 
     @rule()
@@ -254,7 +254,7 @@ class Artist(RuleBasedStateMachine):
         obj = data.draw(st.sampled_from([o for o in self.meshes() if o.get(KEY) is not None]))
         obj.location.z += 0.3
         bpy.context.view_layer.update()
-        assert "moved" in ext("addon.blender.transfer").stale(obj)
+        assert "moved" in ext("addon.blender.transfer.bake").stale(obj)
         self.step("move baked")
 
     # --- the file -------------------------------------------------------------------------
@@ -334,8 +334,8 @@ class Artist(RuleBasedStateMachine):
 
     @invariant()
     def shadows_show_their_transfer_and_stale_bakes_say_so(self):
-        transfer, status = ext("addon.blender.transfer"), ext("ui.status")
-        ext("addon.blender.relight").relight_all()  # what the handlers run before a render
+        transfer, status = ext("addon.blender.transfer.bake"), ext("ui.status")
+        ext("addon.blender.transfer.relight").relight_all()  # what the handlers run before a render
         said = {line.split("'")[1]: stale for line, stale in status.shadow_lines(bpy.context.scene)}
         for obj in self.meshes():
             if transfer.record_of(obj) is not None:

@@ -156,7 +156,7 @@ def test_a_bake_leaves_the_artists_data_and_export_as_they_were_and_remove_shado
 
 def test_texel_bakes_go_stale_by_name_keep_through_save_and_refuse_a_huge_density(extension, tmp_path):
     world, (floor, ball, twin, cage) = artist_scene("forest", "Texels stale", size=32)
-    transfer, relight = extension_module("addon.blender.transfer"), extension_module("addon.blender.relight")
+    transfer, relight = extension_module("addon.blender.transfer.bake"), extension_module("addon.blender.transfer.relight")
     assert bpy.ops.basis_lighting.project_world(method="SH", bands=3) == {"FINISHED"}
     with pytest.raises(RuntimeError, match="M texels, more than the 4.2 M a bake holds"):
         bpy.ops.basis_lighting.bake_transfer(rays=32, sampling="TEXELS", density=5000)  # some 800 M texels

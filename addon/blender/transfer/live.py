@@ -9,8 +9,8 @@ the HDRI or baking again.
 import bpy
 from bpy.app.handlers import persistent
 
-from . import relight, transfer
-from .nodes import haar_group
+from ..nodes import haar_group
+from . import bake, relight
 
 _HANDLERS = (bpy.app.handlers.render_pre, bpy.app.handlers.depsgraph_update_post,
              bpy.app.handlers.frame_change_post)
@@ -19,7 +19,7 @@ _RESCANS = (bpy.app.handlers.load_post, bpy.app.handlers.undo_post, bpy.app.hand
 
 @persistent
 def _sync(scene=None, depsgraph=None):
-    transfer.forget(depsgraph)
+    bake.forget(depsgraph)
     haar_group.sync_all()
     relight.relight_all()
 

@@ -18,18 +18,19 @@ import time
 import bpy
 import numpy as np
 
-from ..core.basis import sh
-from ..core.image import pixels as px
-from ..core.image.pixels import LUMINANCE
-from ..core.basis import haar
-from ..core.model import fit
-from ..core.progress import within
-from ..core.record import storage
-from ..core.transfer import choose, reference
-from ..core.transfer import haar as haar_transfer
-from ..core.transfer import sh as sh_transfer
-from ..core.transfer import atlas
-from . import lightmap, properties
+from ...core.basis import sh
+from ...core.image import pixels as px
+from ...core.image.pixels import LUMINANCE
+from ...core.basis import haar
+from ...core.model import fit
+from ...core.progress import within
+from ...core.record import storage
+from ...core.transfer import choose, reference
+from ...core.transfer import haar as haar_transfer
+from ...core.transfer import sh as sh_transfer
+from ...core.transfer import atlas
+from .. import properties
+from . import lightmap
 from .rays import Occluders
 
 __all__ = ["BakeError", "Geometry", "keeps_vertices", "surface", "refusal", "bakeable", "record", "record_of",

@@ -10,8 +10,8 @@ import math
 import bpy
 import numpy as np
 
-from ..core.record.storage import LIGHTMAP
-from ..core.transfer import atlas
+from ...core.record.storage import LIGHTMAP
+from ...core.transfer import atlas
 
 __all__ = ["has", "ensure", "remove", "Surface"]
 

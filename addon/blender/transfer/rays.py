@@ -5,7 +5,7 @@ also names the occluder vertex nearest to it (for the interreflected bounce)."""
 import bpy
 import numpy as np
 
-from . import versions
+from .. import versions
 
 __all__ = ["Occluders"]
 

@@ -12,14 +12,15 @@ from typing import NamedTuple
 import bpy
 import numpy as np
 
-from ..core.basis import haar, rotation
-from ..core.record import storage
-from ..core.transfer import atlas
-from ..core.transfer import haar as haar_transfer
-from ..core.transfer import sh as sh_transfer
-from . import properties, transfer
-from . import world as world_io
-from .nodes import common
+from ...core.basis import haar, rotation
+from ...core.record import storage
+from ...core.transfer import atlas
+from ...core.transfer import haar as haar_transfer
+from ...core.transfer import sh as sh_transfer
+from .. import properties
+from .. import world as world_io
+from ..nodes import common
+from . import bake
 
 __all__ = ["Light", "lighting", "lit_group", "relight", "relight_all", "clear", "rescan"]
 
@@ -39,8 +40,8 @@ def _baked_in(kind):
     """The meshes or objects (bpy.data's `kind`) holding a bake record."""
     every, (count, names) = getattr(bpy.data, kind), _baked[kind]
     found = [every.get(name) for name in names]
-    if count != len(every) or any(d is None or transfer.record(d) is None for d in found):
-        found = [d for d in every if transfer.record(d) is not None]
+    if count != len(every) or any(d is None or bake.record(d) is None for d in found):
+        found = [d for d in every if bake.record(d) is not None]
         _baked[kind] = (len(every), [d.name for d in found])
     return found
 
@@ -124,10 +125,10 @@ def _haar(holder, light):
     up to date by each change, haar_transfer.Unshadowed) less what its stored rows block, their
     transfer gathered at the lighting's kept terms once per index set (haar_transfer.Terms; a
     term's value edit costs one small product); None when it has no Haar bake."""
-    found = transfer.haar_of(holder)
+    found = bake.haar_of(holder)
     if found is None:
         return None
-    (n, packed, rows), rec = found, transfer.record(holder)
+    (n, packed, rows), rec = found, bake.record(holder)
     key = (rec["shape"], rec["seconds"], light.size)
     kept = _haar_kept.get(holder.session_uid)
     if kept is None or kept["key"] != key:
@@ -149,15 +150,15 @@ def _relit(holder, light):
         return None
     if light.method == "HAAR":
         return _haar(holder, light)
-    t = transfer.transfer_of(holder)
+    t = bake.transfer_of(holder)
     return None if t is None else sh_transfer.relight(t, light.rgb)
 
 
 def relight(mesh, light):
     """Writes L . T into the mesh's attribute; clears it when the bake no longer fits the mesh
     or the world's model (a Haar bake under an SH world, and the other way round)."""
-    rec = transfer.record(mesh)
-    relit = _relit(mesh, light) if rec is not None and transfer.samples_of(rec) == len(mesh.vertices) else None
+    rec = bake.record(mesh)
+    relit = _relit(mesh, light) if rec is not None and bake.samples_of(rec) == len(mesh.vertices) else None
     if relit is None:
         clear(mesh)
         return
@@ -168,7 +169,7 @@ def relight(mesh, light):
 
 
 def _signature(mesh, light):
-    rec = transfer.record(mesh)
+    rec = bake.record(mesh)
     return (rec["shape"], rec["seconds"], len(mesh.vertices), None if light is None else light.signature())
 
 
@@ -193,12 +194,12 @@ def _relight_atlas(world, light, objects):
     for obj, values in relit:
         if values is None:
             _place(obj, None)
-    sides = [int(transfer.record(obj)["side"]) for obj, _ in shown]
+    sides = [int(bake.record(obj)["side"]) for obj, _ in shown]
     positions, width = atlas.pack(sides)
     rgba = np.zeros((width, width, 4), np.float32)
     rgba[..., 3] = 1.0
     for (obj, values), (x, y), n in zip(shown, positions, sides):
-        fill = np.frombuffer(transfer.record(obj)["fill"], np.int32)
+        fill = np.frombuffer(bake.record(obj)["fill"], np.int32)
         square = np.where(fill[:, None] >= 0, values[np.maximum(fill, 0)], 0.0)
         rgba[y : y + n, x : x + n, :3] = square.reshape(n, n, 3)
         _place(obj, (x / width, y / width, n / width))
@@ -220,7 +221,7 @@ def relight_all(force=False):
         rescan()
     worlds = {}
     for mesh in _baked_in("meshes"):
-        rec = transfer.record(mesh)
+        rec = bake.record(mesh)
         if mesh.library is not None or not mesh.users:
             continue
         scene = bpy.data.scenes.get(rec.get("scene", ""))
@@ -233,7 +234,7 @@ def relight_all(force=False):
             _shown[mesh.session_uid] = signature
     lit = {}  # world: its texel-baked objects
     for obj in _baked_in("objects"):
-        rec = transfer.record(obj)
+        rec = bake.record(obj)
         scene = bpy.data.scenes.get(rec.get("scene", ""))
         if obj.library is None and obj.users_scene and scene is not None and scene.world is not None:
             lit.setdefault(scene.world, []).append(obj)
@@ -242,7 +243,7 @@ def relight_all(force=False):
             worlds[world] = lighting(world)
         light = worlds[world]
         signature = (None if light is None else light.signature(),
-                     tuple((o.session_uid, transfer.record(o)["shape"], transfer.record(o)["seconds"]) for o in objects))
+                     tuple((o.session_uid, bake.record(o)["shape"], bake.record(o)["seconds"]) for o in objects))
         if force or _shown.get(world.session_uid) != signature:
             _relight_atlas(world, light, objects)
             _shown[world.session_uid] = signature
