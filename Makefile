@@ -74,10 +74,11 @@ bench: $(VENV)/.bench  ## speed, accuracy, live update, trade-off, batch, librar
 	$(PY) bench/specular_bands.py --out bench/out
 	$(PY) bench/frames.py --out bench/out
 	$(PY) bench/transfer.py --out bench/out
+	$(PY) bench/texels.py --out bench/out
 	$(PY) bench/shadows.py --out bench/out
 	$(PY) bench/eevee.py --out bench/out
 	cp bench/out/specular_bands.png bench/out/specular_bands.svg docs/ && cp bench/out/specular_bands.md docs/specular.md
-	cp bench/out/transfer.png bench/out/shadows.png bench/out/shadows_sun.png bench/out/shadows.md docs/
+	cp bench/out/transfer.png bench/out/shadows.png bench/out/shadows_sun.png bench/out/shadows.md bench/out/texels.md docs/
 	cp bench/out/eevee.png bench/out/eevee_spheres.png bench/out/eevee.md docs/
 
 zip: $(VENV)/.installed wheels/.fetched  ## one zip per platform, built and validated by Blender's own tool

@@ -184,30 +184,41 @@ def _place(obj, rect):
         obj.update_tag()
 
 
+_atlases = {}  # world.session_uid: (what its squares are laid out for, core.transfer.atlas.Atlas)
+
+
+def _atlas(world, shown):
+    """The world's Atlas for the texel-baked objects `shown`, laid out anew when they change."""
+    recs = [bake.record(obj) for obj in shown]
+    key = tuple((obj.session_uid, rec["shape"], rec["seconds"]) for obj, rec in zip(shown, recs))
+    found = _atlases.get(world.session_uid)
+    if found is None or found[0] != key:
+        sides = [int(rec["side"]) for rec in recs]
+        laid = atlas.Atlas(sides, [np.frombuffer(rec["fill"], np.int32) for rec in recs])
+        for obj, rect in zip(shown, laid.rects(sides)):
+            _place(obj, rect)
+        found = _atlases[world.session_uid] = (key, laid)
+    return found[1]
+
+
 def _relight_atlas(world, light, objects):
     """Relights the texel bakes that `world` lights into its atlas: each object's L . T per
     sample spread over its square by the stored fill (core.transfer.atlas.fill), the squares
     packed anew whenever the set of objects changes. An object whose bake does not fit the
     world's model shows none (its square is taken away)."""
     relit = [(obj, _relit(obj, light)) for obj in objects]
-    shown = [(obj, values) for obj, values in relit if values is not None]
     for obj, values in relit:
         if values is None:
             _place(obj, None)
-    sides = [int(bake.record(obj)["side"]) for obj, _ in shown]
-    positions, width = atlas.pack(sides)
-    rgba = np.zeros((width, width, 4), np.float32)
-    rgba[..., 3] = 1.0
-    for (obj, values), (x, y), n in zip(shown, positions, sides):
-        fill = np.frombuffer(bake.record(obj)["fill"], np.int32)
-        square = np.where(fill[:, None] >= 0, values[np.maximum(fill, 0)], 0.0)
-        rgba[y : y + n, x : x + n, :3] = square.reshape(n, n, 3)
-        _place(obj, (x / width, y / width, n / width))
+    shown = [(obj, values) for obj, values in relit if values is not None]
+    laid = _atlas(world, [obj for obj, _ in shown])
+    for k, (_, values) in enumerate(shown):
+        laid.write(k, values)
     image = common.atlas_image(world)
-    resized = tuple(image.size) != (width, width)
+    resized = tuple(image.size) != (laid.width, laid.width)
     if resized:
-        image.generated_width = image.generated_height = width
-    image.pixels.foreach_set(rgba.ravel())  # rows bottom first, as the squares' texels are
+        image.generated_width = image.generated_height = laid.width
+    image.pixels.foreach_set(laid.rgba.ravel())  # rows bottom first, as the squares' texels are
     image.update()
     if resized:  # the GPU's texture keeps its old size otherwise, and a render reads it scrambled
         image.gl_free()

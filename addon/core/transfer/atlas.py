@@ -12,9 +12,10 @@ import math
 
 import numpy as np
 
-__all__ = ["MARGIN", "Texels", "sample", "fill", "side", "pack"]
+__all__ = ["MARGIN", "Texels", "sample", "fill", "side", "pack", "Atlas"]
 
 MARGIN = 2  # texels filled around islands: the bilinear lookup's reach, and one for the mip-free sampler
+_TEXEL = np.dtype((np.void, 16))  # one RGBA float32 texel
 _CANDIDATES = 1 << 22  # texel-triangle tests per chunk (bounding boxes): about 200 MB of temporaries
 
 
@@ -150,3 +151,33 @@ def pack(sides):
         if y + shelf <= width:
             return [at[k] for k in range(len(sides))], width
         width *= 2
+
+
+class Atlas:
+    """The pixels (width^2, 4) float32, rows bottom first, of squares of `sides` texels packed
+    together (pack), each showing its samples through its `fills`: the atlas texels each
+    square's samples reach and which sample each shows are worked out once, so a relight is
+    one gather and scatter per square (1 M texels: a fifth of building the squares anew)."""
+
+    def __init__(self, sides, fills):
+        self.positions, self.width = pack(sides)
+        self.rgba = np.zeros((self.width * self.width, 4), np.float32)
+        self.rgba[:, 3] = 1.0
+        self.moves = []
+        for n, (x, y), shows in zip(sides, self.positions, fills):
+            texel = np.flatnonzero(np.asarray(shows) >= 0)
+            j, i = np.divmod(texel, n)
+            source = np.asarray(shows)[texel]
+            padded = np.ones((int(source.max()) + 1 if len(source) else 0, 4), np.float32)  # alpha 1
+            self.moves.append(((y + j) * self.width + x + i, source, padded))
+
+    def rects(self, sides):
+        """Each square as (u0, v0, size) in the atlas's unit square."""
+        return [(x / self.width, y / self.width, n / self.width) for (x, y), n in zip(self.positions, sides)]
+
+    def write(self, k, values):
+        """Shows square k's samples' values (S, 3)."""
+        to, source, padded = self.moves[k]
+        padded[:, :3] = values
+        # Moved as whole 16-byte texels: a quarter of the time of a fancy assignment to rows' slices.
+        self.rgba.view(_TEXEL).ravel()[to] = padded.view(_TEXEL).ravel().take(source)

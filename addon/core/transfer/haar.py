@@ -164,7 +164,8 @@ class Unshadowed:
         new[np.asarray(index, np.int64)] = np.reshape(rgb, (-1, 3))
         self.e += haar.by_tiles(new - self.coeffs, self.n, self.normals, self.table)
         self.coeffs = new
-        return (self.e * (self.lit[:, None] / math.pi)).astype(np.float32)[self.inverse]
+        # take, not fancy indexing: 4 ms instead of 17 at a million texels of one floor's normal
+        return np.take((self.e * (self.lit[:, None] / math.pi)).astype(np.float32), self.inverse, axis=0)
 
 
 def relight(matrix, rgb, open_):
