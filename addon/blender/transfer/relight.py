@@ -193,11 +193,10 @@ def _atlas(world, shown):
     key = tuple((obj.session_uid, rec["shape"], rec["seconds"]) for obj, rec in zip(shown, recs))
     found = _atlases.get(world.session_uid)
     if found is None or found[0] != key:
-        sides = [int(rec["side"]) for rec in recs]
-        laid = atlas.Atlas(sides, [np.frombuffer(rec["fill"], np.int32) for rec in recs])
-        for obj, rect in zip(shown, laid.rects(sides)):
-            _place(obj, rect)
+        laid = atlas.Atlas([int(rec["side"]) for rec in recs], [np.frombuffer(rec["fill"], np.int32) for rec in recs])
         found = _atlases[world.session_uid] = (key, laid)
+    for obj, rect in zip(shown, found[1].rects()):  # (undo can bring an object's old square back)
+        _place(obj, rect)
     return found[1]
 
 

@@ -160,7 +160,8 @@ class Atlas:
     one gather and scatter per square (1 M texels: a fifth of building the squares anew)."""
 
     def __init__(self, sides, fills):
-        self.positions, self.width = pack(sides)
+        self.sides = list(sides)
+        self.positions, self.width = pack(self.sides)
         self.rgba = np.zeros((self.width * self.width, 4), np.float32)
         self.rgba[:, 3] = 1.0
         self.moves = []
@@ -171,9 +172,9 @@ class Atlas:
             padded = np.ones((int(source.max()) + 1 if len(source) else 0, 4), np.float32)  # alpha 1
             self.moves.append(((y + j) * self.width + x + i, source, padded))
 
-    def rects(self, sides):
+    def rects(self):
         """Each square as (u0, v0, size) in the atlas's unit square."""
-        return [(x / self.width, y / self.width, n / self.width) for (x, y), n in zip(self.positions, sides)]
+        return [(x / self.width, y / self.width, n / self.width) for (x, y), n in zip(self.positions, self.sides)]
 
     def write(self, k, values):
         """Shows square k's samples' values (S, 3)."""
