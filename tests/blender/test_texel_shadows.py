@@ -161,6 +161,15 @@ def test_texel_bakes_go_stale_by_name_keep_through_save_and_refuse_a_huge_densit
     with pytest.raises(RuntimeError, match="M texels, more than the 4.2 M a bake holds"):
         bpy.ops.basis_lighting.bake_transfer(rays=32, sampling="TEXELS", density=5000)  # some 800 M texels
     assert all(o.get(KEY) is None for o in (floor, ball, twin, cage))
+    bpy.ops.mesh.primitive_monkey_add(size=0.5, location=(1.5, 1.5, 0.4))
+    copied = bpy.context.object  # an Array lays its copies over the same lightmap texels
+    copied.modifiers.new("Array", "ARRAY").count = 2
+    select_only(copied)
+    with pytest.raises(RuntimeError, match="'Array' lay faces over the same lightmap texels"):
+        bpy.ops.basis_lighting.bake_transfer(rays=32, sampling="TEXELS")
+    assert copied.get(KEY) is None and copied.data.attributes.get("basis_lighting_lightmap") is None  # taken back
+    bpy.data.objects.remove(copied)
+    select_only(floor, ball, twin, cage)
     assert bpy.ops.basis_lighting.bake_transfer(rays=32) == {"FINISHED"}
     pixels = np.array(atlas_of(world).pixels[:])
     assert pixels.max() > 0 and all(transfer.stale(o) == [] for o in (floor, ball, twin, cage))

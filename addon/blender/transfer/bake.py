@@ -49,6 +49,7 @@ CHUNK_BYTES = 110 << 20
 TEXELS_PER_PIXEL = 2.0
 AUTO_SECONDS = {"SH": 40.0, "HAAR": 200.0}
 MAX_TEXELS = 1 << 22
+FOLDED = 0.01  # the share of an object's texels its evaluated faces may cover twice
 
 
 class BakeError(ValueError):
@@ -348,10 +349,19 @@ class Bake:
             self.texel *= float(np.sqrt(wanted / min(most, MAX_TEXELS)))
 
     def _texels(self, obj, depsgraph):
+        """The object's Texels; a BakeError (and the lightmaps made so far taken back) where its
+        modifiers lay faces over the same texels (Mirror and Array copy the UVs with the faces)."""
         if lightmap.ensure(obj) != "kept":
             self.made.append(obj.data)
             depsgraph = bpy.context.evaluated_depsgraph_get()
-        return lightmap.Surface(obj, depsgraph).texels(self.texel)
+        texels = lightmap.Surface(obj, depsgraph).texels(self.texel)
+        if texels.overlap > FOLDED:
+            self.discard()
+            changing = ", ".join(f"'{m.name}'" for m in obj.modifiers if m.show_viewport) or "its faces"
+            raise BakeError(f"'{obj.name}': {changing} lay faces over the same lightmap texels "
+                            f"({100 * texels.overlap:.0f} % of them), so the copies would share their shadows: "
+                            "apply the modifiers first")
+        return texels
 
     def discard(self):
         """Takes back the lightmaps this bake made (a cancelled bake leaves each mesh as it was)."""
