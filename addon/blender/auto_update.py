@@ -22,7 +22,7 @@ import bpy
 from bpy.app.handlers import persistent
 
 from ..core.record import storage
-from . import inputs, keyframes, projecting, properties
+from . import inputs, keyframes, nodes, projecting, properties
 from . import world as world_io
 
 __all__ = ["PROPERTY", "STALE_PROPERTY", "DEBOUNCE", "enabled", "stale", "state", "tick", "flush", "register",
@@ -93,9 +93,20 @@ def _start(world):
         reading = projecting.read(world, background=True)  # here: Blender's image buffer; a render waits
     except world_io.WorldError as err:
         _failed[world.session_uid] = (_digests(world), str(err))
+        _follow_live(world)
         return
     params = storage.params_of(properties.read(world))
     _running.append((world, reading, projecting.start(reading, params)))
+
+
+def _follow_live(world):
+    """When the world cannot be projected (its image gone, its pixels bad), the stored model
+    still follows what the group applies live: a Mapping node added or a Background changed
+    since rebuilds the group's inside, so a turn of a world whose file is missing turns the preview."""
+    try:
+        nodes.ensure_model_group(world)
+    except storage.StorageError:
+        pass
 
 
 def _finish():
@@ -106,6 +117,7 @@ def _finish():
         return
     if job.error is not None:
         _failed[world.session_uid] = (reading.digests, str(job.error))
+        _follow_live(world)
     elif not job.cancelled:
         projecting.store(world, reading, job.result)
 

@@ -36,9 +36,10 @@ IMAGES = ("forest", "sunset", "city")
 SETTLED = 1e-4
 
 KEY, RECT = "basis_lighting_transfer", "basis_lighting_rect"
-# A texel-baked pixel shows one texel of its square (closest lookup), written as float32 and
-# rendered through a half-float-free EXR: within float32 rounding of the product's magnitude.
-TEXEL_SHOWN = 1e-4
+# A texel-baked pixel shows one texel of its square (closest lookup); EEVEE samples the float
+# image as half floats (rendered values land on float16 steps, measured): within a float16 step
+# (2^-10 relative) of the square's brightest texel.
+TEXEL_SHOWN = 2.0 ** -10
 
 directions = st.tuples(*[st.floats(-1, 1)] * 3).filter(lambda v: 0.2 < math.hypot(*v))
 
@@ -48,7 +49,7 @@ def ext(name):
 
 
 class Artist(RuleBasedStateMachine):
-    ran = {"sequences": 0, "steps": 0, "renders": 0}
+    ran = {"sequences": 0, "steps": 0, "renders": 0, "baked renders": 0, "rules": {}}
 
     def __init__(self):
         super().__init__()
@@ -70,15 +71,21 @@ class Artist(RuleBasedStateMachine):
 
     def step(self, name):
         Artist.ran["steps"] += 1
+        Artist.ran["rules"][name] = Artist.ran["rules"].get(name, 0) + 1
         self.undoable += 1
         bpy.ops.ed.undo_push(message=name)  # background mode pushes none itself
 
-    @initialize(bands=st.sampled_from([2, 3]))
-    def first_preview(self, bands):
-        """Where an artist starts: the world projected and the sphere given the preview."""
+    @initialize(bands=st.sampled_from([2, 3]), shadows=st.booleans())
+    def first_preview(self, bands, shadows):
+        """Where an artist starts: the world projected and the sphere given the preview, and
+        in every other sequence a floor under it, previewed too, and both baked."""
         assert bpy.ops.basis_lighting.project_world(bands=bands) == {"FINISHED"}
         self.add_preview(self.objects[0])
         self.step("first preview")
+        if shadows or Artist.ran["sequences"] % 2:
+            self.add_floor()
+            self.add_preview(self.objects[-1])
+            self.bake()
 
     # --- the model -------------------------------------------------------------------------
     @rule(method=st.sampled_from(["SH", "HAAR"]), size=st.sampled_from([2, 3, 5]), specular=st.booleans(),
@@ -367,7 +374,7 @@ class Artist(RuleBasedStateMachine):
                     o.hide_render = False
             if mask.sum() < 20 or preview_material(self.world).get("basis_lighting_shading", "DIFFUSE") != "DIFFUSE":
                 continue
-            Artist.ran["renders"] += 1
+            Artist.ran["baked renders"] += 1
             seen = passes["Combined"][mask][:, :3].astype(np.float64)
             square = pixels[y0 : y0 + n, x0 : x0 + n].reshape(-1, 3).astype(np.float64)
             nearest = np.abs(seen[:, None, :] - square[None, :, :]).max(axis=2).min(axis=1)
@@ -382,4 +389,5 @@ def test_artist_sequences(extension):
             phases=[Phase.explicit, Phase.generate], suppress_health_check=list(HealthCheck)))
     finally:
         print(f"\nartist sequences: {Artist.ran['sequences']} sequences, {Artist.ran['steps']} steps, "
-              f"{Artist.ran['renders']} renders checked (asked for {SEQUENCES} of up to {STEPS} steps)")
+              f"{Artist.ran['renders']} renders and {Artist.ran['baked renders']} of texel-baked objects checked "
+              f"(asked for {SEQUENCES} of up to {STEPS} steps); steps: {Artist.ran['rules']}")
