@@ -6,7 +6,8 @@ each mesh, and what went stale since.
 A bake samples each target at its mesh's own vertices, or at the texels of a lightmap over its
 evaluated surface (lightmap.py, core.transfer.atlas): texels where the vertices are sparser than
 the texels would be (a 4-vertex floor, a Subdivision cage), where objects share the mesh (each
-object gets its own shadows) or where modifiers copy vertices. A vertex bake's record
+object gets its own shadows) or where modifiers copy vertices (refused where the copies keep the
+same lightmap texels). A vertex bake's record
 (storage.TRANSFER_KEY) is on the mesh, a texel bake's on the object. It holds the transfer (SH:
 sample-major float32, n*n per sample; Haar: int32 packed terms, core.transfer.haar, K per
 sample, on texels only for the samples something blocks), how it was baked, the name of the
@@ -44,8 +45,8 @@ RAYS_PER_S = {"SH": 1.0e6, "HAAR": 1.6e6}
 CHUNK_BYTES = 110 << 20
 # Auto density: TEXELS_PER_PIXEL texels across a rendered pixel where the camera sees the targets
 # (shown closest, one a pixel leaves a flat-shaded face's edge on its neighbour's texel: a scanned
-# character's self-shadowing read 10.8 % off Cycles at 1, 6.3 % at 3), within this much bake time
-# (texels cut evenly past it); an asked-for density is refused past MAX_TEXELS (a 2048^2 atlas).
+# character's self-shadowing read 10.8 % off Cycles at 1, 5.7 % at 2, 6.3 % at 3), within this
+# much bake time (texels cut evenly past it); an asked-for density is refused past MAX_TEXELS.
 TEXELS_PER_PIXEL = 2.0
 AUTO_SECONDS = {"SH": 40.0, "HAAR": 200.0}
 MAX_TEXELS = 1 << 22
