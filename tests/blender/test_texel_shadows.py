@@ -175,8 +175,18 @@ def test_texel_bakes_go_stale_by_name_keep_through_save_and_refuse_a_huge_densit
     assert copied.get(KEY) is None and copied.data.attributes.get("basis_lighting_lightmap") is None  # taken back
     bpy.data.objects.remove(copied)
     select_only(floor, ball, twin, cage)
+    names = [o.name for o in (floor, ball, twin, cage)]
+    bpy.ops.ed.undo_push(message="before the bake")
     assert bpy.ops.basis_lighting.bake_transfer(rays=32) == {"FINISHED"}
-    pixels = np.array(atlas_of(world).pixels[:])
+    bpy.ops.ed.undo_push(message="baked")
+    bpy.ops.ed.undo()  # the bake goes, and so do the lightmaps it made
+    assert all(bpy.data.objects[n].get(KEY) is None for n in names)
+    assert all(bpy.data.objects[n].data.attributes.get("basis_lighting_lightmap") is None for n in names)
+    bpy.ops.ed.redo()
+    floor, ball, twin, cage = (bpy.data.objects[n] for n in names)
+    assert all(o.get(KEY) is not None for o in (floor, ball, twin, cage))
+    relight.relight_all()
+    pixels = np.array(atlas_of(bpy.context.scene.world).pixels[:])
     assert pixels.max() > 0 and all(transfer.stale(o) == [] for o in (floor, ball, twin, cage))
     path, names = str(tmp_path / "texels.blend"), (ball.name, cage.name)
     bpy.ops.wm.save_as_mainfile(filepath=path)

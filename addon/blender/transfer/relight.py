@@ -33,7 +33,10 @@ _baked = {"meshes": (-1, []), "objects": (-1, [])}
 
 
 def rescan(*_args):
+    """After a load, undo or redo: the baked data are looked for anew and all shown again (undo
+    brings back an atlas image's pixels of another moment, under the same signatures)."""
     _baked.update(meshes=(-1, []), objects=(-1, []))
+    _shown.clear()
 
 
 def _baked_in(kind):
