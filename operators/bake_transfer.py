@@ -47,7 +47,7 @@ class BASISLIGHT_OT_bake_transfer(BackgroundJob, bpy.types.Operator):
         ("AUTO", "Auto", "Texels where the mesh's vertices are sparser than the texels would be (a 4-vertex floor, "
                          "a Subdivision cage), where objects share a mesh or modifiers copy vertices; else vertices"),
         ("TEXELS", "Texels", "At the texels of a lightmap over the surface after its modifiers, each object its own "
-                             "(its UV map where it can serve, else a Lightmap Pack kept apart from the UV maps)"),
+                             "(its UV map where it can serve, else a Smart UV Project kept apart from the UV maps)"),
         ("VERTICES", "Vertices", "At the mesh's own vertices (per mesh: dense meshes, and the glTF export's shadows)")))
     density: bpy.props.FloatProperty(name="Density", default=0.0, min=0.0, max=1e5, subtype="NONE",
                                      description="Texels a metre; 0: Auto, about one texel a rendered pixel where the "

@@ -123,7 +123,7 @@ def test_a_bake_leaves_the_artists_data_and_export_as_they_were_and_remove_shado
                                                                                                 tmp_path):
     world, (floor, ball, twin, cage) = artist_scene("forest", "Texels data", size=32)
     bpy.ops.mesh.primitive_monkey_add(size=0.6, location=(1.5, 1.5, 0.4))
-    monkey = bpy.context.object  # its UV map folds over itself (mirrored halves): a Lightmap Pack
+    monkey = bpy.context.object  # its UV map folds over itself (mirrored halves): a made lightmap
     colours = ball.data.color_attributes.new("Paint", "BYTE_COLOR", "CORNER")
     ball.data.color_attributes.active_color = colours
     objects = (floor, ball, twin, cage, monkey)

@@ -211,7 +211,7 @@ def _texels(tree, world):
     links.new(rect.outputs["Vector"], place.inputs[2])
     image = nodes.new("ShaderNodeTexImage")
     # Closest: EEVEE's mipmaps of a generated float image rewritten from Python stay those of its
-    # first upload (seen here: scrambled texels under Linear), and at Auto a texel is about a pixel.
+    # first upload (seen here: scrambled texels under Linear), and at Auto a texel is half a pixel.
     image.image, image.interpolation, image.extension = level_image(world, ATLAS), "Closest", "EXTEND"
     image.name, image.location = ATLAS_NODE, (2800, 1100)
     links.new(place.outputs["Vector"], image.inputs["Vector"])

@@ -352,7 +352,7 @@ class Bake:
     def _texels(self, obj, depsgraph):
         """The object's Texels; a BakeError (and the lightmaps made so far taken back) where its
         modifiers lay faces over the same texels (Mirror and Array copy the UVs with the faces)."""
-        if lightmap.ensure(obj) != "kept":
+        if lightmap.ensure(obj):
             self.made.append(obj.data)
             depsgraph = bpy.context.evaluated_depsgraph_get()
         texels = lightmap.Surface(obj, depsgraph).texels(self.texel)

@@ -3,7 +3,7 @@
 A mesh's lightmap is a corner vector attribute (storage.LIGHTMAP), not a UV map: the artist's UV
 maps, their active and render flags and Blender's glTF export (which writes every UV map) stay as
 they were. It is the mesh's own render UV map where that lies in 0-1 and does not fold over
-itself, else a Lightmap Pack of the mesh's faces into a UV map made for it and removed again.
+itself, else a Smart UV Project of the mesh's faces into a UV map made for it and removed again.
 Modifiers carry it like any attribute, so texels are sampled on the evaluated surface."""
 import math
 
@@ -17,7 +17,7 @@ __all__ = ["has", "ensure", "remove", "Surface"]
 
 _CHECK = 256  # texels a side at which an own UV map is checked for folds
 _FOLDS = 0.002  # a UV map folding over more of its texels than this is not a lightmap
-_MARGIN = 2.0  # Lightmap Pack's margin, % of the map: 2 MARGIN texels apart at 200 texels a side
+_MARGIN = 2.0  # Smart UV Project's island margin, % of the map: 2 MARGIN texels apart at 200 texels a side
 
 
 def has(mesh):
@@ -59,7 +59,10 @@ def _packed(obj):
     mesh = obj.data
     layers = mesh.uv_layers
     active, render = layers.active_index, next((k for k, u in enumerate(layers) if u.active_render), -1)
-    selected = {kind: np.array([getattr(e, flag) for e in getattr(mesh, kind)], bool) for kind, flag in _SELECTION}
+    selected = {}
+    for kind, flag in _SELECTION:
+        selected[kind] = np.empty(len(getattr(mesh, kind)), bool)
+        getattr(mesh, kind).foreach_get(flag, selected[kind])
     made = layers.new(name=_MADE, do_init=False).name  # by name: Edit Mode makes the layers anew
     try:
         layers.active = layers[made]
@@ -83,21 +86,20 @@ def _packed(obj):
 
 
 def ensure(obj):
-    """Gives the object's mesh its lightmap if it has none: "own" (its render UV map), "packed"
-    (Lightmap Pack), or "kept" (it had one)."""
+    """Gives the object's mesh its lightmap if it has none (its render UV map where it fits, else
+    _packed()); whether it made one."""
     mesh = obj.data
     if has(mesh):
-        return "kept"
+        return False
     own = next((u for u in mesh.uv_layers if u.active_render), None)
     uv = _corner_uv(mesh, own) if own is not None else None
-    how = "own" if uv is not None and _fits(mesh, uv) else "packed"
-    if how == "packed":
+    if uv is None or not _fits(mesh, uv):
         uv = _packed(obj)
     vectors = np.zeros((len(uv), 3), np.float32)
     vectors[:, :2] = uv
     mesh.attributes.new(LIGHTMAP, "FLOAT_VECTOR", "CORNER").data.foreach_set("vector", vectors.ravel())
     mesh.update_tag()
-    return how
+    return True
 
 
 def remove(mesh):
