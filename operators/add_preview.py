@@ -3,11 +3,12 @@ import bpy
 
 from ..addon.blender import nodes
 from ..addon.core.record import storage
-from .common import model_group, show_preview
+from .common import meshes_of, model_group, show_preview
 
 
 class BASISLIGHT_OT_add_preview(bpy.types.Operator):
-    """Give the selected meshes a material that shows the stored basis lighting (albedo * E / pi)"""
+    """Give the selected meshes (and those of selected collection instances) a material that shows
+    the stored basis lighting (albedo * E / pi)"""
 
     bl_idname = "basis_lighting.add_preview"
     bl_label = "Add Preview to Selected"
@@ -15,7 +16,7 @@ class BASISLIGHT_OT_add_preview(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if not any(o.type == "MESH" for o in context.selected_objects):
+        if not meshes_of(context.selected_objects):
             cls.poll_message_set("Select at least one mesh object")
             return False
         return True
@@ -25,7 +26,7 @@ class BASISLIGHT_OT_add_preview(bpy.types.Operator):
         if tree is None:
             return {"CANCELLED"}
         mat = nodes.preview.ensure(tree)
-        meshes = [o for o in context.selected_objects if o.type == "MESH"]
+        meshes = meshes_of(context.selected_objects)
         for obj in meshes:
             if storage.MATERIALS_KEY not in obj:  # remember the object's own materials once (empty slots omitted)
                 saved = {str(i): s.material for i, s in enumerate(obj.material_slots) if s.material}

@@ -3,7 +3,7 @@ or Haar, or the cheaper one that meets a tolerance (Auto), stored on each mesh."
 import bpy
 
 from ..addon.blender import projecting, properties
-from ..addon.blender.transfer import bake, relight
+from ..addon.blender.transfer import bake, instances, relight
 from ..addon.blender import world as world_io
 from ..addon.core import progress
 from ..addon.core.transfer import haar as haar_transfer
@@ -11,9 +11,9 @@ from .common import ERRORS, BackgroundJob
 
 
 class BASISLIGHT_OT_bake_transfer(BackgroundJob, bpy.types.Operator):
-    """Bake how each vertex of the selected meshes sees the world (visibility times cosine, in
-    the world's basis: SH for soft shadows, Haar for sharp ones), so the preview shows the
-    scene's shadows; visible meshes occlude"""
+    """Bake how the selected meshes and collection instances see the world (visibility times
+    cosine, in the world's basis: SH for soft shadows, Haar for sharp ones), so the preview shows
+    the scene's shadows; visible meshes occlude"""
 
     bl_idname = "basis_lighting.bake_transfer"
     bl_label = "Bake Transfer"
@@ -58,13 +58,14 @@ class BASISLIGHT_OT_bake_transfer(BackgroundJob, bpy.types.Operator):
         if cls.job_running():
             cls.poll_message_set("A bake is running; Esc cancels it")
             return False
-        if context.scene is None or not any(o.type == "MESH" for o in context.selected_objects):
-            cls.poll_message_set("Select the mesh objects to bake")
+        if context.scene is None or not any(o.type == "MESH" or instances.is_instancer(o)
+                                            for o in context.selected_objects):
+            cls.poll_message_set("Select the mesh objects or collection instances to bake")
             return False
         return True
 
     def _gather(self, context):
-        targets = [o for o in context.selected_objects if o.type == "MESH"]
+        targets = [o for o in context.selected_objects if o.type == "MESH" or instances.is_instancer(o)]
         world = context.scene.world
         group = properties.read(world)
         auto = self.basis == "AUTO" or (self.auto and group is not None and group.get("method") == "SH")

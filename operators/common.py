@@ -37,9 +37,21 @@ def model_group(op, world):
         return None
 
 
+def meshes_of(objects):
+    """The mesh objects among `objects`, and those the collection instances among them place."""
+    found = {}
+    for obj in objects:
+        if obj.type == "MESH":
+            found[obj.name] = obj
+        elif obj.instance_type == "COLLECTION" and obj.instance_collection is not None:
+            found.update((o.name, o) for o in obj.instance_collection.all_objects if o.type == "MESH")
+    return list(found.values())
+
+
 def preview_objects(scene):
-    """The scene's objects that Add Preview gave the preview material (their own ones are saved)."""
-    return [o for o in scene.objects if storage.MATERIALS_KEY in o]
+    """The scene's meshes, its collection instances' included, that Add Preview gave the preview
+    material (their own ones are saved)."""
+    return [o for o in meshes_of(scene.objects) if storage.MATERIALS_KEY in o]
 
 
 def preview_poll(cls, context):

@@ -14,7 +14,7 @@ class BASISLIGHT_OT_remove_shadows(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if not any(bake.record_of(o) is not None for o in context.selected_objects):
+        if not any(bake.record_of(o) is not None or bake.texel_bakes(o) for o in context.selected_objects):
             cls.poll_message_set("Select baked objects")
             return False
         return True

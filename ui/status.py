@@ -108,16 +108,23 @@ def picture_thumbnails(world):
 
 
 def shadow_lines(scene):
-    """(text, stale) per baked mesh object of the scene: its bake, or what changed since."""
+    """(text, stale) per bake of the scene's objects (a collection instance's, one per mesh it
+    places): the bake, or what changed since."""
     lines = []
-    for obj in sorted((o for o in scene.objects if bake.record_of(o)), key=lambda o: o.name):
-        rec, why = bake.record_of(obj), bake.stale(obj)
-        if why:
-            lines.append((f"'{obj.name}' stale: {', '.join(why)}; Bake Transfer again", True))
-        else:
-            model = (f"Haar {rec['terms']} terms on 6x{rec['face_size']}^2 ({100 * rec['energy']:.1f} % energy)"
-                     if bake.method_of(rec) == "HAAR" else f"{rec['bands']} bands")
-            where = (f"{bake.samples_of(rec):,} texels ({rec['side']}^2)" if rec.get("sampling") == "TEXELS"
-                     else f"{bake.samples_of(rec)} vertices")
-            lines.append((f"'{obj.name}': {where}, {model}, {rec['rays']} rays, {rec['seconds']:.1f} s", False))
+    for obj in sorted(scene.objects, key=lambda o: o.name):
+        own = [(obj.name, None, bake.record_of(obj))] if bake.record_of(obj) is not None else []
+        placed = [(b.name, b.obj_name, b.rec) for b in bake.texel_bakes(obj) if b.name != b.obj_name]
+        for name, instanced, rec in own + placed:
+            why = bake.stale(obj, instanced)
+            lines.append(_shadow_line(name, rec, why))
     return lines
+
+
+def _shadow_line(name, rec, why):
+    if why:
+        return f"'{name}' stale: {', '.join(why)}; Bake Transfer again", True
+    model = (f"Haar {rec['terms']} terms on 6x{rec['face_size']}^2 ({100 * rec['energy']:.1f} % energy)"
+             if bake.method_of(rec) == "HAAR" else f"{rec['bands']} bands")
+    where = (f"{bake.samples_of(rec):,} texels ({rec['side']}^2)" if rec.get("sampling") == "TEXELS"
+             else f"{bake.samples_of(rec)} vertices")
+    return f"'{name}': {where}, {model}, {rec['rays']} rays, {rec['seconds']:.1f} s", False

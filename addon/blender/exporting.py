@@ -33,7 +33,7 @@ def shadows(scene):
     depsgraph = bpy.context.evaluated_depsgraph_get()
     meshes = []
     for obj in scene.objects:
-        t = bake.transfer_of(obj.data) if obj.type == "MESH" else None
+        t = bake.transfer_of(bake.record(obj.data)) if obj.type == "MESH" else None
         if t is not None and len(t) == len(obj.data.vertices):
             meshes.append((obj.name, *bake.surface(obj, depsgraph), t))
     return (coeffs, meshes) if meshes and coeffs is not None else None

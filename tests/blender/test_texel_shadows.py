@@ -16,7 +16,7 @@ from tests.blender.scene import (clear_scene, environment_world, extension_modul
 from tests.blender.test_shadows import KEY, rel_rms, white_diffuse
 from tests.data import ROOT
 
-RECT = "basis_lighting_rect"
+RECT, BLOCK, INSTANCES = "basis_lighting_rect", "basis_lighting_block", "basis_lighting_instances"
 
 
 def pixel_exact():
@@ -70,7 +70,44 @@ def bunny_scene(hdri, name, size=96):
     return world, (floor, bunny)
 
 
-SCENES = {"primitives": artist_scene, "bunny": bunny_scene}
+def instances_scene(hdri, name, size=96):
+    """A collection laid out as an asset (a sphere and a Subdivision cage, the collection itself
+    excluded from the view layer) placed twice by collection instances, one turned and smaller,
+    on a 4-vertex floor."""
+    clear_scene()
+    world = environment_world(load_bundled(hdri), name=name)
+    bpy.data.objects.remove(preview_scene(size))
+    bpy.ops.mesh.primitive_plane_add(size=5)
+    floor = bpy.context.object
+    props = bpy.data.collections.new("Props")
+    bpy.context.scene.collection.children.link(props)
+    bpy.ops.mesh.primitive_uv_sphere_add(radius=0.5, location=(0.0, 0.0, 0.5))
+    bpy.ops.object.shade_smooth()
+    ball = bpy.context.object
+    bpy.ops.mesh.primitive_cube_add(size=0.6, location=(0.7, 0.3, 0.3))
+    cage = bpy.context.object
+    cage.modifiers.new("Subdivision", "SUBSURF").levels = 2
+    for obj in (ball, cage):
+        for collection in obj.users_collection:
+            collection.objects.unlink(obj)
+        props.objects.link(obj)
+    bpy.context.view_layer.layer_collection.children[props.name].exclude = True
+    placed = []
+    for where, turn, scale in (((-1.0, 0.4, 0.0), 0.0, 1.0), ((0.6, -0.9, 0.0), 0.8, 0.8)):
+        instancer = bpy.data.objects.new(f"Props {len(placed) + 1}", None)
+        instancer.instance_type, instancer.instance_collection = "COLLECTION", props
+        instancer.location, instancer.rotation_euler.z, instancer.scale = where, turn, (scale,) * 3
+        bpy.context.scene.collection.objects.link(instancer)
+        placed.append(instancer)
+    camera = bpy.context.scene.camera
+    camera.data.type = "ORTHO"
+    look_along(camera, (-1.0, 1.0, -1.1), scale=5.0)
+    pixel_exact()
+    select_only(floor, *placed)
+    return world, (floor, ball, cage, *placed)
+
+
+SCENES = {"primitives": artist_scene, "bunny": bunny_scene, "instances": instances_scene}
 
 
 def atlas_of(world):
@@ -85,24 +122,31 @@ def eevee_own(objects, path):
     return render(path)
 
 
-@pytest.mark.parametrize("scene,hdri,method", [("primitives", "forest", "SH"), ("bunny", "forest", "SH")] + (
-    [("primitives", "sunrise", "HAAR"), ("bunny", "sunrise", "HAAR")] if EVERY_TEST else []))
+@pytest.mark.parametrize("scene,hdri,method", [("primitives", "forest", "SH"), ("bunny", "forest", "SH"),
+                                              ("instances", "forest", "SH")] + (
+    [("primitives", "sunrise", "HAAR"), ("bunny", "sunrise", "HAAR"), ("instances", "sunrise", "HAAR")]
+    if EVERY_TEST else []))
 def test_floors_cages_duplicates_and_a_scanned_character_show_the_shadows_cycles_renders(extension, tmp_path,
                                                                                         scene, hdri, method):
     world, objects = SCENES[scene](hdri, f"Texels {scene} {hdri}")
-    for obj in objects:
+    meshes = [o for o in objects if o.type == "MESH"]
+    for obj in meshes:
         obj.data.materials.clear()
     project = dict(method="SH", bands=5) if method == "SH" else dict(method="HAAR", terms=128)
     assert bpy.ops.basis_lighting.project_world(**project) == {"FINISHED"}
     assert bpy.ops.basis_lighting.add_preview() == {"FINISHED"}
     unshadowed, covered = render(str(tmp_path / "unshadowed.exr"))
     assert bpy.ops.basis_lighting.bake_transfer() == {"FINISHED"}
-    for obj in objects:  # Auto: texels, each object its own, none refused for sharing its mesh
-        assert obj[KEY]["sampling"] == "TEXELS" and obj.data.get(KEY) is None
+    for obj in bpy.context.selected_objects:  # Auto: texels, each object its own, none refused for sharing its mesh
+        rec = obj[KEY] if obj.type == "MESH" else obj[INSTANCES]["Sphere"]
+        assert rec["sampling"] == "TEXELS" and all(o.data.get(KEY) is None for o in meshes)
     if scene == "primitives":
         assert list(objects[1][RECT]) != list(objects[2][RECT])
+    if scene == "instances":  # each instance its own copy of the block, every mesh of it baked
+        assert {tuple(o[INSTANCES]) for o in objects[3:]} == {("Cube", "Sphere")}
+        assert list(objects[3][BLOCK]) != list(objects[4][BLOCK])
     shadowed, _ = render(str(tmp_path / "shadowed.exr"))
-    own, _ = eevee_own(objects, str(tmp_path / "eevee.exr"))
+    own, _ = eevee_own(meshes, str(tmp_path / "eevee.exr"))
     truth, traced = render(str(tmp_path / "cycles.exr"), "CYCLES", ("Diffuse Direct",))
     mask = covered & traced
     assert mask.sum() > 3000
@@ -200,3 +244,71 @@ def test_texel_bakes_go_stale_by_name_keep_through_save_and_refuse_a_huge_densit
     transfer.forget()
     assert "moved" in transfer.stale(ball) and "mesh edited" in transfer.stale(cage)
     assert transfer.stale(bpy.data.objects["Twin"]) == ["occluder 'Cube' edited", "occluder 'Sphere' moved"]
+
+
+def test_collection_instances_each_have_their_own_shadows_go_stale_by_name_and_come_off(extension, tmp_path):
+    """Three instances of one collection, two baked: the unbaked one shows the unshadowed preview
+    (no other instance's squares), a bake gives it its own, moving one makes its bake and the
+    others' stale by name, the file keeps them, and Remove Shadows takes each instance's off
+    and, with the last, the lightmaps and squares."""
+    world, (floor, ball, cage, first, second) = instances_scene("forest", "Texels instances", size=48)
+    transfer, relight = extension_module("addon.blender.transfer.bake"), extension_module("addon.blender.transfer.relight")
+    third = bpy.data.objects.new("Props 3", None)  # away from the others
+    third.instance_type, third.instance_collection, third.location = "COLLECTION", first.instance_collection, (1.5, 1.6, 0)
+    third.rotation_euler.z = np.pi  # turned: another instance's squares would light it from the wrong side
+    bpy.context.scene.collection.objects.link(third)
+    assert bpy.ops.basis_lighting.project_world(method="SH", bands=3) == {"FINISHED"}
+    assert bpy.ops.basis_lighting.add_preview() == {"FINISHED"}  # the instances' meshes get it
+    assert ball.material_slots[0].material.name.startswith("Basis Lighting Preview")
+
+    shown, _ = render(str(tmp_path / "unshadowed.exr"))
+    third.hide_render = True
+    hidden, _ = render(str(tmp_path / "hidden.exr"))
+    third.hide_render = False
+    mask = np.abs(shown["Combined"] - hidden["Combined"]).max(axis=-1) > 0.05  # the third instance's pixels
+    assert mask.sum() > 40
+    unshadowed = shown["Combined"][mask][:, :3]
+    assert bpy.ops.basis_lighting.bake_transfer(rays=64) == {"FINISHED"}  # the floor and the first two
+    unbaked = render(str(tmp_path / "unbaked.exr"))[0]["Combined"][mask][:, :3]
+    # Not another instance's squares: E itself, within what two EEVEE renders of one scene differ
+    # by here (up to 0.18 % on pixels no edit touched: its jitter, in half floats).
+    np.testing.assert_allclose(unbaked, unshadowed, rtol=2.5e-3, atol=1e-6)
+    select_only(third)
+    assert bpy.ops.basis_lighting.bake_transfer(rays=64) == {"FINISHED"}
+    baked = render(str(tmp_path / "baked.exr"))[0]["Combined"][mask][:, :3]
+    own_block = list(third[BLOCK])
+    third[BLOCK] = first[BLOCK]  # the control: the first instance's squares on the third
+    third.update_tag()
+    borrowed = render(str(tmp_path / "borrowed.exr"))[0]["Combined"][mask][:, :3]
+    third[BLOCK] = own_block
+    white_diffuse([floor, ball, cage])
+    truth = render(str(tmp_path / "cycles.exr"), "CYCLES", ("Diffuse Direct",))[0]["Diffuse Direct"][mask]
+    errors = {k: rel_rms(v, truth) for k, v in (("baked", baked), ("unshadowed", unshadowed), ("borrowed", borrowed))}
+    # Measured on 5.3.1 (48 px, SH 3, 64 rays): baked 6.8 %, unshadowed 7.0 % (little blocks its
+    # sky), the first instance's squares 65 %: its own bake is within SH 3's error and the
+    # Cycles noise of 80 pixels, and a borrowed one far outside it.
+    assert errors["baked"] < 0.1 and errors["borrowed"] > 0.3, errors
+    assert len({tuple(o[BLOCK]) for o in (first, second, third)}) == 3
+    first.location.x -= 0.3
+    bpy.context.view_layer.update()
+    transfer.forget()
+    assert "moved" in transfer.stale(first, "Sphere") and "moved" in transfer.stale(first, "Cube")
+    assert "occluder 'Props 1 > Sphere' moved" in transfer.stale(second, "Sphere")
+    assert "occluder 'Props 1 > Cube' moved" in transfer.stale(floor)
+    path, floor_name = str(tmp_path / "instances.blend"), floor.name
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    pixels = np.array(atlas_of(bpy.context.scene.world).pixels[:])
+    bpy.ops.wm.open_mainfile(filepath=path)
+    relight.relight_all()
+    np.testing.assert_allclose(np.array(atlas_of(bpy.context.scene.world).pixels[:]), pixels, rtol=0, atol=0)
+    objects = {n: bpy.data.objects[n] for n in ("Props 1", "Props 2", "Props 3", "Sphere", "Cube", floor_name)}
+    select_only(objects["Props 1"])
+    assert bpy.ops.basis_lighting.remove_shadows() == {"FINISHED"}
+    assert objects["Props 1"].get(INSTANCES) is None and objects["Props 1"][BLOCK][2] < 0
+    assert objects["Sphere"].data.attributes.get("basis_lighting_lightmap") is not None  # the others still use it
+    select_only(objects["Props 2"], objects["Props 3"], objects[floor_name])
+    assert bpy.ops.basis_lighting.remove_shadows() == {"FINISHED"}
+    for obj in objects.values():
+        assert all(obj.get(k) is None for k in (KEY, INSTANCES, RECT, BLOCK)), obj.name
+        if obj.type == "MESH":
+            assert obj.data.attributes.get("basis_lighting_lightmap") is None, obj.name

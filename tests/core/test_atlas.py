@@ -87,6 +87,20 @@ def test_packed_squares_neither_overlap_nor_leave_the_atlas(sides):
     assert width < 2 * max(max(sides), np.sqrt(sum(s * s for s in sides))) * 2  # within a power of two of the least
 
 
+@pytest.mark.parametrize("sides,shared,copies", [([], [16], 3), ([40, 8], [16, 4, 30], 5), ([64], [], 2)])
+def test_nested_blocks_repeat_one_layout_and_overlap_nothing(sides, shared, copies):
+    """A collection's squares (shared) laid out alike in each instance's block: every copy of
+    square j is its block's corner plus the same offset, and no two squares share a texel."""
+    at, inner, blocks, width = atlas.nest(sides, shared, copies)
+    squares = list(zip(at, sides)) + [((bx + x, by + y), s) for bx, by in blocks for (x, y), s in zip(inner, shared)]
+    assert len(blocks) == (copies if shared else 0) and len(squares) == len(sides) + len(blocks) * len(shared)
+    used = np.zeros((width, width), int)
+    for (x, y), s in squares:
+        assert x + s <= width and y + s <= width
+        used[y : y + s, x : x + s] += 1
+    assert used.max() == 1
+
+
 def test_side_gives_texels_of_the_asked_size():
     # 4 m^2 laid over the whole unit square at 0.1 m a texel: 2 m / 0.1 m = 20 texels a side.
     assert atlas.side(4.0, 1.0, 0.1) == 20

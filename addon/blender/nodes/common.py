@@ -10,7 +10,7 @@ import math
 import bpy
 import numpy as np
 
-from ...core.record.storage import (ATLAS, BAKED, KEY, LEVEL_KEY, LIGHTMAP, MAPPING_ROTATION, MODEL_TAG, RECT, SHADOWED,
+from ...core.record.storage import (ATLAS, BAKED, BLOCK, KEY, LEVEL_KEY, LIGHTMAP, MAPPING_ROTATION, MODEL_TAG, RECT, SHADOWED,
                                     STRENGTH)
 from .. import world as world_io
 
@@ -192,14 +192,21 @@ def _times_pi(tree, colour, at):
 def _texels(tree, world):
     """(pi times the object's relit texel under its lightmap, 1 on a texel-baked object): the
     lightmap (u, v) scaled into the object's square of the world's atlas, (u0, v0, size) read
-    from the object (0 on others, whatever shares their mesh or material)."""
+    from the object plus the offset (du, dv, dsize) read through its instancer (a collection
+    instance's copy of it, or the object's own), 0 where there are none (whatever shares the
+    object's mesh or material, unbaked)."""
     nodes, links = tree.nodes, tree.links
-    uv, rect = nodes.new("ShaderNodeAttribute"), nodes.new("ShaderNodeAttribute")
+    uv, rect, block = (nodes.new("ShaderNodeAttribute") for _ in range(3))
     uv.attribute_name, rect.attribute_type, rect.attribute_name = LIGHTMAP, "OBJECT", RECT
-    uv.location, rect.location = (2350, 1100), (2350, 900)
+    block.attribute_type, block.attribute_name = "INSTANCER", BLOCK
+    uv.location, rect.location, block.location = (2200, 1100), (2200, 900), (2200, 700)
+    corner = nodes.new("ShaderNodeVectorMath")
+    corner.operation, corner.location = "ADD", (2350, 900)
+    links.new(rect.outputs["Vector"], corner.inputs[0])
+    links.new(block.outputs["Vector"], corner.inputs[1])
     size = nodes.new("ShaderNodeSeparateXYZ")
     size.location = (2500, 900)
-    links.new(rect.outputs["Vector"], size.inputs[0])
+    links.new(corner.outputs["Vector"], size.inputs[0])
     place = nodes.new("ShaderNodeVectorMath")
     place.operation, place.location = "MULTIPLY_ADD", (2650, 1100)
     links.new(uv.outputs["Vector"], place.inputs[0])
@@ -208,7 +215,7 @@ def _texels(tree, world):
     for k in range(3):  # uv * (size, size, size) + (u0, v0, size): the sum's Z is not read
         links.new(size.outputs["Z"], scale.inputs[k])
     links.new(scale.outputs[0], place.inputs[1])
-    links.new(rect.outputs["Vector"], place.inputs[2])
+    links.new(corner.outputs["Vector"], place.inputs[2])
     image = nodes.new("ShaderNodeTexImage")
     # Closest: EEVEE's mipmaps of a generated float image rewritten from Python stay those of its
     # first upload (seen here: scrambled texels under Linear), and at Auto a texel is half a pixel.

@@ -15,6 +15,7 @@ scene baked in (whose world relights it), and digests of the surface, its transf
 occluder, which tell the panel what changed."""
 import hashlib
 import time
+from typing import NamedTuple
 
 import bpy
 import numpy as np
@@ -31,11 +32,13 @@ from ...core.transfer import haar as haar_transfer
 from ...core.transfer import sh as sh_transfer
 from ...core.transfer import atlas
 from .. import properties
-from . import lightmap
+from . import instances, lightmap
+from .instances import Target
 from .rays import Occluders
 
-__all__ = ["BakeError", "Geometry", "keeps_vertices", "surface", "refusal", "bakeable", "record", "record_of",
-           "samples_of", "method_of", "transfer_of", "haar_of", "texel_size", "Bake", "stale", "forget", "remove"]
+__all__ = ["BakeError", "Geometry", "keeps_vertices", "surface", "targets_of", "refusal", "bakeable", "record",
+           "record_of", "TexelBake", "texel_bakes", "samples_of", "method_of", "transfer_of", "haar_of", "texel_size",
+           "Bake", "stale", "forget", "remove"]
 
 OFFSET = 1e-4  # rays leave this fraction of the scene's size along the normal, off their own faces
 # What a bake's estimate assumes, measured on 2 cores (bench/transfer.py): the rays a second of the
@@ -58,12 +61,13 @@ class BakeError(ValueError):
 
 
 class Geometry:
-    """An object's evaluated mesh in world space: points, unit normals, triangles, and digests of
+    """An object's evaluated mesh in world space (placed by `matrix`, an instance's, or by its
+    own): points, unit normals, triangles, and digests of
     its shape and of its transform. The first `own` points are the mesh's own vertices where its
     modifiers keep them first (keeps_vertices()): a bake samples those, on the surface the
     modifiers make, and the modifiers interpolate the shadows between them."""
 
-    def __init__(self, obj, depsgraph):
+    def __init__(self, obj, depsgraph, matrix=None):
         evaluated = obj.evaluated_get(depsgraph)
         mesh = evaluated.to_mesh()
         try:
@@ -76,7 +80,7 @@ class Geometry:
             mesh.loop_triangles.foreach_get("vertices", triangles)
         finally:
             evaluated.to_mesh_clear()
-        matrix = np.array(obj.matrix_world, dtype=np.float64)
+        matrix = Target(obj, matrix=matrix).world_matrix()
         self.local, self.triangles = local.reshape(-1, 3), triangles.reshape(-1, 3)
         self.points = self.local @ matrix[:3, :3].T + matrix[:3, 3]
         turned = normals.reshape(-1, 3) @ np.linalg.inv(matrix[:3, :3])  # the inverse transpose
@@ -156,6 +160,40 @@ def record_of(obj):
     return record(obj) or record(obj.data)
 
 
+class TexelBake(NamedTuple):
+    """A texel bake as the atlas shows it: the object or instancer holding its record, the
+    baked object's name and the record."""
+    holder: object
+    obj_name: str
+    rec: object
+
+    @property
+    def name(self):  # its Target's
+        return self.obj_name if self.holder.name == self.obj_name else f"{self.holder.name} > {self.obj_name}"
+
+
+def texel_bakes(obj):
+    """The TexelBakes an object holds: its own, and those of the meshes it instances."""
+    own = record(obj)
+    found = [TexelBake(obj, obj.name, own)] if own is not None else []
+    return found + [TexelBake(obj, name, rec) for name, rec in sorted(instances.records(obj).items())]
+
+
+def _sides(targets, wanted):
+    """The square side of each texel Target: the one it wants, except that all squares of an
+    object some collection instance places share one, since the group reads one size of it
+    (storage.RECT): that of a bake of it this one keeps, else the largest wanted."""
+    bakes = [b for o in bpy.data.objects for b in texel_bakes(o)]
+    instanced = {t.obj.name for t in targets if t.instancer is not None} | \
+        {b.obj_name for b in bakes if b.name != b.obj_name}
+    baking = {t.name for t in targets}
+    kept = {b.obj_name: int(b.rec["side"]) for b in bakes if b.name not in baking}
+    largest = {}
+    for t, n in zip(targets, wanted):
+        largest[t.obj.name] = max(largest.get(t.obj.name, 0), n)
+    return [kept.get(t.obj.name, largest[t.obj.name]) if t.obj.name in instanced else n for t, n in zip(targets, wanted)]
+
+
 def samples_of(rec):
     return int(rec.get("samples", rec.get("vertices", 0)))
 
@@ -164,18 +202,16 @@ def method_of(rec):
     return rec.get("method", "SH")
 
 
-def transfer_of(holder):
-    """The stored SH transfer vectors (samples, n*n) float32 (a view of the property), or None."""
-    rec = record(holder)
+def transfer_of(rec):
+    """A record's SH transfer vectors (samples, n*n) float32 (a view of the property), or None."""
     if rec is None or method_of(rec) != "SH":
         return None
     return np.frombuffer(rec["transfer"], dtype=np.float32).reshape(samples_of(rec), -1)
 
 
-def haar_of(holder):
-    """The stored Haar transfer: (face size, packed terms (rows, K) int32, a view, the samples the
+def haar_of(rec):
+    """A record's Haar transfer: (face size, packed terms (rows, K) int32, a view, the samples the
     rows belong to (None: every sample, in order)), or None."""
-    rec = record(holder)
     if rec is None or method_of(rec) != "HAAR":
         return None
     rows = np.frombuffer(rec["rows"], dtype=np.int32) if "rows" in rec else None
@@ -183,25 +219,38 @@ def haar_of(holder):
     return int(rec["face_size"]), np.frombuffer(rec["haar"], dtype=np.int32).reshape(count, int(rec["terms"])), rows
 
 
-def _occluders(scene, targets):
-    """The meshes that cast shadows: every visible mesh object of the scene, and the targets."""
-    return [o for o in scene.objects if o.type == "MESH" and (o.visible_get() or o in targets)]
+def targets_of(objects, depsgraph):
+    """The Targets a bake of `objects` samples: each mesh object, and each mesh a collection
+    instance among them places; a BakeError for an instancer that places none."""
+    found = []
+    for obj in objects:
+        if obj.type == "MESH":
+            found.append(Target(obj))
+        elif instances.is_instancer(obj):
+            placed = instances.of_instancer(obj, depsgraph)
+            if not placed:
+                raise BakeError(f"'{obj.name}' instances no visible mesh of '{obj.instance_collection.name}'")
+            found += placed
+    return found
 
 
 def _sharing(obj):
     return [o.name for o in bpy.data.objects if o.data == obj.data and o != obj]
 
 
-def refusal(obj, geometry, texels=True):
-    """Why `obj` (with its Geometry) cannot be baked, at texels or at its mesh's vertices, in
+def refusal(target, geometry, texels=True):
+    """Why a Target (with its Geometry) cannot be baked, at texels or at its mesh's vertices, in
     words naming it and what to do; or None."""
-    mesh = obj.data
+    obj, mesh = target.obj, target.obj.data
     if not len(geometry.triangles):
-        return f"'{obj.name}' has no faces: there is no surface to shadow"
+        return f"'{target.name}' has no faces: there is no surface to shadow"
     if mesh.library is not None:
-        return f"'{obj.name}': its mesh is linked from '{mesh.library.filepath}'; make it local first"
+        return f"'{target.name}': its mesh is linked from '{mesh.library.filepath}'; make it local first"
     if texels:
         return None
+    if target.instancer is not None:
+        return (f"'{target.name}' is an instance of '{target.instancer.instance_collection.name}', and Vertices "
+                "stores the shadows per mesh, shared by every instance: bake with Sampling Texels or Auto")
     sharing = _sharing(obj)
     if sharing:
         return (f"'{obj.name}' shares its mesh '{mesh.name}' with {', '.join(sharing)}, and Vertices stores the "
@@ -214,12 +263,14 @@ def refusal(obj, geometry, texels=True):
     return None
 
 
-def _at_vertices(obj, geometry, sampling, texel):
-    """Whether Auto (or the asked-for sampling) bakes `obj` at its mesh's vertices: where they are
-    at least as many as its texels would be, its mesh is its own and its modifiers keep them."""
+def _at_vertices(target, geometry, sampling, texel):
+    """Whether Auto (or the asked-for sampling) bakes a Target at its mesh's vertices: where they
+    are at least as many as its texels would be, it is no instance, its mesh is its own and its
+    modifiers keep them."""
     if sampling != "AUTO":
         return sampling == "VERTICES"
-    return (geometry.own >= geometry.area / texel ** 2 and not _sharing(obj)
+    obj = target.obj
+    return (target.instancer is None and geometry.own >= geometry.area / texel ** 2 and not _sharing(obj)
             and obj.data.library is None and keeps_vertices(obj))
 
 
@@ -274,12 +325,14 @@ def albedo(obj):
 def bakeable(scene):
     """The scene's visible meshes that can be baked, and {name: why} of those that cannot."""
     depsgraph, fine, skipped = bpy.context.evaluated_depsgraph_get(), [], {}
-    for obj in _occluders(scene, []):
-        why = refusal(obj, Geometry(obj, depsgraph))
+    for target in instances.visible(scene, depsgraph):
+        if target.instancer is not None:
+            continue
+        why = refusal(target, Geometry(target.obj, depsgraph))
         if why:
-            skipped[obj.name] = why
+            skipped[target.name] = why
         else:
-            fine.append(obj)
+            fine.append(target.obj)
     return fine, skipped
 
 
@@ -318,24 +371,28 @@ class Bake:
         if not targets:
             raise BakeError("Select the mesh objects to bake")
         depsgraph = bpy.context.evaluated_depsgraph_get()
-        self.occluders = {o.name: Geometry(o, depsgraph) for o in _occluders(scene, targets)}
-        geometries = [self.occluders.get(o.name) or Geometry(o, depsgraph) for o in targets]
+        targets = targets_of(targets, depsgraph)
+        if not targets:
+            raise BakeError("Select the mesh objects to bake")
+        casting = instances.visible(scene, depsgraph, targets)
+        self.occluders = {t.name: Geometry(t.obj, depsgraph, t.matrix) for t in casting}
+        geometries = [self.occluders[t.name] for t in targets]
         self.texel = 1.0 / density if density > 0 else texel_size(scene, geometries)
-        at_vertices = [_at_vertices(o, g, sampling, self.texel) for o, g in zip(targets, geometries)]
-        for obj, geometry, vertices in zip(targets, geometries, at_vertices):
-            why = refusal(obj, geometry, texels=not vertices)
+        at_vertices = [_at_vertices(t, g, sampling, self.texel) for t, g in zip(targets, geometries)]
+        for target, geometry, vertices in zip(targets, geometries, at_vertices):
+            why = refusal(target, geometry, texels=not vertices)
             if why:
                 raise BakeError(why)
         if bounce and not all(at_vertices):
             raise BakeError("Bounce is baked at mesh vertices only: set Sampling to Vertices, or turn Bounce off")
         self._texels_within(density, [g.area for g, v in zip(geometries, at_vertices) if not v])
         self.made = []  # the meshes this bake gave a lightmap: discard() takes them back
-        self.targets = [(obj, g, None if v else self._texels(obj, depsgraph))
-                        for obj, g, v in zip(targets, geometries, at_vertices)]
+        sampled = iter(self._texels([t for t, v in zip(targets, at_vertices) if not v]))
+        self.targets = [(t, g, None if v else next(sampled)) for t, g, v in zip(targets, geometries, at_vertices)]
         corners = np.concatenate([g.points for g in self.occluders.values()])
         self.offset = OFFSET * max(float(np.linalg.norm(np.ptp(corners, axis=0))), 1e-2)
         self.vertices = sum(len(_points(g, t)) for _, g, t in self.targets)
-        self.albedo = {name: albedo(scene.objects[name]) for name in self.occluders} if bounce else {}
+        self.albedo = {t.name: albedo(t.obj) for t in casting} if bounce else {}
         self.seconds = 0.0
 
     def _texels_within(self, density, areas):
@@ -349,20 +406,27 @@ class Bake:
         if density <= 0 and wanted > min(most, MAX_TEXELS):
             self.texel *= float(np.sqrt(wanted / min(most, MAX_TEXELS)))
 
-    def _texels(self, obj, depsgraph):
-        """The object's Texels; a BakeError (and the lightmaps made so far taken back) where its
-        modifiers lay faces over the same texels (Mirror and Array copy the UVs with the faces)."""
-        if lightmap.ensure(obj):
-            self.made.append(obj.data)
-            depsgraph = bpy.context.evaluated_depsgraph_get()
-        texels = lightmap.Surface(obj, depsgraph).texels(self.texel)
-        if texels.overlap > FOLDED:
-            self.discard()
-            changing = ", ".join(f"'{m.name}'" for m in obj.modifiers if m.show_viewport) or "its faces"
-            raise BakeError(f"'{obj.name}': {changing} lay faces over the same lightmap texels "
-                            f"({100 * texels.overlap:.0f} % of them), so the copies would share their shadows: "
-                            "apply the modifiers first")
-        return texels
+    def _texels(self, targets):
+        """The Targets' Texels, each mesh given its lightmap first; a BakeError (and the lightmaps
+        made taken back) where modifiers lay faces over the same texels (Mirror and Array copy
+        the UVs with the faces). Squares of one object share a side (_sides)."""
+        for target in targets:
+            if lightmap.ensure(target.obj):
+                self.made.append(target.obj.data)
+        depsgraph = bpy.context.evaluated_depsgraph_get()
+        surfaces = [lightmap.Surface(t.obj, depsgraph, t.matrix) for t in targets]
+        sides = _sides(targets, [s.side(self.texel) for s in surfaces])
+        found = []
+        for target, surface, n in zip(targets, surfaces, sides):
+            texels = surface.texels(n)
+            if texels.overlap > FOLDED:
+                self.discard()
+                changing = ", ".join(f"'{m.name}'" for m in target.obj.modifiers if m.show_viewport) or "its faces"
+                raise BakeError(f"'{target.name}': {changing} lay faces over the same lightmap texels "
+                                f"({100 * texels.overlap:.0f} % of them), so the copies would share their shadows: "
+                                "apply the modifiers first")
+            found.append(texels)
+        return found
 
     def discard(self):
         """Takes back the lightmaps this bake made (a cancelled bake leaves each mesh as it was)."""
@@ -523,22 +587,30 @@ class Bake:
 
     def store(self, transfers):
         """Writes each target's record (replacing the old one whole): on the mesh for a vertex
-        bake, on the object for a texel bake (whose mesh's vertex record, if any, goes)."""
-        seen = {name: f"{g.shape} {g.transform}" for name, g in self.occluders.items()}
+        bake, on the object for a texel bake (whose mesh's vertex record, if any, goes), on the
+        instancer for a mesh of a collection instance (instances.records)."""
+        seen = {instances.key(name): f"{g.shape} {g.transform}" for name, g in self.occluders.items()}
         first = 0
-        for (obj, geometry, texels), transfer in zip(self.targets, transfers):
+        for (target, geometry, texels), transfer in zip(self.targets, transfers):
+            obj = target.obj
             normals = _normals(geometry, texels)
             rec = {**self._fields(transfer, normals, texels, first),
                    "samples": len(transfer), "rays": self.rays_per_vertex(), "scene": self.scene.name,
                    "shape": geometry.shape, "transform": geometry.transform, "occluders": seen,
                    "dark": int((~np.any(normals, axis=1)).sum()), "seconds": self.seconds, "bounce": self.bounce,
                    "rays_per_s": self.rays_per_vertex() * self.vertices / max(self.seconds, 1e-9), **self._auto()}
+            texel = dict(rec, sampling="TEXELS", side=texels.n, texels=texels.index,
+                         fill=atlas.fill(texels.index, texels.n), texel=self.texel) if texels is not None else None
             if texels is None:
                 obj.data[storage.TRANSFER_KEY] = dict(rec, sampling="VERTICES", vertices=len(transfer))
                 obj.pop(storage.TRANSFER_KEY, None)
+            elif target.instancer is not None:
+                if not instances.records(target.instancer):
+                    target.instancer[storage.INSTANCES_KEY] = {}
+                target.instancer[storage.INSTANCES_KEY][obj.name] = texel
+                target.instancer.update_tag()
             else:
-                obj[storage.TRANSFER_KEY] = dict(rec, sampling="TEXELS", side=texels.n, texels=texels.index,
-                                                 fill=atlas.fill(texels.index, texels.n), texel=self.texel)
+                obj[storage.TRANSFER_KEY] = texel
                 if record(obj.data) is not None and not any(record(o) is None for o in _users(obj.data)):
                     forget_vertices(obj.data)
             obj.data.update_tag()
@@ -577,6 +649,13 @@ def _users(mesh):
     return [o for o in bpy.data.objects if o.data == mesh]
 
 
+def _laid_on(mesh):
+    """Whether any texel bake is laid on the mesh's lightmap (an object's, or an instance's)."""
+    objects = bpy.data.objects
+    return any(objects.get(b.obj_name) is not None and objects[b.obj_name].data == mesh
+               for o in objects for b in texel_bakes(o))
+
+
 def forget_vertices(mesh):
     """Drops a mesh's vertex bake and what the preview shows of it."""
     mesh.pop(storage.TRANSFER_KEY, None)
@@ -587,20 +666,25 @@ def forget_vertices(mesh):
 
 
 def remove(obj):
-    """Takes an object's shadows away: its texel bake (and its mesh's lightmap once no other
-    object's bake is laid on it) and its mesh's vertex bake; True if it had any."""
-    had = record_of(obj) is not None
-    for key in (storage.TRANSFER_KEY, storage.RECT):
+    """Takes an object's shadows away: its texel bake, those of the meshes it instances, its
+    mesh's vertex bake, and the lightmaps no other bake is laid on; True if it had any."""
+    bakes = texel_bakes(obj)
+    had = bool(bakes) or record_of(obj) is not None
+    meshes = {bpy.data.objects[b.obj_name].data for b in bakes if b.obj_name in bpy.data.objects}
+    for key in (storage.TRANSFER_KEY, storage.INSTANCES_KEY, storage.RECT, storage.BLOCK):
         obj.pop(key, None)
-    if record(obj.data) is not None:
-        forget_vertices(obj.data)
-    if not any(record(o) is not None for o in _users(obj.data)):
-        lightmap.remove(obj.data)
+    if obj.type == "MESH":
+        meshes.add(obj.data)
+        if record(obj.data) is not None:
+            forget_vertices(obj.data)
+    for mesh in meshes:
+        if not _laid_on(mesh):
+            lightmap.remove(mesh)
     obj.update_tag()
     return had
 
 
-_seen = {}  # object name: Geometry, until the next depsgraph update that touches objects
+_seen = {}  # Target name: Geometry, until the next depsgraph update that touches objects
 
 
 def forget(depsgraph=None):
@@ -609,15 +693,16 @@ def forget(depsgraph=None):
         _seen.clear()
 
 
-def _now(obj):
-    if obj.name not in _seen:
-        _seen[obj.name] = Geometry(obj, bpy.context.evaluated_depsgraph_get())
-    return _seen[obj.name]
+def _now(target):
+    if target.name not in _seen:
+        _seen[target.name] = Geometry(target.obj, bpy.context.evaluated_depsgraph_get(), target.matrix)
+    return _seen[target.name]
 
 
-def stale(obj):
-    """What changed since the object's bake, in words ([] when current, None without a bake)."""
-    rec = record_of(obj)
+def stale(obj, name=None):
+    """What changed since the object's bake (with `name`, that of the mesh `name` it instances),
+    in words ([] when current, None without a bake)."""
+    rec = record_of(obj) if name is None else instances.records(obj).get(name)
     if rec is None:
         return None
     why, scene = [], bpy.data.scenes.get(rec.get("scene", ""))
@@ -627,23 +712,29 @@ def stale(obj):
         why.append(f"the world has no {'SH' if method == 'SH' else 'Haar'} model")
     elif method == "SH" and int(group["bands"]) != rec["bands"]:
         why.append(f"bands {rec['bands']} -> {group['bands']}")
-    now = _now(obj)
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    target = Target(obj) if name is None else \
+        next((t for t in instances.of_instancer(obj, depsgraph) if t.obj.name == name), None)
+    if target is None:
+        return why + [f"'{obj.name}' no longer instances '{name}'"]
     if rec.get("sampling") != "TEXELS" and len(obj.data.vertices) != samples_of(rec):
         return why + [f"{len(obj.data.vertices)} vertices now, {samples_of(rec)} baked"]
+    now = _now(target)
     if now.shape != rec["shape"]:
         why.append("mesh edited")
     if now.transform != rec["transform"]:
         why.append("moved")
     if scene is not None:
-        baked, current = rec["occluders"].to_dict(), {o.name for o in _occluders(scene, [obj])}
-        for name in sorted(current - set(baked)):
-            why.append(f"occluder '{name}' added")
-        for name in sorted(set(baked) - current):
-            why.append(f"occluder '{name}' gone")
-        for name in sorted(current & set(baked)):
-            if name != obj.name:
-                g = _now(scene.objects[name])
-                shape, transform = baked[name].split()
+        baked = rec["occluders"].to_dict()
+        current = {instances.key(t.name): t for t in instances.visible(scene, depsgraph, [target])}
+        for key in sorted(set(current) - set(baked)):
+            why.append(f"occluder '{current[key].name}' added")
+        for key in sorted(set(baked) - set(current)):
+            why.append(f"occluder '{key}' gone")
+        for key in sorted(set(current) & set(baked)):
+            if current[key].name != target.name:
+                g = _now(current[key])
+                shape, transform = baked[key].split()
                 if g.shape != shape or g.transform != transform:
-                    why.append(f"occluder '{name}' {'edited' if g.shape != shape else 'moved'}")
+                    why.append(f"occluder '{current[key].name}' {'edited' if g.shape != shape else 'moved'}")
     return why

@@ -5,6 +5,7 @@ maps, their active and render flags and Blender's glTF export (which writes ever
 they were. It is the mesh's own render UV map where that lies in 0-1 and does not fold over
 itself, else a Smart UV Project of the mesh's faces into a UV map made for it and removed again.
 Modifiers carry it like any attribute, so texels are sampled on the evaluated surface."""
+import contextlib
 import math
 
 import bpy
@@ -66,8 +67,8 @@ def _packed(obj):
     made = layers.new(name=_MADE, do_init=False).name  # by name: Edit Mode makes the layers anew
     try:
         layers.active = layers[made]
-        with bpy.context.temp_override(active_object=obj, object=obj, selected_objects=[obj],
-                                       selected_editable_objects=[obj]):
+        with _in_view_layer(obj), bpy.context.temp_override(active_object=obj, object=obj, selected_objects=[obj],
+                                                            selected_editable_objects=[obj]):
             bpy.ops.object.mode_set(mode="EDIT")
             bpy.ops.mesh.select_all(action="SELECT")
             bpy.ops.uv.smart_project(angle_limit=math.radians(66), island_margin=_MARGIN / 100, area_weight=0.0,
@@ -83,6 +84,21 @@ def _packed(obj):
             layers[render].active_render = True
         for kind, flag in _SELECTION:
             getattr(mesh, kind).foreach_set(flag, selected[kind])
+
+
+@contextlib.contextmanager
+def _in_view_layer(obj):
+    """The object linked into the scene for a while if the view layer lacks it (a collection
+    instance's objects often live in an excluded collection), so that Edit Mode can take it."""
+    scene = bpy.context.scene
+    if bpy.context.view_layer.objects.get(obj.name) is not None:
+        yield
+        return
+    scene.collection.objects.link(obj)
+    try:
+        yield
+    finally:
+        scene.collection.objects.unlink(obj)
 
 
 def ensure(obj):
@@ -109,11 +125,12 @@ def remove(mesh):
 
 
 class Surface:
-    """An object's evaluated surface with its lightmap, per triangle corner in world space: `uv`
-    (T, 3, 2), `points` and `normals` (T, 3, 3) (corner normals: smooth, flat and custom alike),
-    and the surface's `area` in world units and its lightmap's in the unit square."""
+    """An object's evaluated surface with its lightmap, per triangle corner in world space (placed
+    by `matrix`, an instance's, or by its own): `uv` (T, 3, 2), `points` and `normals` (T, 3, 3)
+    (corner normals: smooth, flat and custom alike), and the surface's `area` in world units and
+    its lightmap's in the unit square."""
 
-    def __init__(self, obj, depsgraph):
+    def __init__(self, obj, depsgraph, matrix=None):
         evaluated = obj.evaluated_get(depsgraph)
         mesh = evaluated.to_mesh()
         try:
@@ -130,7 +147,7 @@ class Surface:
                 found.data.foreach_get("vector", uv)
         finally:
             evaluated.to_mesh_clear()
-        matrix = np.array(obj.matrix_world, dtype=np.float64)
+        matrix = np.array(obj.matrix_world if matrix is None else matrix, dtype=np.float64)
         points = co.reshape(-1, 3)[vertex] @ matrix[:3, :3].T + matrix[:3, 3]
         turned = normals.reshape(-1, 3) @ np.linalg.inv(matrix[:3, :3])  # the inverse transpose
         self.uv, self.points, self.normals = uv.reshape(-1, 3)[tris][..., :2], points[tris], turned[tris]
@@ -139,6 +156,10 @@ class Surface:
         flat = np.concatenate([self.uv, np.zeros(self.uv.shape[:2] + (1,))], axis=2)
         self.uv_area = 0.5 * float(np.abs(edge(flat)[:, 2]).sum())
 
-    def texels(self, texel):
-        """The Texels of this surface at `texel` world units a texel."""
-        return atlas.sample(self.uv, self.points, self.normals, atlas.side(self.area, self.uv_area, texel))
+    def side(self, texel):
+        """The side of this surface's square at `texel` world units a texel."""
+        return atlas.side(self.area, self.uv_area, texel)
+
+    def texels(self, n):
+        """The Texels of this surface on a square of n x n."""
+        return atlas.sample(self.uv, self.points, self.normals, n)

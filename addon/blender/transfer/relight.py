@@ -1,12 +1,13 @@
 """Relighting of baked meshes: the shadowed diffuse L . T of each vertex, written to the mesh's
 vector attribute that the world's node group reads (storage.SHADOWED, shown where storage.BAKED
-is 1), and of each texel of texel-baked objects, written to the world's atlas image (each
-object's square placed by core.transfer.atlas.pack, storage.RECT on the object saying where,
-which the group reads with the object's lightmap). L is the stored model as the world lights now: its live strength, and
-turned by the same Mapping rotation the group turns normals by (SH: exact rotation; Haar: its
-cube sampled again and its terms kept again, haar.turned), so a coefficient or term edit, a
-strength change or a turn needs no new bake. live.py calls this before renders and after
-updates; a mesh whose lighting did not change is not written again."""
+is 1), and of each texel of texel bakes, written to the world's atlas image (their squares laid
+out by core.transfer.atlas.nest; storage.RECT on an object and storage.BLOCK on it or on the
+collection instance placing it say where, which the group reads with the object's lightmap).
+L is the stored model as the world lights now: its live strength, and turned by the same
+Mapping rotation the group turns normals by (SH: exact rotation; Haar: its cube sampled again
+and its terms kept again, haar.turned), so a coefficient or term edit, a strength change or a
+turn needs no new bake. live.py calls this before renders and after updates; a mesh whose
+lighting did not change is not written again."""
 from typing import NamedTuple
 
 import bpy
@@ -30,6 +31,7 @@ _haar_kept = {}  # mesh.session_uid: what a Haar relight keeps between calls (_h
 # leads to a baked mesh, or rescan() says so (a new bake, a file load, undo): a depsgraph update
 # then costs the baked meshes, not every mesh of the file (2.6 us a mesh, measured).
 _baked = {"meshes": (-1, []), "objects": (-1, [])}
+_HOLDS = {"meshes": lambda mesh: bake.record(mesh) is not None, "objects": lambda obj: bool(bake.texel_bakes(obj))}
 
 
 def rescan(*_args):
@@ -40,11 +42,12 @@ def rescan(*_args):
 
 
 def _baked_in(kind):
-    """The meshes or objects (bpy.data's `kind`) holding a bake record."""
-    every, (count, names) = getattr(bpy.data, kind), _baked[kind]
+    """The meshes or objects (bpy.data's `kind`) holding a bake record (objects: texel bakes,
+    their own or their instances')."""
+    every, (count, names), holds = getattr(bpy.data, kind), _baked[kind], _HOLDS[kind]
     found = [every.get(name) for name in names]
-    if count != len(every) or any(d is None or bake.record(d) is None for d in found):
-        found = [d for d in every if bake.record(d) is not None]
+    if count != len(every) or any(d is None or not holds(d) for d in found):
+        found = [d for d in every if holds(d)]
         _baked[kind] = (len(every), [d.name for d in found])
     return found
 
@@ -123,20 +126,20 @@ def clear(mesh):
     _haar_kept.pop(mesh.session_uid, None)
 
 
-def _haar(holder, light):
-    """Haar L . T of a mesh's or object's bake: its unshadowed diffuse at the baked normals (kept
+def _haar(key, rec, light):
+    """Haar L . T of a bake record (cached under `key`): its unshadowed diffuse at the baked normals (kept
     up to date by each change, haar_transfer.Unshadowed) less what its stored rows block, their
     transfer gathered at the lighting's kept terms once per index set (haar_transfer.Terms; a
     term's value edit costs one small product); None when it has no Haar bake."""
-    found = bake.haar_of(holder)
+    found = bake.haar_of(rec)
     if found is None:
         return None
-    (n, packed, rows), rec = found, bake.record(holder)
-    key = (rec["shape"], rec["seconds"], light.size)
-    kept = _haar_kept.get(holder.session_uid)
-    if kept is None or kept["key"] != key:
+    n, packed, rows = found
+    made = (rec["shape"], rec["seconds"], light.size)
+    kept = _haar_kept.get(key)
+    if kept is None or kept["key"] != made:
         normals = np.frombuffer(rec["normals"], np.float32).reshape(-1, 3)
-        kept = _haar_kept[holder.session_uid] = {"key": key, "open": haar_transfer.Unshadowed(normals, light.size),
+        kept = _haar_kept[key] = {"key": made, "open": haar_transfer.Unshadowed(normals, light.size),
                                                  "terms": haar_transfer.Terms(packed, n)}
     if kept.get("index") != light.index.tobytes():
         kept.update(index=light.index.tobytes(), matrix=kept["terms"].at(light.index, light.size))
@@ -147,13 +150,13 @@ def _haar(holder, light):
     return open_
 
 
-def _relit(holder, light):
-    """(samples, 3) shadowed diffuse of a bake under `light`, or None when they do not fit."""
+def _relit(key, rec, light):
+    """(samples, 3) shadowed diffuse of a bake record under `light`, or None when they do not fit."""
     if light is None:
         return None
     if light.method == "HAAR":
-        return _haar(holder, light)
-    t = bake.transfer_of(holder)
+        return _haar(key, rec, light)
+    t = bake.transfer_of(rec)
     return None if t is None else sh_transfer.relight(t, light.rgb)
 
 
@@ -161,7 +164,7 @@ def relight(mesh, light):
     """Writes L . T into the mesh's attribute; clears it when the bake no longer fits the mesh
     or the world's model (a Haar bake under an SH world, and the other way round)."""
     rec = bake.record(mesh)
-    relit = _relit(mesh, light) if rec is not None and bake.samples_of(rec) == len(mesh.vertices) else None
+    relit = _relit(mesh.session_uid, rec, light) if rec is not None and bake.samples_of(rec) == len(mesh.vertices) else None
     if relit is None:
         clear(mesh)
         return
@@ -176,44 +179,96 @@ def _signature(mesh, light):
     return (rec["shape"], rec["seconds"], len(mesh.vertices), None if light is None else light.signature())
 
 
-def _place(obj, rect):
-    """Sets the object's square in the atlas (None: it shows no texels), tagging it only on a change."""
-    old = obj.get(storage.RECT)
-    if rect is None and old is not None:
-        del obj[storage.RECT]
+def _set(obj, key, value):
+    """Sets or (None) drops a derived object property, tagging the object only on a change."""
+    old = obj.get(key)
+    if value is None and old is not None:
+        del obj[key]
         obj.update_tag()
-    elif rect is not None and (old is None or not np.allclose(list(old), rect, rtol=0, atol=1e-9)):
-        obj[storage.RECT] = rect
+    elif value is not None and (old is None or not np.allclose(list(old), value, rtol=0, atol=1e-9)):
+        obj[key] = value
         obj.update_tag()
 
 
-_atlases = {}  # world.session_uid: (what its squares are laid out for, core.transfer.atlas.Atlas)
+def _layout(shown):
+    """Where the TexelBakes `shown` lie in an atlas: (positions, width, {object name: (RECT, BLOCK)}).
+    An object's own square stands alone; the meshes that collection instances place (the
+    sources) are laid out once in a block, and each instancer gets a copy of the block, its
+    BLOCK the offset the group adds to its sources' RECT. A source's own square (where it is
+    baked itself) is reached through a BLOCK of its own; any other instancer of the sources
+    shows none."""
+    sources = sorted({b.obj_name for b in shown if b.name != b.obj_name})
+    side = {b.obj_name: int(b.rec["side"]) for b in shown if b.name != b.obj_name}
+    own = [b for b in shown if b.name == b.obj_name]
+    holders = sorted({b.holder.name for b in shown if b.name != b.obj_name})
+    at, inner, blocks, width = atlas.nest([int(b.rec["side"]) for b in own], [side[s] for s in sources], len(holders))
+    inner, blocks = dict(zip(sources, inner)), dict(zip(holders, blocks))
+    unit = lambda x, y, n: (x / width, y / width, n / width)
+    positions = [at[own.index(b)] if b.name == b.obj_name else
+                 tuple(int(v) for v in np.add(blocks[b.holder.name], inner[b.obj_name])) for b in shown]
+    props = {o.name: (None, _NONE) for o in bpy.data.objects if _instances_any(o, sources)}
+    props.update((s, (unit(*inner[s], side[s]), _NONE)) for s in sources)
+    props.update((h, (None, unit(*blocks[h], 0))) for h in holders)
+    for b, (x, y) in zip(own, at):
+        name, n = b.obj_name, int(b.rec["side"])
+        props[name] = (unit(x, y, n), None) if name not in inner else \
+            (props[name][0], unit(x - inner[name][0], y - inner[name][1], 0))
+    return positions, width, props
 
 
-def _atlas(world, shown):
-    """The world's Atlas for the texel-baked objects `shown`, laid out anew when they change."""
-    recs = [bake.record(obj) for obj in shown]
-    key = tuple((obj.session_uid, rec["shape"], rec["seconds"]) for obj, rec in zip(shown, recs))
+_NONE = (0.0, 0.0, -2.0)  # a BLOCK whose size shows no square
+
+
+def _instances_any(obj, names):
+    return names and obj.instance_type == "COLLECTION" and obj.instance_collection is not None and \
+        any(o.name in names for o in obj.instance_collection.all_objects)
+
+
+def _laid_for(bakes):
+    """What a layout of TexelBakes depends on: them, and the objects there are (a new collection
+    instance of their meshes is told to show none)."""
+    return len(bpy.data.objects), tuple((b.holder.session_uid, b.obj_name, b.rec["shape"], b.rec["seconds"]) for b in bakes)
+
+
+_atlases = {}  # world.session_uid: (what its squares are laid out for, core.transfer.atlas.Atlas, _layout's props)
+
+
+def _atlas(world, bakes, shown):
+    """The world's Atlas for the TexelBakes `shown` (of its `bakes`), laid out anew when they
+    change, and each object's RECT and BLOCK set: dropped from the objects of its bakes that
+    show none, and from those placed before and no longer."""
+    key = _laid_for(shown)
     found = _atlases.get(world.session_uid)
     if found is None or found[0] != key:
-        laid = atlas.Atlas([int(rec["side"]) for rec in recs], [np.frombuffer(rec["fill"], np.int32) for rec in recs])
-        found = _atlases[world.session_uid] = (key, laid)
-    for obj, rect in zip(shown, found[1].rects()):  # (undo can bring an object's old square back)
-        _place(obj, rect)
+        positions, width, props = _layout(shown)
+        laid = atlas.Atlas([int(b.rec["side"]) for b in shown], [np.frombuffer(b.rec["fill"], np.int32) for b in shown],
+                           positions, width)
+        gone = set(found[2]) if found is not None else set()
+        gone |= {b.holder.name for b in bakes} | {b.obj_name for b in bakes}
+        props.update((name, (None, None)) for name in gone - set(props))
+        found = _atlases[world.session_uid] = (key, laid, props)
+    _apply(found[2])
     return found[1]
 
 
-def _relight_atlas(world, light, objects):
-    """Relights the texel bakes that `world` lights into its atlas: each object's L . T per
-    sample spread over its square by the stored fill (core.transfer.atlas.fill), the squares
-    packed anew whenever the set of objects changes. An object whose bake does not fit the
-    world's model shows none (its square is taken away)."""
-    relit = [(obj, _relit(obj, light)) for obj in objects]
-    for obj, values in relit:
-        if values is None:
-            _place(obj, None)
-    shown = [(obj, values) for obj, values in relit if values is not None]
-    laid = _atlas(world, [obj for obj, _ in shown])
+def _apply(props):
+    """Sets each named object's RECT and BLOCK (None: drops it)."""
+    for name, (rect, block) in props.items():
+        obj = bpy.data.objects.get(name)
+        if obj is not None:
+            _set(obj, storage.RECT, rect)
+            _set(obj, storage.BLOCK, block)
+
+
+def _relight_atlas(world, light, bakes):
+    """Relights the TexelBakes that `world` lights into its atlas: each one's L . T per sample
+    spread over its square by the stored fill (core.transfer.atlas.fill), the squares laid out
+    anew whenever the set of bakes changes. A bake that does not fit the world's model shows
+    none."""
+    relit = [(b, _relit((b.holder.session_uid, b.obj_name), b.rec, light) if b.obj_name in bpy.data.objects else None)
+             for b in bakes]
+    shown = [(b, values) for b, values in relit if values is not None]
+    laid = _atlas(world, bakes, [b for b, _ in shown])
     for k, (_, values) in enumerate(shown):
         laid.write(k, values)
     image = common.atlas_image(world)
@@ -245,18 +300,20 @@ def relight_all(force=False):
         if force or _shown.get(mesh.session_uid) != signature:
             relight(mesh, worlds[world])
             _shown[mesh.session_uid] = signature
-    lit = {}  # world: its texel-baked objects
+    lit = {}  # world: its TexelBakes
     for obj in _baked_in("objects"):
-        rec = bake.record(obj)
-        scene = bpy.data.scenes.get(rec.get("scene", ""))
-        if obj.library is None and obj.users_scene and scene is not None and scene.world is not None:
-            lit.setdefault(scene.world, []).append(obj)
-    for world, objects in lit.items():
+        for b in bake.texel_bakes(obj) if obj.library is None and obj.users_scene else ():
+            scene = bpy.data.scenes.get(b.rec.get("scene", ""))
+            if scene is not None and scene.world is not None:
+                lit.setdefault(scene.world, []).append(b)
+    for world, bakes in lit.items():
         if world not in worlds:
             worlds[world] = lighting(world)
         light = worlds[world]
-        signature = (None if light is None else light.signature(),
-                     tuple((o.session_uid, bake.record(o)["shape"], bake.record(o)["seconds"]) for o in objects))
+        signature = (None if light is None else light.signature(), _laid_for(bakes))
         if force or _shown.get(world.session_uid) != signature:
-            _relight_atlas(world, light, objects)
+            _relight_atlas(world, light, bakes)
             _shown[world.session_uid] = signature
+    placed = {name for w in lit for name in _atlases[w.session_uid][2]}
+    for uid in set(_atlases) - {w.session_uid for w in lit}:  # its world's last texel bake went (or another file's)
+        _apply({name: (None, None) for name in set(_atlases.pop(uid)[2]) - placed})

@@ -12,7 +12,7 @@ from ..basis import sh
 from ..model.metrics import NEGATIVE
 
 __all__ = ["KEY", "MAPPING_ROTATION", "STRENGTH", "INPUTS", "RENDER_TIME", "TABLE_KEY", "MATERIALS_KEY", "MODEL_TAG", "PICTURE_TAG", "LEVEL_KEY", "HASH_KEY", "SHOWN_KEY",
-           "TRANSFER_KEY", "SHADOWED", "BAKED", "LIGHTMAP", "RECT", "ATLAS",
+           "TRANSFER_KEY", "INSTANCES_KEY", "SHADOWED", "BAKED", "LIGHTMAP", "RECT", "BLOCK", "ATLAS",
            "FORMAT_VERSION", "StorageError", "group", "specular_fields", "sh_group", "haar_group", "haar_terms", "sh_coefficients",
            "validate", "at_strength", "model_digest", "params_of", "describe", "accuracy", "specular_text", "summary"]
 
@@ -29,6 +29,7 @@ LEVEL_KEY = "basis_lighting_level"  # specular maps: their level on the preview'
 HASH_KEY = "basis_lighting_hash"  # maps and pictures: model_digest() of what they show
 SHOWN_KEY = "basis_lighting_shown"  # pictures as seen: {"view", "exposure"}, or the error's {"range"}
 TRANSFER_KEY = "basis_lighting_transfer"  # Mesh (per vertex) or Object (per texel): its bake and what it was baked from
+INSTANCES_KEY = "basis_lighting_instances"  # Collection instancer: {object name: the texel bake of that mesh it places}
 # Mesh vector attribute (not a colour attribute: a bake leaves the active, render and exported
 # colours alone): L . T per vertex (derived, relit live)
 SHADOWED = "basis_lighting_shadowed"
@@ -37,6 +38,9 @@ BAKED = "basis_lighting_baked"  # Mesh float attribute: 1 where the node group s
 # lightmap UV (u, v, 0) that per-texel transfer is laid on
 LIGHTMAP = "basis_lighting_lightmap"
 RECT = "basis_lighting_rect"  # Object: (u0, v0, size) of its lightmap's square in the world's atlas (derived)
+# Object or instancer, read through the instancer: (du, dv, dsize) added to RECT, where an
+# instance's square lies; a size of -2 shows none (derived)
+BLOCK = "basis_lighting_block"
 ATLAS = "shadows"  # LEVEL_KEY of the world's atlas image: L . T per texel of every texel-baked object (derived)
 FORMAT_VERSION = 1
 

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-__all__ = ["MARGIN", "Texels", "sample", "fill", "side", "pack", "Atlas"]
+__all__ = ["MARGIN", "Texels", "sample", "fill", "side", "pack", "nest", "Atlas"]
 
 MARGIN = 2  # texels filled around islands: the bilinear lookup's reach, and one for the mip-free sampler
 _TEXEL = np.dtype((np.void, 16))  # one RGBA float32 texel
@@ -153,15 +153,26 @@ def pack(sides):
         width *= 2
 
 
-class Atlas:
-    """The pixels (width^2, 4) float32, rows bottom first, of squares of `sides` texels packed
-    together (pack), each showing its samples through its `fills`: the atlas texels each
-    square's samples reach and which sample each shows are worked out once, so a relight is
-    one gather and scatter per square (1 M texels: a fifth of building the squares anew)."""
+def nest(sides, shared, copies):
+    """Places squares of `sides` and `copies` blocks alike, each holding squares of `shared` sides
+    (a collection's objects, once per instance of it): (the squares' positions, the shared
+    squares' positions inside a block, the blocks' positions, width)."""
+    inner, _ = pack(shared)
+    block = max((max(x, y) + s for (x, y), s in zip(inner, shared)), default=0)
+    at, width = pack(list(sides) + [block] * (copies if shared else 0))
+    return at[: len(sides)], inner, at[len(sides) :], width
 
-    def __init__(self, sides, fills):
+
+class Atlas:
+    """The pixels (width^2, 4) float32, rows bottom first, of squares of `sides` texels at
+    `positions` (by default packed together, pack), each showing its samples through its
+    `fills`: the atlas texels each square's samples reach and which sample each shows are
+    worked out once, so a relight is one gather and scatter per square (1 M texels: a fifth of
+    building the squares anew)."""
+
+    def __init__(self, sides, fills, positions=None, width=None):
         self.sides = list(sides)
-        self.positions, self.width = pack(self.sides)
+        self.positions, self.width = (positions, width) if positions is not None else pack(self.sides)
         self.rgba = np.zeros((self.width * self.width, 4), np.float32)
         self.rgba[:, 3] = 1.0
         self.moves = []
