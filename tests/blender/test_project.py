@@ -307,9 +307,9 @@ def test_node_group_has_only_what_the_model_needs(extension):
     world = environment_world(load_bundled("forest"), name="Sizes")
     # group in/out, normal selection and normalisation (7), albedo and 1/pi (2), live strength (2),
     # the vertex-baked meshes' shadows (2 attributes, times pi, the mix), the texel-baked objects'
-    # (the lightmap and square attributes, the square's size, the place in the atlas, its image,
-    # the baked test, times pi, the mix)
-    fixed = 17 + 9
+    # (the lightmap, square and instancer's block attributes, their sum, the square's size, the
+    # place in the atlas, its image, the baked test, times pi, the mix)
+    fixed = 17 + 11
     for bands in (3, 4, 5, 9):
         assert project(bands=bands) == {"FINISHED"}
         tree = model_group(world)
