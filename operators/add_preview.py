@@ -26,11 +26,13 @@ class BASISLIGHT_OT_add_preview(bpy.types.Operator):
         if tree is None:
             return {"CANCELLED"}
         mat = nodes.preview.ensure(tree)
-        meshes = meshes_of(context.selected_objects)
+        meshes, unread = meshes_of(context.selected_objects), {}
         for obj in meshes:
             if storage.MATERIALS_KEY not in obj:  # remember the object's own materials once (empty slots omitted)
                 saved = {str(i): s.material for i, s in enumerate(obj.material_slots) if s.material}
                 obj[storage.MATERIALS_KEY] = dict(saved, count=len(obj.material_slots))
-            show_preview(obj, mat)
+            unread.update(show_preview(obj, mat))
+        if unread:
+            self.report({"WARNING"}, "Clay for what the preview cannot read: " + "; ".join(unread.values()))
         self.report({"INFO"}, f"Preview material '{mat.name}' on {len(meshes)} object(s)")
         return {"FINISHED"}

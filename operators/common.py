@@ -64,11 +64,27 @@ def preview_poll(cls, context):
 
 def show_preview(obj, mat):
     """Puts the preview material in every slot of the object, making one when it has none
-    (restore() takes that slot away again)."""
+    (restore() takes that slot away again); under the Materials shading, each slot's own
+    material's twin instead, the preview material where it has none or the preview cannot
+    read it: {material name: why} of those."""
     if not obj.data.materials:
         obj.data.materials.append(None)
-    for slot in obj.material_slots:
-        slot.material = mat
+    saved = obj.get(storage.MATERIALS_KEY) or {}
+    own_materials = nodes.preview.shading_of(mat) == "MATERIALS"
+    group = nodes.preview.group_node(mat).node_tree if own_materials else None
+    unread = {}
+    for i, slot in enumerate(obj.material_slots):
+        own = saved.get(str(i)) if own_materials else None
+        made = nodes.materials.twin(own, group) if own is not None else None
+        if own is not None and made is None:
+            unread[own.name] = nodes.materials.unreadable(own)
+        slot.material = made or mat
+    return unread
+
+
+def showing_basis(obj):
+    """Whether the object shows the basis lighting (the preview material or twins), not its own."""
+    return any(nodes.preview.world_of(slot.material) for slot in obj.material_slots)
 
 
 def restore(obj):

@@ -2,6 +2,7 @@
 import bpy
 
 from ..addon.core.record import storage
+from ..addon.blender import nodes
 from .common import preview_objects, preview_poll, restore
 
 
@@ -19,5 +20,6 @@ class BASISLIGHT_OT_remove_preview(bpy.types.Operator):
         for obj in objects:
             restore(obj)
             del obj[storage.MATERIALS_KEY]
+        nodes.materials.remove_unused()
         self.report({"INFO"}, f"Restored the materials of {len(objects)} object(s)")
         return {"FINISHED"}

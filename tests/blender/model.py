@@ -97,18 +97,24 @@ def glossy(world, roughness, r):
     return strength_factor(world) * ((1 - t) * sample(k) + t * sample(k + 1))
 
 
-def reflections(n, view):
-    """reflect(view, n): the view direction (camera to surface) mirrored about each normal."""
-    return unit(view - 2 * (n @ view)[:, None] * n)
+def reflections(n, view, roughness=0.0):
+    """The GGX lobe's dominant direction for the view direction (camera to surface): its mirror
+    r about each normal, drawn towards the normal by (1 - a) (sqrt(1 - a) + a), a = roughness^2
+    (Lagarde and de Rousiers 2014)."""
+    r = unit(view - 2 * (n @ view)[:, None] * n)
+    a = roughness * roughness
+    s = (1 - a) * (np.sqrt(1 - a) + a)
+    return unit(n + s * (r - n))
 
 
 def shown(world, shading, roughness, n, view):
-    """What the preview material shows for `shading` (DIFFUSE, SPECULAR or BOTH)."""
+    """What the preview material shows for `shading` (DIFFUSE, SPECULAR or BOTH; MATERIALS: the
+    clay of the slots without a material of their own, diffuse)."""
     out = np.zeros_like(n)
-    if shading in {"DIFFUSE", "BOTH"}:
+    if shading in {"DIFFUSE", "BOTH", "MATERIALS"}:
         out = out + diffuse(world, n)
     if shading in {"SPECULAR", "BOTH"} and "specular_min_roughness" in world[storage.KEY]:
-        out = out + glossy(world, roughness, reflections(n, view))
+        out = out + glossy(world, roughness, reflections(n, view, roughness))
     return np.maximum(out, 0.0)  # an emission that rings below zero renders black
 
 

@@ -31,7 +31,7 @@ def render_at(world, folder, roughness, name):
     node.inputs["Roughness"].default_value = roughness
     passes, mask = render(str(folder / f"{name}.exr"))
     n = unit(passes["Normal"][mask].astype(np.float64))
-    return passes["Combined"][mask], n, model.reflections(n, VIEW)
+    return passes["Combined"][mask], n, model.reflections(n, VIEW, roughness)
 
 
 def test_the_stored_model_says_where_sh_serves(glossy):
@@ -105,7 +105,7 @@ def test_the_preview_panel_offers_the_shadings_and_the_roughness(glossy):
     log = []
     panel.BASISLIGHT_PT_preview.draw(type("Panel", (), {"layout": Layout(log)})(), bpy.context)
     shadings = [(text, depress) for idname, text, depress in log if idname == "basis_lighting.preview_shading"]
-    assert shadings == [("Diffuse", False), ("Specular", True), ("Both", False)]  # the fixture shows Specular
+    assert shadings == [("Diffuse", False), ("Specular", True), ("Both", False), ("Materials", False)]  # it shows Specular
     assert ("prop", "default_value", "Roughness") in log
     log.clear()
     settings = bpy.context.scene.basis_lighting_settings

@@ -1,11 +1,13 @@
 """Sequences of artist actions drawn by Hypothesis (a RuleBasedStateMachine): projections with
 random settings, previews added to new and existing objects and removed, shading and camera
 changes, world edits, broken images, undo, save and reopen; shadows baked at texels, a 4-vertex
-floor, linked duplicates and Subdivision modifiers added, baked objects moved. After every step
+floor, linked duplicates and Subdivision modifiers added, baked objects moved; the artist's own
+materials (textured or not) added and edited, and the Materials shading. After every step
 each object that shows the preview renders as its stored model predicts (a texel-baked one, the
 texels of its atlas square, which hold max(0, L . T) of its stored transfer), a settled model is
-what a new projection of the world gives, and the panel's stale lines say exactly when they are
-not.
+what a new projection of the world gives, the panel's stale lines say exactly when they are
+not, each twin shows its slot's own material as it is now, and no own material holds a node of
+the preview's.
 
 BASIS_LIGHTING_SEQUENCES and BASIS_LIGHTING_STEPS size the run (`make soak` runs a long one);
 the sequence it draws is fixed by its seed, so CI runs the same one every time."""
@@ -24,6 +26,7 @@ from tests.blender import model
 from tests.blender.lines import CURRENT
 from tests.blender.scene import (camera_view, coefficients, environment_world, extension_module, load_bundled,
                                  look_along, plane_facing, preview_material, preview_scene, render, select_only, unit)
+from tests.blender.test_materials import principled, textured as textured_material
 from tests.tolerances import PREVIEW_RMS, SAME_SH
 
 # CI: 3 sequences of 8 steps on the current release, 2 of 6 on the other lines (each step renders).
@@ -35,7 +38,7 @@ IMAGES = ("forest", "sunset", "city")
 # projected again agree to SAME_SH; a live strength and an SH rotation are exact in float64.
 SETTLED = 1e-4
 
-KEY, RECT = "basis_lighting_transfer", "basis_lighting_rect"
+KEY, RECT, TWIN_OF = "basis_lighting_transfer", "basis_lighting_rect", "basis_lighting_twin_of"
 # A texel-baked pixel shows one texel of its square (closest lookup); EEVEE samples the float
 # image as half floats (rendered values land on float16 steps, measured): within a float16 step
 # (2^-10 relative) of the square's brightest texel.
@@ -158,12 +161,41 @@ class Artist(RuleBasedStateMachine):
             assert all(shows) if to_basis else not any(shows), (to_basis, shows)
         self.step("toggle")
 
-    @rule(shading=st.sampled_from(["DIFFUSE", "SPECULAR", "BOTH"]), roughness=st.sampled_from([0.1, 0.4, 0.8]))
+    @rule(shading=st.sampled_from(["DIFFUSE", "SPECULAR", "BOTH", "MATERIALS"]),
+          roughness=st.sampled_from([0.1, 0.4, 0.8]))
     def shading(self, shading, roughness):
         if preview_material(self.world) is not None:
             assert bpy.ops.basis_lighting.preview_shading(shading=shading) == {"FINISHED"}
             self.group_node().inputs["Roughness"].default_value = roughness
         self.step("shading")
+
+    # --- the artist's own materials ---------------------------------------------------------
+    @precondition(lambda self: self.own_materials())
+    @rule(data=st.data(), textured=st.booleans())
+    def add_material(self, data, textured):
+        """A material of the artist's own (a colour grid texture for its base colour, or not) on
+        an object without the preview: the preview saves it once it is added."""
+        obj = bpy.data.objects[data.draw(st.sampled_from(self.own_materials()))]
+        make = textured_material if textured else principled
+        obj.data.materials.append(make(f"Own {self.count}"))
+        self.count += 1
+        self.step("add material")
+
+    @precondition(lambda self: self.artist_materials())
+    @rule(data=st.data(), roughness=st.sampled_from([0.2, 0.7]), metallic=st.sampled_from([0.0, 1.0]))
+    def edit_material(self, data, roughness, metallic):
+        mat = bpy.data.materials[data.draw(st.sampled_from(self.artist_materials()))]
+        bsdf = mat.node_tree.nodes["Principled BSDF"]
+        bsdf.inputs["Roughness"].default_value, bsdf.inputs["Metallic"].default_value = roughness, metallic
+        bpy.context.view_layer.update()  # the depsgraph update that a twin follows
+        self.step("edit material")
+
+    def own_materials(self):
+        """The objects that can take a material of the artist's own (those without the preview)."""
+        return [n for n in self.objects if n in bpy.data.objects and "basis_lighting_materials" not in bpy.data.objects[n]]
+
+    def artist_materials(self):
+        return sorted(m.name for m in bpy.data.materials if m.name.startswith("Own ") and m.get(TWIN_OF) is None)
 
     @rule(view=directions)
     def move_camera(self, view):
@@ -315,6 +347,20 @@ class Artist(RuleBasedStateMachine):
         assert np.abs(got - want).max() <= SETTLED * np.abs(want).max() + SAME_SH["atol"]
 
     @invariant()
+    def twins_show_their_own_materials_as_they_are(self):
+        signature = ext("addon.blender.nodes").materials.signature
+        for name in self.artist_materials():  # no node of the preview's in the artist's materials
+            mat = bpy.data.materials[name]
+            assert not any(n.type == "GROUP" or n.type == "EMISSION" for n in mat.node_tree.nodes), name
+        for obj in bpy.context.scene.objects:
+            saved = obj.get("basis_lighting_materials") or {}
+            for i, slot in enumerate(obj.material_slots):
+                own = slot.material.get(TWIN_OF) if slot.material is not None else None
+                if own is not None:
+                    assert saved.get(str(i)) == own, (obj.name, i)
+                    assert slot.material["basis_lighting_built_from"] == signature(own), slot.material.name
+
+    @invariant()
     def previews_show_their_model(self):
         shown = self.showing()
         if not shown:
@@ -372,7 +418,8 @@ class Artist(RuleBasedStateMachine):
             finally:
                 for o in hidden:
                     o.hide_render = False
-            if mask.sum() < 20 or preview_material(self.world).get("basis_lighting_shading", "DIFFUSE") != "DIFFUSE":
+            if mask.sum() < 20 or preview_material(self.world).get("basis_lighting_shading", "DIFFUSE") not in (
+                    "DIFFUSE", "MATERIALS"):  # (the clay of the Materials shading shows diffuse)
                 continue
             Artist.ran["baked renders"] += 1
             seen = passes["Combined"][mask][:, :3].astype(np.float64)

@@ -9,15 +9,16 @@ group's sockets never change; a new model (SH or Haar, any size) rebuilds only i
     haar_group  Haar as an irradiance map sampled by normal
     specular    the Specular output: SH band sums times the lobe's factors, prefiltered maps below
     preview     the preview material showing a group's lighting
+    materials   the artist's materials' twins, lit by a group (the Materials shading)
 
 Both groups turn their lookup normal with the world's Mapping rotation (common.py), so
 turning the world needs no new projection.
 """
 from ...core.record import storage
 from .. import properties
-from . import common, haar_group, preview, sh_group, specular
+from . import common, haar_group, materials, preview, sh_group, specular
 
-__all__ = ["store", "ensure_model_group", "common", "haar_group", "preview", "sh_group", "specular"]
+__all__ = ["store", "ensure_model_group", "common", "haar_group", "materials", "preview", "sh_group", "specular"]
 
 
 def store(world, group, maps=()):

@@ -16,7 +16,7 @@ from .. import world as world_io
 
 __all__ = ["SOCKETS", "INSIDE", "driver_expression", "drive", "start", "reflection", "latlong", "finish", "live_key", "tag_of",
            "built_for", "model_group", "tree_for", "revalidate", "level_image", "float_image", "write_image",
-           "atlas_image"]
+           "atlas_image", "node", "mix"]
 
 # The group's interface, what materials link to: (name, in_out, socket type).
 SOCKETS = (("Normal", "INPUT", "NodeSocketVector"), ("Albedo", "INPUT", "NodeSocketColor"),
@@ -24,7 +24,7 @@ SOCKETS = (("Normal", "INPUT", "NodeSocketVector"), ("Albedo", "INPUT", "NodeSoc
            ("Diffuse", "OUTPUT", "NodeSocketColor"), ("Specular", "OUTPUT", "NodeSocketColor"))
 
 ATLAS_NODE = "Basis Lighting shadows"  # the group's Image Texture of the atlas, which relight.py fills in
-INSIDE = 3  # what groups are built like: a group built otherwise (an older version) is rebuilt
+INSIDE = 4  # what groups are built like: a group built otherwise (an older version) is rebuilt
 
 
 def driver_expression(k):
@@ -117,20 +117,24 @@ def start(tree, world):
     return inp, out, _live_rotation(tree, world, normalize.outputs["Vector"]), normalize.outputs["Vector"]
 
 
-def reflection(tree, world, normal):
-    """The lookup direction of specular: the view's reflection about the shading normal,
-    reflect(-incoming, n), turned like the normal."""
-    nodes = tree.nodes
-    geometry, towards, mirror = nodes.new("ShaderNodeNewGeometry"), nodes.new("ShaderNodeVectorMath"), \
-        nodes.new("ShaderNodeVectorMath")
-    towards.operation, mirror.operation = "SCALE", "REFLECT"
-    towards.inputs["Scale"].default_value = -1.0
-    tree.links.new(geometry.outputs["Incoming"], towards.inputs[0])
-    tree.links.new(towards.outputs["Vector"], mirror.inputs[0])
-    tree.links.new(normal, mirror.inputs[1])
-    for x, node in enumerate((geometry, towards, mirror)):
-        node.location = (-300 + 130 * x, -450)
-    return _live_rotation(tree, world, mirror.outputs["Vector"], y=-450)
+def reflection(tree, world, normal, roughness):
+    """The lookup direction of specular: the GGX lobe's dominant direction, the view's reflection
+    about the (unit) shading normal r = reflect(-incoming, n) drawn towards n as the lobe widens,
+    normalize(mix(n, r, (1 - a) (sqrt(1 - a) + a))), a = roughness^2 (Lagarde and de Rousiers
+    2014: a rough surface seen at grazing reflects from nearer its normal than its mirror
+    direction), turned like the normal."""
+    geometry = node(tree, "ShaderNodeNewGeometry", at=(-300, -450))
+    towards = node(tree, "ShaderNodeVectorMath", "SCALE", (-170, -450), i0=geometry.outputs["Incoming"], i3=-1.0)
+    mirror = node(tree, "ShaderNodeVectorMath", "REFLECT", (-40, -450), i0=towards.outputs["Vector"], i1=normal)
+    a = node(tree, "ShaderNodeMath", "MULTIPLY", (-300, -750), i0=roughness, i1=roughness)
+    rest = node(tree, "ShaderNodeMath", "SUBTRACT", (-170, -750), i0=1.0, i1=a.outputs[0])
+    rest.use_clamp = True  # a Roughness past 1 is 1
+    root = node(tree, "ShaderNodeMath", "SQRT", (-40, -750), i0=rest.outputs[0])
+    plus = node(tree, "ShaderNodeMath", "ADD", (90, -750), i0=root.outputs[0], i1=a.outputs[0])
+    towards_r = node(tree, "ShaderNodeMath", "MULTIPLY", (220, -750), i0=rest.outputs[0], i1=plus.outputs[0])
+    dominant = node(tree, "ShaderNodeVectorMath", "NORMALIZE", (220, -450),
+                    i0=mix(tree, towards_r.outputs[0], normal, mirror.outputs["Vector"], (90, -450)))
+    return _live_rotation(tree, world, dominant.outputs["Vector"], y=-450)
 
 
 def latlong(tree, image, direction, at):
@@ -171,14 +175,32 @@ def _scaled(tree, colour, factor, at):
     return node.outputs["Vector"]
 
 
-def _mix(tree, factor, a, b, at, label):
-    mix = tree.nodes.new("ShaderNodeMix")
-    mix.data_type, mix.location, mix.label = "VECTOR", at, label
+def node(tree, kind, op=None, at=(0, 0), **inputs):
+    """A new node with inputs given as i<index>=value: a socket links into it, anything else sets it."""
+    made = tree.nodes.new(kind)
+    if op:
+        made.operation = op
+    made.location = at
+    for index, v in inputs.items():
+        socket = made.inputs[int(index[1:])]
+        if isinstance(v, bpy.types.NodeSocket):
+            tree.links.new(v, socket)
+        else:
+            socket.default_value = v
+    return made
+
+
+def mix(tree, factor, a, b, at=(0, 0), label=""):
+    """The vector mix(a, b, factor)."""
+    made = tree.nodes.new("ShaderNodeMix")
+    made.data_type, made.location, made.label = "VECTOR", at, label
     vector = lambda sockets, name: next(s for s in sockets if s.name == name and s.type == "VECTOR")
-    tree.links.new(factor, mix.inputs["Factor"])
-    tree.links.new(a, vector(mix.inputs, "A"))
-    tree.links.new(b, vector(mix.inputs, "B"))
-    return vector(mix.outputs, "Result")
+    for socket, v in ((made.inputs["Factor"], factor), (vector(made.inputs, "A"), a), (vector(made.inputs, "B"), b)):
+        if isinstance(v, bpy.types.NodeSocket):
+            tree.links.new(v, socket)
+        else:
+            socket.default_value = v
+    return vector(made.outputs, "Result")
 
 
 def _times_pi(tree, colour, at):
@@ -237,10 +259,10 @@ def _shadowed(tree, world, irradiance):
     colour, baked = nodes.new("ShaderNodeAttribute"), nodes.new("ShaderNodeAttribute")
     colour.attribute_name, baked.attribute_name = SHADOWED, BAKED
     colour.location, baked.location = (2750, 700), (2750, 500)
-    vertices = _mix(tree, baked.outputs["Fac"], irradiance, _times_pi(tree, colour.outputs["Vector"], (2950, 700)),
+    vertices = mix(tree, baked.outputs["Fac"], irradiance, _times_pi(tree, colour.outputs["Vector"], (2950, 700)),
                     (3100, 400), "Shadowed where baked")
     texels, on = _texels(tree, world)
-    return _mix(tree, on, vertices, texels, (3100, 800), "Shadowed per texel")
+    return mix(tree, on, vertices, texels, (3100, 800), "Shadowed per texel")
 
 
 def finish(tree, world, group, inp, out, irradiance, specular=None):

@@ -1,6 +1,8 @@
 """Each World's preview material: emission of albedo * E / pi through the world's node group,
 what a white diffuse surface shows under the basis lighting, or of its Specular output (the
-prefiltered radiance along the reflection at the material's Roughness), or of both added."""
+prefiltered radiance along the reflection at the material's Roughness), or of both added. Under
+the Materials shading it is the clay of the slots whose own material the preview cannot read
+(materials.py gives the others twins)."""
 import bpy
 
 from ...core.record.storage import MODEL_TAG
@@ -11,7 +13,9 @@ __all__ = ["SHADINGS", "SHADING_KEY", "world_of", "material", "shading_of", "gro
 
 SHADINGS = (("DIFFUSE", "Diffuse", "albedo * E / pi: a white diffuse surface"),
             ("SPECULAR", "Specular", "The prefiltered radiance along the reflection, at the Roughness"),
-            ("BOTH", "Both", "Diffuse plus Specular"))
+            ("BOTH", "Both", "Diffuse plus Specular"),
+            ("MATERIALS", "Materials", "Each object's own materials (base colour, metallic, roughness, normal and "
+                                       "emission, textured or not) lit by the basis lighting; clay where unreadable"))
 SHADING_KEY = "basis_lighting_shading"  # preview materials: which output they show
 
 
@@ -60,7 +64,7 @@ def ensure(tree, shading=None):
         links.new(group.outputs["Specular"], both.inputs[1])
         links.new(both.outputs["Vector"], emission.inputs["Color"])
     else:
-        links.new(group.outputs["Diffuse" if shading == "DIFFUSE" else "Specular"], emission.inputs["Color"])
+        links.new(group.outputs["Specular" if shading == "SPECULAR" else "Diffuse"], emission.inputs["Color"])
     links.new(emission.outputs["Emission"], output.inputs["Surface"])
     emission.location, output.location = (350, 0), (550, 0)
     return mat

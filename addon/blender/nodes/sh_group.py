@@ -97,13 +97,13 @@ def build(tree, world, group):
     inp, out, normal, raw_normal = start(tree, world)
     glossy = "specular_min_roughness" in group
     if glossy and group.get("specular_sh_from") is not None:
-        turned = reflection(tree, world, raw_normal)
+        turned = reflection(tree, world, raw_normal, inp.outputs["Roughness"])
         e, sums = _diffuse_and_band_sums(tree, world, bands, normal, turned)
     else:
         prog = shader_program.build(bands)
         e = _sum(tree, prog.terms, _basis(tree, prog, normal, (180, 0)), _driven(world), (2400, 0))
         sums = None
-        turned = reflection(tree, world, raw_normal) if glossy else None
+        turned = reflection(tree, world, raw_normal, inp.outputs["Roughness"]) if glossy else None
     finish(tree, world, group, inp, out, e, specular.build(tree, world, group, inp, turned, sums) if glossy else None)
     tree[MODEL_TAG] = dict(_wanted(world, group), world=world)
 

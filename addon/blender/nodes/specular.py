@@ -7,7 +7,7 @@ import bpy
 
 from ...core.basis import specular
 from ...core.model import glossy
-from .common import float_image, latlong, level_image, write_image
+from .common import float_image, latlong, level_image, node, write_image
 
 __all__ = ["key", "write_maps", "build"]
 
@@ -41,26 +41,11 @@ def write_maps(world, levels):
         write_image(image, rgb)
 
 
-def _node(tree, kind, op=None, at=(0, 0), **inputs):
-    """A new node with inputs given as i<index>=value: a number sets the socket, a socket links into it."""
-    node = tree.nodes.new(kind)
-    if op:
-        node.operation = op
-    node.location = at
-    for index, v in inputs.items():
-        socket = node.inputs[int(index[1:])]
-        if isinstance(v, (int, float)):
-            socket.default_value = v
-        else:
-            tree.links.new(v, socket)
-    return node
-
-
 def _ramp(tree, value, lo, hi, to_lo, to_hi, at):
     """value mapped from [lo, hi] onto [to_lo, to_hi], clamped."""
-    node = _node(tree, "ShaderNodeMapRange", at=at, i0=value, i1=lo, i2=hi, i3=to_lo, i4=to_hi)
-    node.clamp = True
-    return node.outputs[0]
+    ramp = node(tree, "ShaderNodeMapRange", at=at, i0=value, i1=lo, i2=hi, i3=to_lo, i4=to_hi)
+    ramp.clamp = True
+    return ramp.outputs[0]
 
 
 def _sh(tree, sums, rough, sh_from, at):
@@ -71,16 +56,13 @@ def _sh(tree, sums, rough, sh_from, at):
     for l, (band_sum, c) in enumerate(zip(sums, polys)):
         f = float(c[-1])
         for j, cj in enumerate(reversed(c[:-1].tolist())):
-            f = _node(tree, "ShaderNodeMath", "MULTIPLY_ADD", (at[0] + 160 * (j + 1), at[1] - 120 * l),
+            f = node(tree, "ShaderNodeMath", "MULTIPLY_ADD", (at[0] + 160 * (j + 1), at[1] - 120 * l),
                       i0=f, i1=x, i2=cj).outputs[0]
-        node = _node(tree, "ShaderNodeVectorMath", "MULTIPLY_ADD", (at[0] + 2400, at[1] - 120 * l), i0=band_sum)
-        if isinstance(f, float):
-            node.inputs[1].default_value = (f,) * 3
-        else:
-            tree.links.new(f, node.inputs[1])
+        term = node(tree, "ShaderNodeVectorMath", "MULTIPLY_ADD", (at[0] + 2400, at[1] - 120 * l), i0=band_sum,
+                    i1=(f,) * 3 if isinstance(f, float) else f)
         if acc is not None:
-            tree.links.new(acc, node.inputs[2])
-        acc = node.outputs["Vector"]
+            tree.links.new(acc, term.inputs[2])
+        acc = term.outputs["Vector"]
     return acc
 
 
@@ -93,8 +75,8 @@ def _maps(tree, world, group, direction, rough, at):
             acc = color
         else:
             t = _ramp(tree, rough, prev, roughness, 0.0, 1.0, (at[0] + 300, at[1] - 300 * i))
-            step = _node(tree, "ShaderNodeVectorMath", "SUBTRACT", (at[0] + 450, at[1] - 300 * i), i0=color, i1=acc)
-            acc = _node(tree, "ShaderNodeVectorMath", "MULTIPLY_ADD", (at[0] + 600, at[1] - 300 * i),
+            step = node(tree, "ShaderNodeVectorMath", "SUBTRACT", (at[0] + 450, at[1] - 300 * i), i0=color, i1=acc)
+            acc = node(tree, "ShaderNodeVectorMath", "MULTIPLY_ADD", (at[0] + 600, at[1] - 300 * i),
                         i0=step.outputs["Vector"], i1=t, i2=acc).outputs["Vector"]
         prev = roughness
     return acc
@@ -104,7 +86,7 @@ def build(tree, world, group, inp, direction, sums=None, at=(0, -1500)):
     """The Specular output's value (None when nothing serves it): `direction` the turned
     reflection, `sums` the SH band sums [S_l] there (None for Haar)."""
     low, sh_from = group["specular_min_roughness"], group.get("specular_sh_from")
-    rough = _node(tree, "ShaderNodeMath", "MAXIMUM", at, i0=inp.outputs["Roughness"], i1=low)
+    rough = node(tree, "ShaderNodeMath", "MAXIMUM", at, i0=inp.outputs["Roughness"], i1=low)
     rough.use_clamp = True
     rough = rough.outputs[0]
     value = _sh(tree, sums, rough, sh_from, (at[0] + 200, at[1])) if sums and sh_from is not None else None
@@ -113,8 +95,8 @@ def build(tree, world, group, inp, direction, sums=None, at=(0, -1500)):
         if value is None:
             value = mapped
         else:  # maps below sh_from, SH from it on
-            below = _node(tree, "ShaderNodeMath", "LESS_THAN", (at[0] + 3000, at[1]), i0=rough, i1=sh_from)
-            gap = _node(tree, "ShaderNodeVectorMath", "SUBTRACT", (at[0] + 3150, at[1]), i0=mapped, i1=value)
-            value = _node(tree, "ShaderNodeVectorMath", "MULTIPLY_ADD", (at[0] + 3300, at[1]),
+            below = node(tree, "ShaderNodeMath", "LESS_THAN", (at[0] + 3000, at[1]), i0=rough, i1=sh_from)
+            gap = node(tree, "ShaderNodeVectorMath", "SUBTRACT", (at[0] + 3150, at[1]), i0=mapped, i1=value)
+            value = node(tree, "ShaderNodeVectorMath", "MULTIPLY_ADD", (at[0] + 3300, at[1]),
                           i0=gap.outputs["Vector"], i1=below.outputs[0], i2=value).outputs["Vector"]
     return value

@@ -9,7 +9,7 @@ the HDRI or baking again.
 import bpy
 from bpy.app.handlers import persistent
 
-from ..nodes import haar_group
+from ..nodes import haar_group, materials
 from . import bake, relight
 
 _HANDLERS = (bpy.app.handlers.render_pre, bpy.app.handlers.depsgraph_update_post,
@@ -20,6 +20,8 @@ _RESCANS = (bpy.app.handlers.load_post, bpy.app.handlers.undo_post, bpy.app.hand
 @persistent
 def _sync(scene=None, depsgraph=None):
     bake.forget(depsgraph)
+    if depsgraph is not None:
+        materials.follow_all(depsgraph)
     haar_group.sync_all()
     relight.relight_all()
 

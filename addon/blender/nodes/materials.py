@@ -1,0 +1,265 @@
+"""The Materials shading: the artist's own materials under the basis lighting. Each material gets
+a twin once, a copy in which every BSDF the preview reads becomes the emission of what it
+reflects of the world's group:
+
+- diffuse = base (1 - metallic) E(n) / pi (the group's Diffuse: shadowed where baked), less what
+  a dielectric's specular layer reflects first (as Cycles' Principled BSDF keeps energy);
+- specular = the prefiltered radiance along the reflection at the pixel's roughness (the group's
+  Specular) x the split-sum environment BRDF F0 A + B (core.basis.split_sum, read from a small
+  table image at (n.v, roughness)), x 1 + F0 (1 / (A + B) - 1) for the light that multiple
+  scattering between microfacets adds back (Fdez-Aguera 2019), as Cycles' Multiscatter GGX does;
+- emission added, alpha through a Transparent BSDF as the material blends.
+
+Textures, Normal Map and Bump nodes stay wired as the artist wired them, so they drive the group's
+Albedo, Roughness and Normal per pixel. Mix and Add Shader mix the emissions. A tree with a shader
+the preview cannot read (an OSL script, a group that makes shaders, Subsurface, ...) gets no twin:
+that material shows the clay, and unreadable() says why. The artist's material is never edited;
+a twin is rebuilt when its material changes (follow_all)."""
+import hashlib
+
+import bpy
+import numpy as np
+
+from ...core.basis import split_sum
+from ...core.record.storage import MODEL_TAG
+from .. import versions
+from .common import float_image, level_image, mix, node, tag_of, write_image
+
+__all__ = ["TWIN_OF", "unreadable", "signature", "twin", "twins", "follow_all", "remove_unused"]
+
+TWIN_OF = "basis_lighting_twin_of"  # twin material: the artist's material it shows
+_BUILT_FROM = "basis_lighting_built_from"  # twin material: signature() of the material when built
+_TABLE = "split_sum"  # LEVEL_KEY of the world's split-sum table image (R: A, G: B)
+_READ = {"BSDF_PRINCIPLED", "BSDF_DIFFUSE", "BSDF_GLOSSY"}
+_KEPT = {"EMISSION", "MIX_SHADER", "ADD_SHADER", "BSDF_TRANSPARENT", "HOLDOUT"}
+
+
+def _output(tree):
+    """The material output EEVEE renders, or None."""
+    outputs = [n for n in tree.nodes if n.type == "OUTPUT_MATERIAL" and n.target in ("ALL", "EEVEE")]
+    return next((n for n in outputs if n.is_active_output), outputs[0] if outputs else None)
+
+
+def _upstream(node_):
+    """Every node that feeds `node_`, itself included."""
+    seen, todo = set(), [node_]
+    while todo:
+        n = todo.pop()
+        if n.name not in seen:
+            seen.add(n.name)
+            todo += [link.from_node for socket in n.inputs for link in socket.links]
+    return [n for n in node_.id_data.nodes if n.name in seen]
+
+
+def unreadable(mat):
+    """Why the preview cannot read the material's tree, in words naming it, or None."""
+    tree = mat.node_tree if versions.uses_nodes(mat) else None
+    if tree is None:
+        return f"'{mat.name}' uses no nodes"
+    output = _output(tree)
+    if output is None or not output.inputs["Surface"].is_linked:
+        return f"'{mat.name}' has no Material Output with a Surface"
+    for n in _upstream(output):
+        makes_shader = any(s.type == "SHADER" for s in n.outputs)
+        if n.type == "SCRIPT":
+            return f"'{mat.name}': '{n.name}' is an OSL script"
+        if makes_shader and n.type == "GROUP":
+            return f"'{mat.name}': the group '{n.node_tree.name if n.node_tree else n.name}' makes shaders"
+        if makes_shader and n.type not in _READ | _KEPT:
+            return f"'{mat.name}': '{n.name}' is a {n.bl_label} shader, which the preview does not read"
+    return None
+
+
+def signature(mat):
+    """A digest of what a twin is built from: the material's nodes, values, links and blending."""
+    tree = mat.node_tree
+    parts = [getattr(mat, "blend_method", ""), getattr(mat, "surface_render_method", "")]
+    for n in sorted(tree.nodes, key=lambda n: n.name):
+        parts.append((n.name, n.bl_idname, getattr(n, "image", None) and n.image.name,
+                      getattr(n, "node_tree", None) and n.node_tree.name,
+                      [repr(getattr(s, "default_value", None)) if not s.is_linked else "linked" for s in n.inputs]))
+    parts += sorted((l.from_node.name, l.from_socket.identifier, l.to_node.name, l.to_socket.identifier)
+                    for l in tree.links)
+    return hashlib.sha1(repr(parts).encode()).hexdigest()[:16]
+
+
+def _table(world):
+    """The world's split-sum table image, made once."""
+    image = level_image(world, _TABLE)
+    if image is None:
+        a, b = split_sum.table()
+        image = float_image(f"Basis Lighting split sum ({world.name})", world, a.shape[1], a.shape[0], level=_TABLE)
+        write_image(image, np.stack([a, b, 0 * a], -1)[::-1])  # rows: roughness 0 at the bottom
+    return image
+
+
+def _value(socket):
+    """What feeds an input socket: the socket linked into it, or its value (a colour's RGB)."""
+    if socket.is_linked:
+        return socket.links[0].from_socket
+    v = socket.default_value
+    return tuple(v)[:3] if hasattr(v, "__len__") else v
+
+
+def _environment_brdf(tree, world, n_v, roughness, at):
+    """(A, B) of the split sum at (n.v, roughness), from the table between its samples' centres."""
+    size, low = split_sum.SIZE, split_sum.LOWEST_NV
+    scale = (size - 1) / (size * (1 - low))
+    u = node(tree, "ShaderNodeMath", "MULTIPLY_ADD", at, i0=n_v, i1=scale, i2=0.5 / size - low * scale)
+    v = node(tree, "ShaderNodeMath", "MULTIPLY_ADD", (at[0], at[1] - 150), i0=roughness, i1=(size - 1) / size,
+             i2=0.5 / size)
+    where = node(tree, "ShaderNodeCombineXYZ", at=(at[0] + 150, at[1]), i0=u.outputs[0], i1=v.outputs[0])
+    look = node(tree, "ShaderNodeTexImage", at=(at[0] + 300, at[1]), i0=where.outputs[0])
+    look.image, look.interpolation, look.extension = _table(world), "Linear", "EXTEND"
+    ab = node(tree, "ShaderNodeSeparateXYZ", at=(at[0] + 550, at[1]), i0=look.outputs["Color"])
+    return ab.outputs["X"], ab.outputs["Y"]
+
+
+def _dielectric_f0(tree, ior, level, tint, at):
+    """A dielectric's F0: ((ior - 1) / (ior + 1))^2 x 2 level (Principled's Specular IOR Level, 0.5
+    neutral), tinted."""
+    minus = node(tree, "ShaderNodeMath", "SUBTRACT", at, i0=ior, i1=1.0)
+    plus = node(tree, "ShaderNodeMath", "ADD", (at[0], at[1] - 150), i0=ior, i1=1.0)
+    ratio = node(tree, "ShaderNodeMath", "DIVIDE", (at[0] + 150, at[1]), i0=minus.outputs[0], i1=plus.outputs[0])
+    square = node(tree, "ShaderNodeMath", "POWER", (at[0] + 300, at[1]), i0=ratio.outputs[0], i1=2.0)
+    scaled = node(tree, "ShaderNodeMath", "MULTIPLY", (at[0] + 450, at[1]), i0=square.outputs[0], i1=level)
+    doubled = node(tree, "ShaderNodeMath", "MULTIPLY", (at[0] + 600, at[1]), i0=scaled.outputs[0], i1=2.0)
+    f0 = node(tree, "ShaderNodeMath", "MINIMUM", (at[0] + 750, at[1]), i0=doubled.outputs[0], i1=1.0)
+    tinted = node(tree, "ShaderNodeVectorMath", "SCALE", (at[0] + 900, at[1]), i0=tint, i3=f0.outputs[0])
+    return f0.outputs[0], tinted.outputs["Vector"]
+
+
+def _lit(tree, world, group, base, metallic, roughness, normal, f0=None, dielectric=None, at=(0, 0)):
+    """The colour a BSDF reflects of the group's lighting: diffuse of base (1 - metallic) (none
+    without `dielectric`, a Glossy), specular of F0 = mix(dielectric's, base, metallic) (none
+    without `f0`, a Diffuse BSDF); `dielectric` is the scalar F0 its diffuse loses light to."""
+    x, y = at
+    g = tree.nodes.new("ShaderNodeGroup")
+    g.node_tree, g.location = group, (x + 900, y)
+    if isinstance(normal, bpy.types.NodeSocket):
+        tree.links.new(normal, g.inputs["Normal"])
+    if isinstance(roughness, bpy.types.NodeSocket):
+        tree.links.new(roughness, g.inputs["Roughness"])
+    else:
+        g.inputs["Roughness"].default_value = roughness
+    keep = node(tree, "ShaderNodeMath", "SUBTRACT", (x, y), i0=1.0, i1=metallic)
+    albedo = node(tree, "ShaderNodeVectorMath", "SCALE", (x + 150, y), i0=base, i3=keep.outputs[0])
+    tree.links.new(albedo.outputs["Vector"], g.inputs["Albedo"])
+    geometry = node(tree, "ShaderNodeNewGeometry", at=(x, y - 300))
+    shading = normal if isinstance(normal, bpy.types.NodeSocket) else geometry.outputs["Normal"]
+    facing = node(tree, "ShaderNodeVectorMath", "DOT_PRODUCT", (x + 150, y - 300), i0=shading,
+                  i1=geometry.outputs["Incoming"])
+    a, b = _environment_brdf(tree, world, facing.outputs["Value"], roughness, (x + 300, y - 300))
+    diffuse = g.outputs["Diffuse"]
+    if dielectric is not None and f0 is not None:  # the diffuse under a dielectric's specular layer
+        layer = node(tree, "ShaderNodeMath", "MULTIPLY_ADD", (x + 1100, y + 200), i0=dielectric, i1=a, i2=b)
+        left = node(tree, "ShaderNodeMath", "SUBTRACT", (x + 1250, y + 200), i0=1.0, i1=layer.outputs[0])
+        diffuse = node(tree, "ShaderNodeVectorMath", "SCALE", (x + 1400, y + 200), i0=diffuse,
+                       i3=left.outputs[0]).outputs["Vector"]
+    if f0 is None:
+        return diffuse
+    f0 = mix(tree, metallic, f0, base, (x + 900, y - 450)) if dielectric is not None else f0
+    brdf = node(tree, "ShaderNodeVectorMath", "MULTIPLY_ADD", (x + 1100, y - 300), i0=f0, i1=a, i2=b)
+    white = node(tree, "ShaderNodeMath", "ADD", (x + 1100, y - 450), i0=a, i1=b)
+    gain = node(tree, "ShaderNodeMath", "DIVIDE", (x + 1250, y - 450), i0=1.0, i1=white.outputs[0])
+    lost = node(tree, "ShaderNodeMath", "SUBTRACT", (x + 1400, y - 450), i0=gain.outputs[0], i1=1.0)
+    back = node(tree, "ShaderNodeVectorMath", "MULTIPLY_ADD", (x + 1550, y - 450), i0=f0, i1=lost.outputs[0],
+                i2=(1.0, 1.0, 1.0))
+    both = node(tree, "ShaderNodeVectorMath", "MULTIPLY", (x + 1700, y - 300), i0=brdf.outputs["Vector"],
+                i1=back.outputs["Vector"])
+    specular = node(tree, "ShaderNodeVectorMath", "MULTIPLY", (x + 1850, y - 300), i0=g.outputs["Specular"],
+                    i1=both.outputs["Vector"])
+    if dielectric is None:
+        return specular.outputs["Vector"]
+    return node(tree, "ShaderNodeVectorMath", "ADD", (x + 2000, y), i0=diffuse,
+                i1=specular.outputs["Vector"]).outputs["Vector"]
+
+
+def _emission(tree, colour, alpha, at):
+    """An Emission shader of `colour`, over a Transparent BSDF by `alpha` where it is not 1."""
+    shader = node(tree, "ShaderNodeEmission", at=at, i0=colour, i1=1.0).outputs[0]
+    if not isinstance(alpha, bpy.types.NodeSocket) and alpha >= 1.0:
+        return shader
+    clear = node(tree, "ShaderNodeBsdfTransparent", at=(at[0], at[1] - 150))
+    return node(tree, "ShaderNodeMixShader", at=(at[0] + 200, at[1]), i0=alpha, i1=clear.outputs[0],
+                i2=shader).outputs[0]
+
+
+def _replace(tree, world, group, bsdf):
+    """Puts the emission of what `bsdf` reflects in its place."""
+    at = (bsdf.location[0] - 2200, bsdf.location[1] - 600)
+    inputs = bsdf.inputs
+    normal = _value(inputs["Normal"])
+    if bsdf.type == "BSDF_PRINCIPLED":
+        base, metallic, roughness = _value(inputs["Base Color"]), _value(inputs["Metallic"]), _value(inputs["Roughness"])
+        dielectric, f0 = _dielectric_f0(tree, _value(inputs["IOR"]), _value(inputs["Specular IOR Level"]),
+                                        _value(inputs["Specular Tint"]), (at[0], at[1] + 400))
+        colour = _lit(tree, world, group, base, metallic, roughness, normal, f0, dielectric, at)
+        glow = node(tree, "ShaderNodeVectorMath", "SCALE", (at[0] + 2000, at[1] + 300),
+                    i0=_value(inputs["Emission Color"]), i3=_value(inputs["Emission Strength"]))
+        colour = node(tree, "ShaderNodeVectorMath", "ADD", (at[0] + 2150, at[1]), i0=colour,
+                      i1=glow.outputs["Vector"]).outputs["Vector"]
+        alpha = _value(inputs["Alpha"])
+    elif bsdf.type == "BSDF_DIFFUSE":
+        colour = _lit(tree, world, group, _value(inputs["Color"]), 0.0, 1.0, normal, at=at)
+        alpha = 1.0
+    else:  # Glossy: a metal of its colour
+        colour = _lit(tree, world, group, _value(inputs["Color"]), 1.0, _value(inputs["Roughness"]), normal,
+                      f0=_value(inputs["Color"]), at=at)
+        alpha = 1.0
+    shader = _emission(tree, colour, alpha, (bsdf.location[0], bsdf.location[1]))
+    for link in list(bsdf.outputs[0].links):
+        tree.links.new(shader, link.to_socket)
+    tree.nodes.remove(bsdf)
+
+
+def twins(world):
+    """The world's twin materials."""
+    return [m for m in bpy.data.materials if m.get(TWIN_OF) is not None and m.get(MODEL_TAG) == world]
+
+
+def _build(mat, world, group):
+    made = mat.copy()
+    made.name = f"{mat.name} (Basis Lighting)"
+    made[TWIN_OF], made[MODEL_TAG], made[_BUILT_FROM] = mat, world, signature(mat)
+    tree = made.node_tree
+    for bsdf in [n for n in _upstream(_output(tree)) if n.type in _READ]:
+        _replace(tree, world, group, bsdf)
+    return made
+
+
+def twin(mat, group):
+    """The twin of `mat` under the world of `group` (made once, rebuilt when `mat` changed since),
+    or None where unreadable() says why not."""
+    if mat is None or unreadable(mat):
+        return None
+    world = tag_of(group)["world"]
+    found = next((m for m in twins(world) if m[TWIN_OF] == mat), None)
+    if found is not None and found.get(_BUILT_FROM) == signature(mat):
+        return found
+    made = _build(mat, world, group)
+    if found is not None:  # every slot showing the old twin shows the new one, under its name
+        found.user_remap(made)
+        name = found.name
+        bpy.data.materials.remove(found)
+        made.name = name
+    return made
+
+
+def follow_all(depsgraph):
+    """After updates that touch materials: rebuilds each twin whose material changed."""
+    if not any(isinstance(u.id, (bpy.types.Material, bpy.types.ShaderNodeTree)) for u in depsgraph.updates):
+        return
+    for made in [m for m in bpy.data.materials if m.get(TWIN_OF) is not None]:
+        own, world = made[TWIN_OF], made.get(MODEL_TAG)
+        group = next((g for g in bpy.data.node_groups if tag_of(g).get("world") == world), None)
+        if group is not None and own.get(TWIN_OF) is None and made.get(_BUILT_FROM) != signature(own):
+            twin(own, group)
+
+
+def remove_unused():
+    """Drops the twins that no object of a scene shows (those of deleted objects' meshes too)."""
+    shown = {slot.material for o in bpy.data.objects if o.users_scene for slot in o.material_slots}
+    for made in [m for m in bpy.data.materials if m.get(TWIN_OF) is not None and m not in shown]:
+        bpy.data.materials.remove(made)
+
