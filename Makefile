@@ -61,7 +61,7 @@ STEPS ?= 20
 soak: $(VENV)/.installed wheels/.fetched  ## the stateful test of artist actions at length: SEQUENCES sequences of STEPS steps
 	BASIS_LIGHTING_SEQUENCES=$(SEQUENCES) BASIS_LIGHTING_STEPS=$(STEPS) $(PY) -m pytest -q -s tests/blender/test_stateful.py
 
-bench: $(VENV)/.bench  ## speed, accuracy, live update, trade-off, batch, library, world, Haar, specular, specular-bands, per-frame, transfer, shadow and EEVEE-against-preview benchmarks (bench/out/)
+bench: $(VENV)/.bench  ## speed, accuracy, live update, trade-off, batch, library, world, Haar, specular, specular-bands, per-frame, transfer, shadow, EEVEE-against-preview and materials benchmarks (bench/out/)
 	$(PY) bench/projection.py --out bench/out
 	$(PY) bench/accuracy.py --out bench/out
 	$(PY) bench/live_update.py --out bench/out
@@ -77,9 +77,11 @@ bench: $(VENV)/.bench  ## speed, accuracy, live update, trade-off, batch, librar
 	$(PY) bench/texels.py --out bench/out
 	$(PY) bench/shadows.py --out bench/out
 	$(PY) bench/eevee.py --out bench/out
+	$(PY) bench/materials.py --out bench/out
 	cp bench/out/specular_bands.png bench/out/specular_bands.svg docs/ && cp bench/out/specular_bands.md docs/specular.md
 	cp bench/out/transfer.png bench/out/shadows.png bench/out/shadows_sun.png bench/out/shadows.md bench/out/texels.md docs/
 	cp bench/out/eevee.png bench/out/eevee_spheres.png bench/out/eevee.md docs/
+	cp bench/out/materials.png bench/out/materials.md docs/
 
 zip: $(VENV)/.installed wheels/.fetched  ## one zip per platform, built and validated by Blender's own tool
 	$(BLENDER_EXT) validate .

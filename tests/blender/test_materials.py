@@ -3,6 +3,7 @@ rendering the same materials under the world (and EEVEE's own world lighting bes
 import bpy
 import pytest
 
+from tests.blender.lines import heavy
 from tests.blender.scene import environment_world, extension_module, load_bundled, preview_scene, render, with_nodes
 from tests.blender.test_shadows import rel_rms
 
@@ -42,7 +43,7 @@ def three_renders(tmp_path, mat):
 
 
 @pytest.mark.parametrize("metallic", [0.0, 1.0])
-@pytest.mark.parametrize("roughness", [0.1, 0.4, 0.8])
+@pytest.mark.parametrize("roughness", [pytest.param(0.1, marks=heavy), 0.4, pytest.param(0.8, marks=heavy)])
 def test_a_metal_and_a_dielectric_match_cycles_closer_than_eevee(forest, tmp_path, metallic, roughness):
     preview, truth, own = three_renders(tmp_path, principled(f"m{metallic} r{roughness}", metallic=metallic,
                                                              roughness=roughness))
@@ -61,13 +62,15 @@ def test_a_metal_and_a_dielectric_match_cycles_closer_than_eevee(forest, tmp_pat
 
 
 def textured(name):
-    """A dielectric whose base colour is Blender's colour grid through the sphere's UV map."""
+    """A dielectric whose base colour is Blender's colour grid, laid on by generated coordinates
+    (the preview sphere has no UV map)."""
     mat = principled(name, roughness=0.5)
     tree = mat.node_tree
-    image = bpy.data.images.new(f"{name} grid", 256, 256)
+    image = bpy.data.images.new(f"{name} grid", 16, 16)  # blocks a few pixels wide: no detail to alias
     image.generated_type = "COLOR_GRID"
-    texture = tree.nodes.new("ShaderNodeTexImage")
+    texture, where = tree.nodes.new("ShaderNodeTexImage"), tree.nodes.new("ShaderNodeTexCoord")
     texture.image = image
+    tree.links.new(where.outputs["Generated"], texture.inputs["Vector"])
     tree.links.new(texture.outputs["Color"], tree.nodes["Principled BSDF"].inputs["Base Color"])
     return mat
 
@@ -99,6 +102,8 @@ def test_textures_normal_maps_and_emission_match_cycles_closer_than_eevee(forest
     preview, truth, own = three_renders(tmp_path, make(make.__name__))
     errors = rel_rms(preview, truth), rel_rms(own, truth)
     print(f"{make.__name__}: preview {100 * errors[0]:.1f} %, EEVEE's own {100 * errors[1]:.1f} %")
+    # Measured on 5.3.1 (preview / EEVEE's own): textured 6.4 / 13.3 %, normal-mapped 4.3 / 16.3 %,
+    # emission 2.0 / 12.2 % (4.2.23: normal-mapped 5.5 / 19.7, emission 1.9 / 13.4).
     assert errors[0] < errors[1]
 
 

@@ -81,9 +81,15 @@ class Artist(RuleBasedStateMachine):
     @initialize(bands=st.sampled_from([2, 3]), shadows=st.booleans())
     def first_preview(self, bands, shadows):
         """Where an artist starts: the world projected and the sphere given the preview, and
-        in every other sequence a floor under it, previewed too, and both baked."""
-        assert bpy.ops.basis_lighting.project_world(bands=bands) == {"FINISHED"}
+        in every other sequence a floor under it, previewed too, and both baked; every third
+        sequence the sphere wears a textured material of the artist's own, shown as Materials."""
+        own = Artist.ran["sequences"] % 3 == 1
+        assert bpy.ops.basis_lighting.project_world(bands=bands, specular=own) == {"FINISHED"}
+        if own:
+            bpy.data.objects[self.objects[0]].data.materials.append(textured_material("Own sphere"))
         self.add_preview(self.objects[0])
+        if own:
+            assert bpy.ops.basis_lighting.preview_shading(shading="MATERIALS") == {"FINISHED"}
         self.step("first preview")
         if shadows or Artist.ran["sequences"] % 2:
             self.add_floor()
@@ -195,7 +201,7 @@ class Artist(RuleBasedStateMachine):
         return [n for n in self.objects if n in bpy.data.objects and "basis_lighting_materials" not in bpy.data.objects[n]]
 
     def artist_materials(self):
-        return sorted(m.name for m in bpy.data.materials if m.name.startswith("Own ") and m.get(TWIN_OF) is None)
+        return sorted(m.name for m in bpy.data.materials if m.name.startswith("Own") and m.get(TWIN_OF) is None)
 
     @rule(view=directions)
     def move_camera(self, view):

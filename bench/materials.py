@@ -1,0 +1,121 @@
+"""The artist's own materials under the basis lighting (the Materials shading) against Cycles and
+EEVEE's own world lighting: spheres wearing the materials of tests/blender/test_materials.py (a
+dielectric and a metal at roughness 0.4, a colour-grid texture, a normal map) under three bundled
+HDRIs, each rendered three ways: the Materials preview (EEVEE), Cycles (the same material, the
+world alone, 256 samples) and EEVEE lighting it by the world itself. Relative RMS over the
+sphere's pixels against Cycles; and the cost: EEVEE's first render after switching the shading
+(shader compilation included) and a second one, the Materials preview against the clay.
+   make bench  (bench/out/materials.{md,png}; docs/ gets them)
+"""
+import os
+import platform
+import sys
+import tempfile
+import time
+
+os.environ.setdefault("HOME", tempfile.mkdtemp(prefix="basis-lighting-bench-"))
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+import arguments  # noqa: E402
+from tests.data import extension_package  # noqa: E402
+
+extension_package()
+
+import bpy  # noqa: E402
+import numpy as np  # noqa: E402
+
+from tests.blender import scene as blender_scene  # noqa: E402
+from tests.blender.test_materials import normal_mapped, principled, textured  # noqa: E402
+from tests.blender.test_shadows import rel_rms  # noqa: E402
+
+SIZE = 96
+HDRIS = ("forest", "sunset", "studio")
+MATERIALS = {"dielectric, roughness 0.4": lambda n: principled(n, roughness=0.4),
+             "metal, roughness 0.4": lambda n: principled(n, metallic=1.0, roughness=0.4),
+             "colour-grid texture": textured, "normal map": normal_mapped}
+PICTURED = "colour-grid texture"
+
+
+def timed_render(path, engine="EEVEE"):
+    start = time.perf_counter()
+    out = blender_scene.render(path, engine)
+    return out, time.perf_counter() - start
+
+
+def one(folder, hdri, name, make):
+    """{kind: (image, mask)}, errors against Cycles, and (first, second) render seconds of the
+    clay and of the Materials preview."""
+    sphere = blender_scene.preview_scene(SIZE)
+    scene = bpy.context.scene
+    scene.render.film_transparent, scene.eevee.taa_render_samples = True, 1
+    scene.cycles.samples, scene.cycles.use_denoising, scene.cycles.filter_width = 256, False, 0.01
+    sphere.data.materials.append(make(f"{hdri} {name}"))
+    path = lambda kind: os.path.join(folder, f"{hdri}-{name}-{kind}.exr".replace(" ", "_").replace(",", ""))
+    (own, covered), _ = timed_render(path("eevee"))
+    (truth, traced), _ = timed_render(path("cycles"), "CYCLES")
+    assert bpy.ops.basis_lighting.add_preview() == {"FINISHED"}
+    assert bpy.ops.basis_lighting.preview_shading(shading="DIFFUSE") == {"FINISHED"}
+    clay = [timed_render(path(f"clay{k}"))[1] for k in range(2)]
+    assert bpy.ops.basis_lighting.preview_shading(shading="MATERIALS") == {"FINISHED"}
+    renders = [timed_render(path(f"preview{k}")) for k in range(2)]
+    (preview, _), cost = renders[0][0], [seconds for _, seconds in renders]
+    mask = covered & traced
+    images = {"preview": preview, "Cycles": truth, "EEVEE": own}
+    want = truth["Combined"][mask][:, :3]
+    errors = {k: rel_rms(images[k]["Combined"][mask][:, :3], want) for k in ("preview", "EEVEE")}
+    return {k: (v["Combined"][..., :3], mask) for k, v in images.items()}, errors, clay, cost
+
+
+def picture(shown, path):
+    """The pictured material under each HDRI: the preview, Cycles and EEVEE's own side by side."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(len(shown), 3, figsize=(7.5, 2.6 * len(shown)))
+    for row, (hdri, (images, errors)) in zip(axes, shown.items()):
+        scale = 0.8 / np.percentile(images["Cycles"][0][images["Cycles"][1]], 95)
+        for ax, kind in zip(row, ("preview", "Cycles", "EEVEE")):
+            image, mask = images[kind]
+            linear = np.clip(np.where(mask[..., None], image * scale, 1.0), 0.0, 1.0)
+            ax.imshow(np.where(linear <= 0.0031308, 12.92 * linear, 1.055 * linear ** (1 / 2.4) - 0.055))
+            label = {"preview": "Materials preview", "Cycles": "Cycles (256 samples)", "EEVEE": "EEVEE's own"}[kind]
+            ax.set_title(f"{hdri}: {label}" + (f"\n{100 * errors[kind]:.1f} % RMS" if kind in errors else "\n"),
+                         fontsize=8)
+            ax.set_xticks([]), ax.set_yticks([])
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
+def main():
+    args = arguments.parse()
+    blender_scene.install_extension(tempfile.mkdtemp())
+    folder = tempfile.mkdtemp(prefix="basis-lighting-materials-")
+    rows, shown, costs = [], {}, []
+    for hdri in HDRIS:
+        blender_scene.environment_world(blender_scene.load_bundled(hdri), name=f"Materials {hdri}")
+        assert bpy.ops.basis_lighting.project_world(method="SH", bands=7, specular=True) == {"FINISHED"}
+        for name, make in MATERIALS.items():
+            images, errors, clay, cost = one(folder, hdri, name, make)
+            rows.append((hdri, name, errors))
+            costs.append((clay, cost))
+            if name == PICTURED:
+                shown[hdri] = (images, errors)
+            print(hdri, name, errors, clay, cost, flush=True)
+    picture(shown, os.path.join(args.out, "materials.png"))
+    mean = lambda k, j: np.mean([c[k][j] for c in costs])
+    machine = f"Blender {bpy.app.version_string}, {platform.machine()}, {os.cpu_count()} cores, EEVEE on the CPU's GL"
+    text = (f"Spheres at {SIZE} px, the world projected at SH 7 bands with Specular; relative RMS against Cycles "
+            "over the sphere's pixels:\n\n| HDRI | material | Materials preview | EEVEE's own |\n|---|---|---|---|\n"
+            + "".join(f"| {h} | {n} | {100 * e['preview']:.1f} % | {100 * e['EEVEE']:.1f} % |\n" for h, n, e in rows)
+            + f"\n![{PICTURED} under each HDRI](materials.png)\n\nCost, the mean of the {len(costs)} spheres: the "
+              "first render after switching the shading (its shaders compiled) and the next one:\n\n"
+              "| preview | first render | next render |\n|---|---|---|\n"
+            + f"| clay (Diffuse) | {mean(0, 0):.2f} s | {mean(0, 1):.2f} s |\n"
+            + f"| Materials | {mean(1, 0):.2f} s | {mean(1, 1):.2f} s |\n\n{machine}.\n")
+    with open(os.path.join(args.out, "materials.md"), "w") as f:
+        f.write(text)
+    print(text)
+
+
+if __name__ == "__main__":
+    main()
