@@ -117,9 +117,10 @@ def _dump(mat):
 
 
 def test_the_artists_materials_are_never_edited_and_come_back_by_identity(forest, tmp_path):
-    """Twins follow edits, unreadable trees (a group that makes shaders, no output) and empty slots show the
-    clay and are named, a material shared with an object without the preview stays on it, undo
-    takes the shading back, and Remove Preview gives every slot its own material, twins gone."""
+    """Twins follow edits (one that makes a material unreadable brings the clay), unreadable
+    trees (a group that makes shaders, no output) and empty slots show the clay and are named, a
+    material shared with an object without the preview stays on it, undo takes the shading
+    back, and Remove Preview gives every slot its own material, twins gone."""
     sphere = preview_scene(32)
     own = principled("Own", metallic=0.0, roughness=0.5)
     missing = textured("Missing image")
@@ -159,6 +160,15 @@ def test_the_artists_materials_are_never_edited_and_come_back_by_identity(forest
     assert twin.get("basis_lighting_twin_of") == own
     assert any(getattr(s, "default_value", None) == pytest.approx(0.25) for n in twin.node_tree.nodes
                if n.type == "GROUP" for s in n.inputs if s.name == "Roughness")
+    toon = own.node_tree.nodes.new("ShaderNodeBsdfToon")  # unreadable now: the slot shows the clay
+    own.node_tree.links.new(toon.outputs[0], own.node_tree.nodes["Material Output"].inputs["Surface"])
+    bpy.context.view_layer.update()
+    assert sphere.material_slots[0].material == clay
+    own.node_tree.links.new(own.node_tree.nodes["Principled BSDF"].outputs[0],
+                            own.node_tree.nodes["Material Output"].inputs["Surface"])
+    own.node_tree.nodes.remove(toon)
+    assert bpy.ops.basis_lighting.preview_shading(shading="MATERIALS") == {"FINISHED"}  # a twin again
+    assert sphere.material_slots[0].material.get("basis_lighting_twin_of") == own
     bpy.ops.ed.undo_push(message="materials")
     bpy.ops.ed.undo()
     sphere = bpy.data.objects[sphere.name]

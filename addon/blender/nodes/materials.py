@@ -23,6 +23,7 @@ import numpy as np
 from ...core.basis import split_sum
 from ...core.record.storage import MODEL_TAG
 from .. import versions
+from . import preview
 from .common import float_image, level_image, mix, node, tag_of, write_image
 
 __all__ = ["TWIN_OF", "unreadable", "signature", "twin", "twins", "follow_all", "remove_unused"]
@@ -72,8 +73,10 @@ def unreadable(mat):
 
 def signature(mat):
     """A digest of what a twin is built from: the material's nodes, values, links and blending."""
-    tree = mat.node_tree
+    tree = mat.node_tree if versions.uses_nodes(mat) else None
     parts = [getattr(mat, "blend_method", ""), getattr(mat, "surface_render_method", "")]
+    if tree is None:
+        return hashlib.sha1(repr(parts).encode()).hexdigest()[:16]
     for n in sorted(tree.nodes, key=lambda n: n.name):
         parts.append((n.name, n.bl_idname, getattr(n, "image", None) and n.image.name,
                       getattr(n, "node_tree", None) and n.node_tree.name,
@@ -247,13 +250,20 @@ def twin(mat, group):
 
 
 def follow_all(depsgraph):
-    """After updates that touch materials: rebuilds each twin whose material changed."""
+    """After updates that touch materials: rebuilds each twin whose material changed, and puts
+    the clay in the place of one whose material the preview can no longer read."""
     if not any(isinstance(u.id, (bpy.types.Material, bpy.types.ShaderNodeTree)) for u in depsgraph.updates):
         return
     for made in [m for m in bpy.data.materials if m.get(TWIN_OF) is not None]:
         own, world = made[TWIN_OF], made.get(MODEL_TAG)
         group = next((g for g in bpy.data.node_groups if tag_of(g).get("world") == world), None)
-        if group is not None and own.get(TWIN_OF) is None and made.get(_BUILT_FROM) != signature(own):
+        if group is None or own.get(TWIN_OF) is not None or made.get(_BUILT_FROM) == signature(own):
+            continue
+        clay = preview.material(world)
+        if unreadable(own) and clay is not None:
+            made.user_remap(clay)
+            bpy.data.materials.remove(made)
+        elif not unreadable(own):
             twin(own, group)
 
 
