@@ -24,7 +24,7 @@ from ...core.basis import split_sum
 from ...core.record.storage import MODEL_TAG
 from .. import versions
 from . import preview
-from .common import float_image, level_image, mix, node, tag_of, write_image
+from .common import float_image, level_image, mix, model_group, node, tag_of, write_image
 
 __all__ = ["TWIN_OF", "unreadable", "signature", "twin", "twins", "follow_all", "remove_unused"]
 
@@ -256,7 +256,7 @@ def follow_all(depsgraph):
         return
     for made in [m for m in bpy.data.materials if m.get(TWIN_OF) is not None]:
         own, world = made[TWIN_OF], made.get(MODEL_TAG)
-        group = next((g for g in bpy.data.node_groups if tag_of(g).get("world") == world), None)
+        group = model_group(world)
         if group is None or own.get(TWIN_OF) is not None or made.get(_BUILT_FROM) == signature(own):
             continue
         clay = preview.material(world)
