@@ -6,7 +6,7 @@ import math
 import bpy
 import numpy as np
 
-from basis_lighting.addon.core.basis import haar, irradiance, rotation, specular
+from basis_lighting.addon.core.basis import haar, irradiance, rotation, sh, specular, split_sum
 from basis_lighting.addon.core.record import storage
 from tests.blender.scene import unit
 
@@ -75,26 +75,38 @@ def diffuse(world, n):
     return strength_factor(world) * irradiance_of(group, to_stored(world, n)) / math.pi
 
 
-def glossy(world, roughness, r):
-    """The Specular output: SH with the factor polynomials from specular_sh_from, the stored maps
-    mixed linearly between neighbouring levels below it."""
+def glossy(world, roughness, n, view):
+    """The Specular output at unit normals n (N, 3) seen along `view` (camera to surface): along
+    the lobe's dominant direction, at its matched roughness M from the split-sum texture, SH with the
+    factor polynomials from specular_sh_from, the stored maps mixed linearly between neighbouring
+    levels below it."""
     group = world[storage.KEY].to_dict()
     low, sh_from = group["specular_min_roughness"], group.get("specular_sh_from")
-    roughness, d = max(roughness, low), to_stored(world, r)
-    if sh_from is not None and roughness >= sh_from:
-        polys = specular.factor_polynomials(group["bands"], sh_from)
-        out = specular.sh_radiance(storage.sh_coefficients(group), d,
-                                   specular.polynomial_factors(polys, roughness, sh_from))
-        return strength_factor(world) * out
-    levels = group["specular_levels"]
-    images = {im["basis_lighting_level"]: im for im in bpy.data.images
-              if im.get("basis_lighting_model") == world and im.get("basis_lighting_level") is not None}
-    k = max(i for i, level in enumerate(levels) if level <= roughness + 1e-9)
-    sample = lambda i: bilinear(image_rgb(images[round(levels[i] * 3)]), d)
-    if k + 1 == len(levels):
-        return strength_factor(world) * sample(k)
-    t = (roughness - levels[k]) / (levels[k + 1] - levels[k])
-    return strength_factor(world) * ((1 - t) * sample(k) + t * sample(k + 1))
+    d = to_stored(world, reflections(n, view, roughness))
+    rough = split_sum.nearest(split_sum.texture(), -(n @ view), max(roughness, low))[2]
+    rough = np.maximum(rough, low)
+    out = np.zeros_like(n)
+    sh_part = np.zeros(len(n), bool) if sh_from is None else rough >= sh_from
+    if sh_part.any():
+        coeffs = storage.sh_coefficients(group)
+        bands = sh.bands_of(len(coeffs))
+        polys = specular.factor_polynomials(bands, sh_from)
+        factors = specular.polynomial_factors(polys, rough[sh_part], sh_from).T  # (N, bands)
+        basis = sh.evaluate(d[sh_part], bands) * factors[:, sh.degrees(bands)[0]]
+        out[sh_part] = basis @ coeffs
+    if not sh_part.all():
+        levels = np.asarray(group["specular_levels"])
+        images = {im["basis_lighting_level"]: im for im in bpy.data.images
+                  if im.get("basis_lighting_model") == world and isinstance(im.get("basis_lighting_level"), int)}
+        maps = np.stack([bilinear(image_rgb(images[round(level * 3)]), d[~sh_part]) for level in levels])
+        r = rough[~sh_part]
+        k = np.clip(np.searchsorted(levels, r + 1e-9) - 1, 0, len(levels) - 1)
+        upper = np.minimum(k + 1, len(levels) - 1)
+        span = levels[upper] - levels[k]
+        t = np.where(span > 0, (r - levels[k]) / np.where(span > 0, span, 1), 0.0)
+        pick = np.arange(len(r))
+        out[~sh_part] = (1 - t)[:, None] * maps[k, pick] + t[:, None] * maps[upper, pick]
+    return strength_factor(world) * out
 
 
 def reflections(n, view, roughness=0.0):
@@ -114,7 +126,7 @@ def shown(world, shading, roughness, n, view):
     if shading in {"DIFFUSE", "BOTH", "MATERIALS"}:
         out = out + diffuse(world, n)
     if shading in {"SPECULAR", "BOTH"} and "specular_min_roughness" in world[storage.KEY]:
-        out = out + glossy(world, roughness, reflections(n, view, roughness))
+        out = out + glossy(world, roughness, n, view)
     return np.maximum(out, 0.0)  # an emission that rings below zero renders black
 
 

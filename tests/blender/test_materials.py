@@ -49,16 +49,12 @@ def test_a_metal_and_a_dielectric_match_cycles_closer_than_eevee(forest, tmp_pat
                                                              roughness=roughness))
     errors = rel_rms(preview, truth), rel_rms(own, truth)
     print(f"metallic {metallic} roughness {roughness}: preview {100 * errors[0]:.1f} %, EEVEE's own {100 * errors[1]:.1f} %")
-    # Measured on 5.3.1 (64 px, Cycles 256 spp; preview / EEVEE's own): dielectric 0.1 5.6 / 29.9 %,
-    # 0.4 3.0 / 16.0 %, 0.8 2.2 / 16.3 %; metal 0.1 10.9 / 73.5 %, 0.4 13.7 / 11.7 %, 0.8 14.3 / 7.2 %.
-    # The metals past 0.1 miss the bar: the split sum's lobe at n = v = r is narrower than
-    # Cycles' GGX at 0.4 (highlights 7 % bright, the rest 10 % dark) and SH's at 0.8 keeps
-    # the world's directions too sharp; under a white world the BRDF part is within 1 % (0.4)
-    # and 4 % (0.8) of Cycles. Until then the metals are held to what they reach.
-    if metallic == 0.0 or roughness < 0.3:
-        assert errors[0] < errors[1]
-    else:
-        assert errors[0] < 0.18
+    # Measured on 5.3.1 (64 px, Cycles 256 spp; preview / EEVEE's own): dielectric 0.1 5.4 / 29.9 %,
+    # 0.4 2.5 / 16.0 %, 0.8 2.0 / 16.3 %; metal 0.1 10.8 / 73.5 %, 0.4 10.3 / 11.7 %, 0.8 6.9 / 7.2 %
+    # (before the Specular read at the lobe's matched roughness, and the split-sum texture read
+    # Closest: metal 0.4 13.7 %, 0.8 14.3 %). The metals' margin is thin: what is left is the
+    # lobe's shape (stretched along the plane of incidence at grazing, the preview's is round).
+    assert errors[0] < errors[1]
 
 
 def textured(name):
@@ -102,8 +98,9 @@ def test_textures_normal_maps_and_emission_match_cycles_closer_than_eevee(forest
     preview, truth, own = three_renders(tmp_path, make(make.__name__))
     errors = rel_rms(preview, truth), rel_rms(own, truth)
     print(f"{make.__name__}: preview {100 * errors[0]:.1f} %, EEVEE's own {100 * errors[1]:.1f} %")
-    # Measured on 5.3.1 (preview / EEVEE's own): textured 6.4 / 13.3 %, normal-mapped 4.3 / 16.3 %,
-    # emission 2.0 / 12.2 % (4.2.23: normal-mapped 5.5 / 19.7, emission 1.9 / 13.4).
+    # Measured on 5.3.1 (preview / EEVEE's own): textured 5.6 / 13.3 %, normal-mapped 3.5 / 16.3 %,
+    # emission 1.8 / 12.2 % (4.2.23 before the split-sum texture read Closest: normal-mapped 5.5 /
+    # 19.7, emission 1.9 / 13.4).
     assert errors[0] < errors[1]
 
 

@@ -31,7 +31,7 @@ def render_at(world, folder, roughness, name):
     node.inputs["Roughness"].default_value = roughness
     passes, mask = render(str(folder / f"{name}.exr"))
     n = unit(passes["Normal"][mask].astype(np.float64))
-    return passes["Combined"][mask], n, model.reflections(n, VIEW, roughness)
+    return passes["Combined"][mask], n
 
 
 def test_the_stored_model_says_where_sh_serves(glossy):
@@ -48,9 +48,9 @@ def test_the_stored_model_says_where_sh_serves(glossy):
 @pytest.mark.parametrize("roughness", [0.5, 0.85])  # maps (levels 1/3 and 2/3 mixed), then SH
 def test_eevee_specular_matches_numpy(glossy, roughness):
     world, folder = glossy
-    got, n, r = render_at(world, folder, roughness, f"specular-{roughness}")
+    got, n = render_at(world, folder, roughness, f"specular-{roughness}")
     assert len(got) > 5000
-    want = model.glossy(world, roughness, r)
+    want = model.glossy(world, roughness, n, VIEW)
     assert np.sqrt(np.mean((got - want) ** 2)) <= EEVEE_SPECULAR * np.sqrt(np.mean(want**2))
 
 
@@ -58,10 +58,10 @@ def test_both_adds_diffuse_and_specular(glossy):
     world, folder = glossy
     assert bpy.ops.basis_lighting.preview_shading(shading="BOTH") == {"FINISHED"}
     try:
-        got, n, r = render_at(world, folder, 0.85, "both")
+        got, n = render_at(world, folder, 0.85, "both")
     finally:
         bpy.ops.basis_lighting.preview_shading(shading="SPECULAR")
-    want = irradiance.evaluate(coefficients(world), n) / math.pi + model.glossy(world, 0.85, r)
+    want = irradiance.evaluate(coefficients(world), n) / math.pi + model.glossy(world, 0.85, n, VIEW)
     assert np.sqrt(np.mean((got - want) ** 2)) <= EEVEE_SPECULAR * np.sqrt(np.mean(want**2))
 
 
@@ -78,7 +78,7 @@ def test_a_haar_model_has_maps_at_every_level_and_a_plain_model_none(extension):
     # Projected again without Specular: the maps go, and so do the group's specular nodes.
     assert bpy.ops.basis_lighting.project_world(method="HAAR", terms=64) == {"FINISHED"}
     assert not [im for im in bpy.data.images if im.get("basis_lighting_model") == world
-                and im.get("basis_lighting_level") is not None]
+                and isinstance(im.get("basis_lighting_level"), int)]  # (the split-sum table may stay)
     assert not tree.nodes["Group Output"].inputs["Specular"].is_linked
 
 

@@ -10,13 +10,14 @@ import math
 import bpy
 import numpy as np
 
+from ...core.basis import split_sum
 from ...core.record.storage import (ATLAS, BAKED, BLOCK, KEY, LEVEL_KEY, LIGHTMAP, MAPPING_ROTATION, MODEL_TAG, RECT, SHADOWED,
                                     STRENGTH)
 from .. import world as world_io
 
 __all__ = ["SOCKETS", "INSIDE", "driver_expression", "drive", "start", "reflection", "latlong", "finish", "live_key", "tag_of",
            "built_for", "model_group", "tree_for", "revalidate", "level_image", "float_image", "write_image",
-           "atlas_image", "node", "mix"]
+           "atlas_image", "environment_brdf", "node", "mix"]
 
 # The group's interface, what materials link to: (name, in_out, socket type).
 SOCKETS = (("Normal", "INPUT", "NodeSocketVector"), ("Albedo", "INPUT", "NodeSocketColor"),
@@ -24,7 +25,8 @@ SOCKETS = (("Normal", "INPUT", "NodeSocketVector"), ("Albedo", "INPUT", "NodeSoc
            ("Diffuse", "OUTPUT", "NodeSocketColor"), ("Specular", "OUTPUT", "NodeSocketColor"))
 
 ATLAS_NODE = "Basis Lighting shadows"  # the group's Image Texture of the atlas, which relight.py fills in
-INSIDE = 4  # what groups are built like: a group built otherwise (an older version) is rebuilt
+SPLIT_SUM = "split_sum"  # LEVEL_KEY of the world's split-sum table image (R: A, G: B, B: M)
+INSIDE = 5  # what groups are built like: a group built otherwise (an older version) is rebuilt
 
 
 def driver_expression(k):
@@ -362,6 +364,28 @@ def write_image(image, rgb):
     image.pixels.foreach_set(rgba.ravel())
     image.pack()
     image.update()
+
+
+def _split_sum_image(world):
+    """The world's split-sum texture image, written again by each group or twin that samples it (a
+    file from an older version keeps the table its groups were built for until they are rebuilt)."""
+    pixels = split_sum.texture()
+    image = float_image(f"Basis Lighting split sum ({world.name})", world, pixels.shape[1], pixels.shape[0],
+                        level=SPLIT_SUM)
+    write_image(image, pixels[::-1])  # rows: roughness 0 at the bottom
+    return image
+
+
+def environment_brdf(tree, world, n_v, roughness, at):
+    """(A, B, M) of the split sum at (n.v, roughness) (core.basis.split_sum), from its texture
+    image read Closest."""
+    low = split_sum.LOWEST_NV
+    u = node(tree, "ShaderNodeMath", "MULTIPLY_ADD", at, i0=n_v, i1=1 / (1 - low), i2=-low / (1 - low))
+    where = node(tree, "ShaderNodeCombineXYZ", at=(at[0] + 150, at[1]), i0=u.outputs[0], i1=roughness)
+    look = node(tree, "ShaderNodeTexImage", at=(at[0] + 300, at[1]), i0=where.outputs[0])
+    look.image, look.interpolation, look.extension = _split_sum_image(world), "Closest", "EXTEND"
+    abm = node(tree, "ShaderNodeSeparateXYZ", at=(at[0] + 550, at[1]), i0=look.outputs["Color"])
+    return abm.outputs["X"], abm.outputs["Y"], abm.outputs["Z"]
 
 
 def atlas_image(world):

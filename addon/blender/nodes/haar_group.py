@@ -114,7 +114,7 @@ def ensure(world, group):
     inp, out, normal, raw_normal = start(tree, world)
     glossy = "specular_min_roughness" in group
     finish(tree, world, group, inp, out, latlong(tree, image, normal, (250, 0)),
-           specular.build(tree, world, group, inp, reflection(tree, world, raw_normal,
+           specular.build(tree, world, group, inp, raw_normal, reflection(tree, world, raw_normal,
                                                                                inp.outputs["Roughness"])) if glossy else None)
     tree[MODEL_TAG] = dict(wanted, world=world)
     return tree, True

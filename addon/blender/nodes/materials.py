@@ -18,19 +18,16 @@ a twin is rebuilt when its material changes (follow_all)."""
 import hashlib
 
 import bpy
-import numpy as np
 
-from ...core.basis import split_sum
 from ...core.record.storage import MODEL_TAG
 from .. import versions
 from . import preview
-from .common import float_image, level_image, mix, model_group, node, tag_of, write_image
+from .common import environment_brdf, mix, model_group, node, tag_of
 
 __all__ = ["TWIN_OF", "unreadable", "signature", "twin", "twins", "follow_all", "remove_unused"]
 
 TWIN_OF = "basis_lighting_twin_of"  # twin material: the artist's material it shows
 _BUILT_FROM = "basis_lighting_built_from"  # twin material: signature() of the material when built
-_TABLE = "split_sum"  # LEVEL_KEY of the world's split-sum table image (R: A, G: B)
 _READ = {"BSDF_PRINCIPLED", "BSDF_DIFFUSE", "BSDF_GLOSSY"}
 _KEPT = {"EMISSION", "MIX_SHADER", "ADD_SHADER", "BSDF_TRANSPARENT", "HOLDOUT"}
 
@@ -86,36 +83,12 @@ def signature(mat):
     return hashlib.sha1(repr(parts).encode()).hexdigest()[:16]
 
 
-def _table(world):
-    """The world's split-sum table image, made once."""
-    image = level_image(world, _TABLE)
-    if image is None:
-        a, b = split_sum.table()
-        image = float_image(f"Basis Lighting split sum ({world.name})", world, a.shape[1], a.shape[0], level=_TABLE)
-        write_image(image, np.stack([a, b, 0 * a], -1)[::-1])  # rows: roughness 0 at the bottom
-    return image
-
-
 def _value(socket):
     """What feeds an input socket: the socket linked into it, or its value (a colour's RGB)."""
     if socket.is_linked:
         return socket.links[0].from_socket
     v = socket.default_value
     return tuple(v)[:3] if hasattr(v, "__len__") else v
-
-
-def _environment_brdf(tree, world, n_v, roughness, at):
-    """(A, B) of the split sum at (n.v, roughness), from the table between its samples' centres."""
-    size, low = split_sum.SIZE, split_sum.LOWEST_NV
-    scale = (size - 1) / (size * (1 - low))
-    u = node(tree, "ShaderNodeMath", "MULTIPLY_ADD", at, i0=n_v, i1=scale, i2=0.5 / size - low * scale)
-    v = node(tree, "ShaderNodeMath", "MULTIPLY_ADD", (at[0], at[1] - 150), i0=roughness, i1=(size - 1) / size,
-             i2=0.5 / size)
-    where = node(tree, "ShaderNodeCombineXYZ", at=(at[0] + 150, at[1]), i0=u.outputs[0], i1=v.outputs[0])
-    look = node(tree, "ShaderNodeTexImage", at=(at[0] + 300, at[1]), i0=where.outputs[0])
-    look.image, look.interpolation, look.extension = _table(world), "Linear", "EXTEND"
-    ab = node(tree, "ShaderNodeSeparateXYZ", at=(at[0] + 550, at[1]), i0=look.outputs["Color"])
-    return ab.outputs["X"], ab.outputs["Y"]
 
 
 def _dielectric_f0(tree, ior, level, tint, at):
@@ -152,7 +125,7 @@ def _lit(tree, world, group, base, metallic, roughness, normal, f0=None, dielect
     shading = normal if isinstance(normal, bpy.types.NodeSocket) else geometry.outputs["Normal"]
     facing = node(tree, "ShaderNodeVectorMath", "DOT_PRODUCT", (x + 150, y - 300), i0=shading,
                   i1=geometry.outputs["Incoming"])
-    a, b = _environment_brdf(tree, world, facing.outputs["Value"], roughness, (x + 300, y - 300))
+    a, b, _ = environment_brdf(tree, world, facing.outputs["Value"], roughness, (x + 300, y - 300))
     diffuse = g.outputs["Diffuse"]
     if dielectric is not None and f0 is not None:  # the diffuse under a dielectric's specular layer
         layer = node(tree, "ShaderNodeMath", "MULTIPLY_ADD", (x + 1100, y + 200), i0=dielectric, i1=a, i2=b)

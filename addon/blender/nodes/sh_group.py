@@ -104,7 +104,7 @@ def build(tree, world, group):
         e = _sum(tree, prog.terms, _basis(tree, prog, normal, (180, 0)), _driven(world), (2400, 0))
         sums = None
         turned = reflection(tree, world, raw_normal, inp.outputs["Roughness"]) if glossy else None
-    finish(tree, world, group, inp, out, e, specular.build(tree, world, group, inp, turned, sums) if glossy else None)
+    finish(tree, world, group, inp, out, e, specular.build(tree, world, group, inp, raw_normal, turned, sums) if glossy else None)
     tree[MODEL_TAG] = dict(_wanted(world, group), world=world)
 
 

@@ -1,5 +1,6 @@
 """The groups' Specular output: the prefiltered radiance along the view's reflection at the
-Roughness input (clamped to the lowest roughness served). From the roughness where the SH model
+Roughness input (clamped to the lowest roughness served), read at the BRDF lobe's matched
+roughness M from the split-sum table (wider than the Roughness at grazing). From the roughness where the SH model
 meets the tolerance (specular_sh_from), the SH band sums at the reflection times the lobe's
 factors, each a polynomial in roughness; below it, the prefiltered lat-long maps sampled by
 direction, two neighbouring levels mixed linearly in roughness as engines mix mips (model.glossy)."""
@@ -7,7 +8,7 @@ import bpy
 
 from ...core.basis import specular
 from ...core.model import glossy
-from .common import float_image, latlong, level_image, node, write_image
+from .common import environment_brdf, float_image, latlong, level_image, node, write_image
 
 __all__ = ["key", "write_maps", "build"]
 
@@ -82,13 +83,17 @@ def _maps(tree, world, group, direction, rough, at):
     return acc
 
 
-def build(tree, world, group, inp, direction, sums=None, at=(0, -1500)):
-    """The Specular output's value (None when nothing serves it): `direction` the turned
-    reflection, `sums` the SH band sums [S_l] there (None for Haar)."""
+def build(tree, world, group, inp, normal, direction, sums=None, at=(0, -1500)):
+    """The Specular output's value (None when nothing serves it): `normal` the unit shading
+    normal, `direction` the turned reflection, `sums` the SH band sums [S_l] there (None for Haar)."""
     low, sh_from = group["specular_min_roughness"], group.get("specular_sh_from")
     rough = node(tree, "ShaderNodeMath", "MAXIMUM", at, i0=inp.outputs["Roughness"], i1=low)
     rough.use_clamp = True
-    rough = rough.outputs[0]
+    geometry = node(tree, "ShaderNodeNewGeometry", at=(at[0], at[1] + 300))
+    facing = node(tree, "ShaderNodeVectorMath", "DOT_PRODUCT", (at[0] + 150, at[1] + 300), i0=normal,
+                  i1=geometry.outputs["Incoming"])
+    _, _, matched = environment_brdf(tree, world, facing.outputs["Value"], rough.outputs[0], (at[0] + 300, at[1] + 300))
+    rough = node(tree, "ShaderNodeMath", "MAXIMUM", (at[0] + 900, at[1] + 300), i0=matched, i1=low).outputs[0]
     value = _sh(tree, sums, rough, sh_from, (at[0] + 200, at[1])) if sums and sh_from is not None else None
     if group.get("specular_levels"):
         mapped = _maps(tree, world, group, direction, rough, (at[0] + 200, at[1] - 120 * len(sums or ()) - 200))
