@@ -156,10 +156,11 @@ def test_floors_cages_duplicates_and_a_scanned_character_show_the_shadows_cycles
     print(f"{scene} {hdri} {method}: " + ", ".join(f"{k} {100 * v:.1f} %" for k, v in errors.items()))
     # The issue's bar: under half the unshadowed error and under EEVEE's own. Measured on 5.3.1
     # (96 px, Cycles 256 spp; shadowed / unshadowed / EEVEE's own): primitives forest SH 5
-    # 3.4 / 14.0 / 18.6 %, sunrise Haar 128 6.1 / 19.3 / 14.8 %; the bunny forest SH 5 4.2 / 15.5 / 17.2 %,
-    # sunrise Haar 5.4 / 10.2 / 13.1 %. The one short of half: the bunny under sunrise's low sun, whose
-    # shadow edge the 6 x 32^2 transfer cube places to its 2.8-degree texels (its floor alone: 4.8 %).
-    assert errors["shadowed"] < (0.55 if (scene, method) == ("bunny", "HAAR") else 0.5) * errors["unshadowed"]
+    # 3.4 / 14.0 / 18.6 %, sunrise Haar 128 5.5 / 19.3 / 14.8 %; the bunny forest SH 5 4.2 / 15.5 / 17.2 %,
+    # sunrise Haar 4.8 / 10.2 / 13.1 %; instances sunrise Haar 6.5 / 26.1 / 15.9 %. Haar's rays aim at
+    # each texel's light (core.transfer.haar.aims): along the 2.8-degree texels' centres the bunny
+    # under sunrise's low sun was 5.4 %, 0.53 of its unshadowed error.
+    assert errors["shadowed"] < 0.5 * errors["unshadowed"]
     assert errors["shadowed"] < errors["EEVEE's own"]
 
 

@@ -233,3 +233,31 @@ def test_sh_shadows_ring_below_zero_where_the_preview_shows_zero():
     shown = sh_transfer.relight(t, coeffs)
     assert shown.min() >= 0.0
     np.testing.assert_allclose(shown, np.maximum(raw, 0.0), rtol=1e-5, atol=1e-6 * raw.max())
+
+
+def test_each_texels_ray_aims_at_its_light_so_a_suns_shadow_edge_falls_where_the_sun_casts_it():
+    """A half-degree sun off its texel's centre, a wall edge between the two: the sun is seen, the
+    centre is not. Aimed at the sun (within its disc's half-degree), the texel's ray sees it and the
+    point blocks nothing of its light (truth: a wall that hides no part of the disc blocks 0);
+    along the centre the whole sun is blocked. A black world aims every ray at its texel's centre."""
+    n = 32
+    centres, _ = transfer.texels(n)
+    texel = int(np.argmax(centres @ np.array([0.3, 0.1, 0.95]) / np.linalg.norm([0.3, 0.1, 0.95])))
+    c = centres[texel]
+    side = np.cross(c, [0.0, 0.0, 1.0])
+    side /= np.linalg.norm(side)
+    sun = c + math.tan(math.radians(1.1)) * side  # inside the 2.8-degree texel, 1.1 degrees off centre
+    sun /= np.linalg.norm(sun)
+    world = sun_world(1024, sun, radius_deg=0.25, power=1.0)
+    aim = transfer.aims(world, "EQUIRECTANGULAR", n)
+    assert np.degrees(np.arccos(min(aim[texel] @ sun, 1.0))) < 0.25
+    edge = c + math.tan(math.radians(0.55)) * side  # the wall's edge halfway: blocks d.side < edge's
+    wall = lambda o, d: d @ side < edge @ side / np.linalg.norm(edge) * np.ones(len(d))  # noqa: E731
+    light = haar.analyse(cubemap.from_equirect(world, n))
+    lit = {}
+    for name, where in (("aimed", aim), ("centres", None)):
+        packed, _, _ = progress.drain(transfer.bake(np.zeros((1, 3)), np.array([[0.0, 0.0, 1.0]]), wall, n,
+                                                    6 * n * n, aim=where))
+        lit[name] = (transfer.Terms(packed, n).at(np.arange(6 * n * n), n) @ light)[0, 0]
+    assert abs(lit["aimed"]) < 0.05 * lit["centres"] and lit["centres"] > 0
+    np.testing.assert_array_equal(transfer.aims(np.zeros((64, 128, 3), np.float32), "EQUIRECTANGULAR", n), centres)

@@ -32,6 +32,7 @@ from ...core.transfer import haar as haar_transfer
 from ...core.transfer import sh as sh_transfer
 from ...core.transfer import atlas
 from .. import properties
+from .. import world as world_io
 from . import instances, lightmap
 from .instances import Target
 from .rays import Occluders
@@ -471,6 +472,16 @@ class Bake:
         cube = fit.world_cube(rgb, light.layout, self.face_size, light.image_from_world) if self.method == "AUTO" else None
         return lights, coeffs, None if cube is None else haar.analyse(cube) * light.strength
 
+    def _aims(self):
+        """Where the Haar bake's rays look (core.transfer.haar.aims): at the world's light, read
+        now where the bake has no reading; at the texels' centres where the world does not read."""
+        try:
+            light = self.reading.light if self.reading is not None else world_io.read_world(self.scene.world)
+        except (world_io.WorldError, px.ImageError):
+            return None
+        rgb, _ = px.sanitize(light.pixels, light.image_name)
+        return haar_transfer.aims(rgb, light.layout, self.face_size, light.image_from_world)
+
     def _direct(self, occluders, points, normals, end):
         """The direct transfer of the targets' own vertices (generator), and with the bounce that
         of every occluder vertex, in the occluders' order."""
@@ -512,8 +523,8 @@ class Bake:
     def _haar(self, occluders, points, normals, split):
         auto = self.method == "AUTO"
         packed, self.energy, projected = yield from within(haar_transfer.bake(
-            points, normals, occluders.occluded, self.face_size, self.terms, self.bands if auto else 0, self.offset),
-            0.0, split)
+            points, normals, occluders.occluded, self.face_size, self.terms, self.bands if auto else 0, self.offset,
+            self._aims()), 0.0, split)
         if not auto:
             return packed
         (dirs, power), coeffs, cube = self.lighting()

@@ -25,11 +25,12 @@ import math
 import numpy as np
 
 from ..basis import haar, irradiance, sh
-from ..image import cubemap
+from ..image import cubemap, layouts
+from ..image.pixels import LUMINANCE
 from . import rays
 from .sh import unshadowed
 
-__all__ = ["MAX_FACE", "TERMS", "texels", "bake", "pack", "unpack", "terms_size", "on_faces", "Terms", "Unshadowed",
+__all__ = ["MAX_FACE", "TERMS", "texels", "aims", "bake", "pack", "unpack", "terms_size", "on_faces", "Terms", "Unshadowed",
            "relight"]
 
 MAX_FACE = 64
@@ -42,6 +43,22 @@ def texels(n):
     if n > MAX_FACE:
         raise ValueError(f"Haar transfer needs a face size of at most {MAX_FACE}, got {n}")
     return cubemap.directions(n).reshape(-1, 3), np.tile(cubemap.solid_angles(n).reshape(-1), 6)
+
+
+def aims(rgb, layout, n, image_from_world=None):
+    """Where each texel's ray looks (6 n^2, 3): the light's centroid inside it, the mean direction
+    of its pixels weighted by luminance x solid angle (the centre where it holds no light). One
+    ray estimates a texel's visibility; aimed where its light is, a sun's shadow edge falls where
+    the sun casts it, not up to half a texel away (1.4 degrees at face 32)."""
+    centres, _ = texels(n)
+    dirs, omega = layouts.grid(layout, *rgb.shape[:2])
+    world = (dirs if image_from_world is None else dirs @ np.asarray(image_from_world)).reshape(-1, 3)
+    face, row, col = cubemap.texel_of(world, n)
+    texel = (face * n + row) * n + col
+    weight = np.maximum(rgb.reshape(-1, 3) @ LUMINANCE, 0.0) * omega.reshape(-1)
+    mean = np.stack([np.bincount(texel, weight * world[:, k], len(centres)) for k in range(3)], axis=1)
+    length = np.linalg.norm(mean, axis=1, keepdims=True)
+    return np.where(length > 1e-30, mean / np.maximum(length, 1e-30), centres)
 
 
 def pack(index, values):
@@ -72,13 +89,15 @@ def _keep(coeffs, terms):
     return index, kept, share
 
 
-def bake(points, normals, occluded, n, terms=TERMS, bands=0, offset=1e-4):
+def bake(points, normals, occluded, n, terms=TERMS, bands=0, offset=1e-4, aim=None):
     """The blocked part B of vertices at `points` (N, 3) with unit `normals` on faces of size n: a
     generator of the fraction done, returning (packed terms (N, terms) int32, energy kept (N,)
     float32, SH transfer T (N, bands^2) float32 of the same visibility, or None without `bands`).
     `occluded(origins, directions)` tells which rays meet the scene; one ray per texel in each
-    vertex's hemisphere (about 3 n^2). A vertex with a zero normal blocks nothing and gets no SH."""
+    vertex's hemisphere (about 3 n^2), along `aim` (6 n^2, 3) where given (aims()), else the
+    texels' centres. A vertex with a zero normal blocks nothing and gets no SH."""
     dirs, solid = texels(n)
+    toward = dirs if aim is None else np.asarray(aim, np.float64)
     points, normals = np.asarray(points, np.float64), np.asarray(normals, np.float64)
     usable = np.linalg.norm(normals, axis=1) > 1e-12
     unit = np.where(usable[:, None], normals, (0.0, 0.0, 1.0))
@@ -90,7 +109,7 @@ def bake(points, normals, occluded, n, terms=TERMS, bands=0, offset=1e-4):
     for done, (s, e) in enumerate(spans, 1):
         cos = np.maximum(unit[s:e] @ dirs.T, 0.0)
         v, t = np.nonzero(cos > 0)
-        hit = np.asarray(occluded(points[s:e][v] + offset * unit[s:e][v], dirs[t]))
+        hit = np.asarray(occluded(points[s:e][v] + offset * unit[s:e][v], toward[t]))
         blocked = np.zeros_like(cos)
         blocked[v, t] = np.where(hit, cos[v, t], 0.0)
         blocked *= (usable[s:e] / np.maximum(cos @ solid, 1e-30))[:, None]  # B = (1 - V) cos / sum(cos dOmega)
