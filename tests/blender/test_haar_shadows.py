@@ -232,3 +232,17 @@ def test_a_million_vertices_are_estimated_before_the_bake_and_can_be_cancelled(e
     steps.cancel()
     assert steps.done and steps.cancelled and steps.result is None
     assert big.data.get(KEY) is None and np.array_equal(np.array(objects[1].data[KEY]["haar"]), kept)
+
+
+def test_a_world_that_no_longer_reads_still_bakes_along_the_texels_centres(extension):
+    """Haar rays aim at the world's light, read when the bake starts; a world whose image is gone
+    since it was projected bakes from the stored model all the same (rays along the texels'
+    centres, or at the light Blender renders of it), and relights exactly as the record says."""
+    world, objects = shadow_scene("sunrise", "Haar image gone")
+    plane, ball, _ = objects
+    assert bpy.ops.basis_lighting.project_world(method="HAAR", terms=64, face_size="16") == {"FINISHED"}
+    next(n for n in world.node_tree.nodes if n.type == "TEX_ENVIRONMENT").image = None
+    select_only(plane, ball)
+    assert bpy.ops.basis_lighting.bake_transfer(sampling="VERTICES", face_size="16", terms=128) == {"FINISHED"}
+    np.testing.assert_allclose(shown((plane, ball)), np.concatenate([haar_lit(o, world) for o in (plane, ball)]),
+                               **FLOAT32_SUM)
