@@ -1,7 +1,8 @@
 """What the suite runs on which Blender line. CI runs every test on the current release; on the
 other lines it skips the heavy ones (a render, bake or animation of 20 s or more, which the same
 code runs on every line, each line's own calls being covered by the lighter tests beside it).
-BASIS_LIGHTING_EVERY_TEST=1 runs them everywhere, as each issue's closing run does."""
+BASIS_LIGHTING_EVERY_TEST=1 runs them everywhere, as each issue's closing run does. A few run
+on one older line instead (heavy_on), where the current release's run would be the longest."""
 import os
 
 import bpy
@@ -10,3 +11,11 @@ import pytest
 CURRENT = bpy.app.version >= (5, 3, 0)
 EVERY_TEST = CURRENT or os.environ.get("BASIS_LIGHTING_EVERY_TEST") == "1"
 heavy = pytest.mark.skipif(not EVERY_TEST, reason="the current release's (BASIS_LIGHTING_EVERY_TEST=1 runs it here)")
+
+
+def heavy_on(line):
+    """A heavy test CI runs on one older line, (major, minor), instead of the current release: it
+    spreads the heavy tests' time over the lines' runs and shows the claim on that line too."""
+    here = tuple(bpy.app.version[:2]) == tuple(line)
+    return pytest.mark.skipif(not (here or os.environ.get("BASIS_LIGHTING_EVERY_TEST") == "1"),
+                              reason=f"Blender {line[0]}.{line[1]}'s (BASIS_LIGHTING_EVERY_TEST=1 runs it here)")

@@ -10,7 +10,7 @@ import bpy
 import numpy as np
 import pytest
 
-from tests.blender.lines import EVERY_TEST
+from tests.blender.lines import heavy, heavy_on
 from tests.blender.scene import (clear_scene, environment_world, extension_module, load_bundled, look_along,
                                  preview_scene, render, select_only)
 from tests.blender.test_shadows import KEY, rel_rms, white_diffuse
@@ -122,10 +122,11 @@ def eevee_own(objects, path):
     return render(path)
 
 
-@pytest.mark.parametrize("scene,hdri,method", [("primitives", "forest", "SH"), ("bunny", "forest", "SH"),
-                                              ("instances", "forest", "SH")] + (
-    [("primitives", "sunrise", "HAAR"), ("bunny", "sunrise", "HAAR"), ("instances", "sunrise", "HAAR")]
-    if EVERY_TEST else []))
+@pytest.mark.parametrize("scene,hdri,method", [
+    ("primitives", "forest", "SH"), ("bunny", "forest", "SH"), ("instances", "forest", "SH"),
+    pytest.param("primitives", "sunrise", "HAAR", marks=heavy_on((5, 0))),
+    pytest.param("bunny", "sunrise", "HAAR", marks=heavy_on((4, 5))),
+    pytest.param("instances", "sunrise", "HAAR", marks=heavy)])
 def test_floors_cages_duplicates_and_a_scanned_character_show_the_shadows_cycles_renders(extension, tmp_path,
                                                                                         scene, hdri, method):
     world, objects = SCENES[scene](hdri, f"Texels {scene} {hdri}")
@@ -159,7 +160,8 @@ def test_floors_cages_duplicates_and_a_scanned_character_show_the_shadows_cycles
     # 3.4 / 14.0 / 18.6 %, sunrise Haar 128 5.5 / 19.3 / 14.8 %; the bunny forest SH 5 4.2 / 15.5 / 17.2 %,
     # sunrise Haar 4.8 / 10.2 / 13.1 %; instances sunrise Haar 6.5 / 26.1 / 15.9 %. Haar's rays aim at
     # each texel's light (core.transfer.haar.aims): along the 2.8-degree texels' centres the bunny
-    # under sunrise's low sun was 5.4 %, 0.53 of its unshadowed error.
+    # under sunrise's low sun was 5.4 %, 0.53 of its unshadowed error. CI runs the bunny under sunrise
+    # on 4.5 (4.5.17: 4.8 / 10.2 / 13.4 %) and the primitives on 5.0 (5.0.1: 5.4 / 19.4 / 15.3 %).
     assert errors["shadowed"] < 0.5 * errors["unshadowed"]
     assert errors["shadowed"] < errors["EEVEE's own"]
 
