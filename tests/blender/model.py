@@ -6,7 +6,7 @@ import math
 import bpy
 import numpy as np
 
-from basis_lighting.addon.core.basis import haar, irradiance, rotation, sh, specular, split_sum
+from basis_lighting.addon.core.basis import haar, irradiance, rotation, specular, split_sum
 from basis_lighting.addon.core.record import storage
 from tests.blender.scene import unit
 
@@ -88,12 +88,9 @@ def glossy(world, roughness, n, view):
     out = np.zeros_like(n)
     sh_part = np.zeros(len(n), bool) if sh_from is None else rough >= sh_from
     if sh_part.any():
-        coeffs = storage.sh_coefficients(group)
-        bands = sh.bands_of(len(coeffs))
-        polys = specular.factor_polynomials(bands, sh_from)
-        factors = specular.polynomial_factors(polys, rough[sh_part], sh_from).T  # (N, bands)
-        basis = sh.evaluate(d[sh_part], bands) * factors[:, sh.degrees(bands)[0]]
-        out[sh_part] = basis @ coeffs
+        polys = specular.factor_polynomials(group["bands"], sh_from)
+        factors = specular.polynomial_factors(polys, rough[sh_part], sh_from).T  # each pixel's (bands,)
+        out[sh_part] = specular.sh_radiance(storage.sh_coefficients(group), d[sh_part], factors)
     if not sh_part.all():
         levels = np.asarray(group["specular_levels"])
         images = {im["basis_lighting_level"]: im for im in bpy.data.images

@@ -367,12 +367,14 @@ def write_image(image, rgb):
 
 
 def _split_sum_image(world):
-    """The world's split-sum texture image, written again by each group or twin that samples it (a
-    file from an older version keeps the table its groups were built for until they are rebuilt)."""
+    """The world's split-sum texture image, written when it is made or holds a table of another
+    size (an older version's 32^2 one)."""
     pixels = split_sum.texture()
-    image = float_image(f"Basis Lighting split sum ({world.name})", world, pixels.shape[1], pixels.shape[0],
-                        level=SPLIT_SUM)
-    write_image(image, pixels[::-1])  # rows: roughness 0 at the bottom
+    image = level_image(world, SPLIT_SUM)
+    if image is None or tuple(image.size) != pixels.shape[1::-1]:
+        image = float_image(f"Basis Lighting split sum ({world.name})", world, pixels.shape[1], pixels.shape[0],
+                            level=SPLIT_SUM)
+        write_image(image, pixels[::-1])  # rows: roughness 0 at the bottom
     return image
 
 

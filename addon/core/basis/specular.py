@@ -108,10 +108,10 @@ def polynomial_factors(polys, roughness, low):
 
 def sh_radiance(coeffs, directions, factors):
     """Prefiltered radiance (N, 3) at unit directions of SH radiance coefficients (n*n, 3) with
-    per-band factors (n,)."""
+    per-band factors (n,), or each direction's own (N, n)."""
     bands = sh.bands_of(len(coeffs))
     l, _ = sh.degrees(bands)
-    return sh.evaluate(directions, bands) @ (np.asarray(coeffs) * np.asarray(factors)[l, None])
+    return (sh.evaluate(directions, bands) * np.asarray(factors)[..., l]) @ np.asarray(coeffs)
 
 
 def hottest(rgb, dirs, weights, count=None):

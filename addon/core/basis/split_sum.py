@@ -31,7 +31,7 @@ SIZE = 32  # table() samples n.v and roughness at this many points each, ends in
 LOWEST_NV = 1.0 / 32  # and n.v from here (at 0 the view lies in the surface: no reflection to sample)
 # texture()'s side: a shader reads it with Closest, since EEVEE mip-maps Linear images by the
 # lookup's screen derivatives, and (n.v, roughness) change fast across a small sphere's pixels:
-# Linear on the 32^2 table put a 32-px preview 3.6 % off its own model, Closest on this 0.95 %
+# Linear on the 32^2 table put a 32-px preview 3.6 % off its own model, Closest on this 0.04 %
 TEXELS = 128
 
 
@@ -114,9 +114,11 @@ def _centres(texels):
     return LOWEST_NV + t * (1 - LOWEST_NV), t
 
 
+@functools.lru_cache(maxsize=2)
 def texture(texels=TEXELS):
     """(A, B, M) at the centres of texels x texels (rows roughness 0 to 1, columns n.v from
-    LOWEST_NV to 1): the table's bilinear lookup, for a shader to read nearest (texels, texels, 3)."""
+    LOWEST_NV to 1): the table's bilinear lookup, for a shader to read nearest (texels, texels, 3;
+    kept: read-only)."""
     n_v, roughness = _centres(texels)
     return np.stack(lookup(table(), n_v[None, :], roughness[:, None]), -1)
 
