@@ -5,10 +5,16 @@ these), and the exporter's panel draws draw_export.
 
 Export: each exported scene whose world has a stored model (and the panel's checkbox on) gets
 the light exports.ibl_light makes, as the Export button's glTF has it: the model's irradiance and
-the world's radiance prefiltered into specular mips. Import: a scene's light becomes a new world
+the world's radiance prefiltered into specular mips. With the second checkbox (off by default,
+so that a bake changes nothing in the artist's export) each object's own texel bake travels as
+its materials' occlusion texture (transfer.occlusion) on its lightmap, a TEXCOORD set after the
+mesh's own: the exporter is let keep the lightmap attribute, and each baked object's node gets
+its own copy of the mesh, since linked duplicates share one. Import: a scene's light becomes a new world
 with a Background of the specular level 0 and the light's 9 coefficients stored as a 3-band SH
 model, so the preview works at once; a Haar or higher-band model travels as its 3-band SH.
 """
+import copy
+
 import bpy
 import numpy as np
 
@@ -17,12 +23,15 @@ from ..core.image import image_io
 from ..core.model import reference, results
 from ..core.record import conversion, exports, storage
 from . import inputs, nodes, projecting, properties, versions
-from .transfer import relight
+from ..core.record.storage import LIGHTMAP
+from .transfer import bake, lightmap, occlusion, relight
 from .nodes.common import write_image
 
-__all__ = ["TOGGLE", "wanted", "draw_export", "Export", "Import", "register", "unregister"]
+__all__ = ["TOGGLE", "SHADOWS", "wanted", "draw_export", "Export", "Import", "register", "unregister"]
 
 TOGGLE = "basis_lighting_gltf_light"  # Scene: whether glTF exports carry its world's light
+SHADOWS = "basis_lighting_gltf_shadows"  # Scene: whether they carry texel bakes as occlusion textures
+EXPORTED_LIGHTMAP = "_BASIS_LIGHTMAP"  # the lightmap in the exporter's primitives, until it becomes a TEXCOORD
 BACKGROUND_HEIGHT = 256  # rows of the imported world's lat-long (specular level 0 is 128 a face)
 
 
@@ -39,8 +48,10 @@ def draw_export(context, layout):
     header.prop(scene, TOGGLE, text="Basis Lighting world light")
     if body is not None:
         group = properties.read(scene.world)
-        body.active = getattr(scene, TOGGLE) and group is not None
-        body.label(text=f"{exports.EXT}: {storage.describe(group)}" if group else "The world has no stored model")
+        row = body.row()
+        row.active = getattr(scene, TOGGLE) and group is not None
+        row.label(text=f"{exports.EXT}: {storage.describe(group)}" if group else "The world has no stored model")
+        body.prop(scene, SHADOWS)
 
 
 def _log(export_settings, text):
@@ -57,11 +68,118 @@ def light_of(world):
     return exports.ibl_light(dict(group, layout=light.layout), chain)
 
 
+def _lightmap_uv(accessor):
+    """The exported lightmap attribute (VEC3 float) as a TEXCOORD accessor: glTF's v runs down."""
+    xyz = np.frombuffer(accessor.buffer_view.data, np.float32).reshape(-1, 3)
+    uv = np.column_stack([xyz[:, 0], 1.0 - xyz[:, 1]]).astype(np.float32)
+    out = copy.copy(accessor)
+    out.buffer_view = type(accessor.buffer_view)(uv.tobytes(), accessor.buffer_view.bufferViewTarget)
+    out.type, out.min, out.max = "VEC2", None, None
+    return out
+
+
+def _occluded(material, texture, tex_coord):
+    """A copy of an exported material (None: Blender's default grey) with `texture` as its occlusion."""
+    from io_scene_gltf2.io.com import gltf2_io
+    if material is None:
+        pbr = gltf2_io.MaterialPBRMetallicRoughness(base_color_factor=[0.8, 0.8, 0.8, 1.0], base_color_texture=None,
+                                                    extensions=None, extras=None, metallic_factor=0.0,
+                                                    metallic_roughness_texture=None, roughness_factor=0.5)
+        material = gltf2_io.Material(alpha_cutoff=None, alpha_mode=None, double_sided=None, emissive_factor=None,
+                                     emissive_texture=None, extensions=None, extras=None, name="Material",
+                                     normal_texture=None, occlusion_texture=None, pbr_metallic_roughness=pbr)
+    out = copy.copy(material)
+    out.occlusion_texture = gltf2_io.MaterialOcclusionTextureInfoClass(extensions=None, extras=None, index=texture,
+                                                                       strength=1.0, tex_coord=tex_coord)
+    return out
+
+
+def _texture(binary, png, name):
+    """A glTF texture of PNG bytes, the image in a buffer view (which every glTF form may hold);
+    `binary`: the exporter's BinaryData class."""
+    from io_scene_gltf2.io.com import gltf2_io
+    image = gltf2_io.Image(buffer_view=binary(png), extensions=None, extras=None, mime_type="image/png", name=name,
+                           uri=None)
+    return gltf2_io.Texture(extensions=None, extras=None, name=name, sampler=None, source=image)
+
+
+def _shadowed(mesh, share, name, export_settings):
+    """A copy of an exported mesh for one object: its lightmap as the next TEXCOORD set, and the
+    object's shares (occlusion.shares) as its materials' occlusion texture."""
+    out = copy.copy(mesh)
+    out.primitives, texture, materials = [], None, {}
+    for p in mesh.primitives:
+        q = copy.copy(p)
+        q.attributes = dict(p.attributes)
+        found = q.attributes.pop(EXPORTED_LIGHTMAP, None)
+        if found is not None:
+            k = sum(key.startswith("TEXCOORD_") for key in q.attributes)
+            q.attributes[f"TEXCOORD_{k}"] = _lightmap_uv(found)
+            if texture is None:
+                texture = _texture(type(found.buffer_view), occlusion.texture(share), f"{name} shadows")
+            if p.material is not None and p.material.occlusion_texture is not None:
+                _log(export_settings, f"'{name}': its material's own occlusion texture gives way to its shadows")
+            if (id(p.material), k) not in materials:
+                materials[id(p.material), k] = _occluded(p.material, texture, k)
+            q.material = materials[id(p.material), k]
+        out.primitives.append(q)
+    return out
+
+
 class Export:
-    """The exporter's user extension: a light per exported world, referenced by its scenes."""
+    """The exporter's user extension: a light per exported world, referenced by its scenes, and
+    with SHADOWS on, each texel-baked object's shadows as its materials' occlusion texture."""
 
     def __init__(self):
         self._lights, self._worlds = [], {}
+        self._shadows, self._attributes, self._stripped = False, False, {}
+
+    def vtree_before_filter_hook(self, vtree, export_settings):
+        """Before any mesh is gathered: with SHADOWS on, the exporter keeps custom attributes, the
+        artist's only where its own Attributes option asks (gather_attribute_keep)."""
+        self._shadows = bool(getattr(bpy.context.scene, SHADOWS, False))
+        self._attributes = export_settings["gltf_attributes"]
+        if self._shadows:
+            export_settings["gltf_attributes"] = True
+
+    def gather_attribute_keep(self, keep_attribute, export_settings):
+        if keep_attribute.attr_name == LIGHTMAP:
+            keep_attribute.keep, keep_attribute.attr_name = self._shadows, EXPORTED_LIGHTMAP
+        elif not self._attributes:
+            keep_attribute.keep = False
+
+    def gather_node_hook(self, gltf2_node, blender_object, export_settings):
+        mesh = gltf2_node.mesh
+        if not self._shadows or mesh is None or blender_object.type != "MESH":
+            return
+        rec = bake.record_of(blender_object)
+        if not any(EXPORTED_LIGHTMAP in p.attributes for p in mesh.primitives):
+            if rec is not None:
+                _log(export_settings, f"'{blender_object.name}': shadows not exported: glTF carries texel bakes "
+                                      "(bake it with Sampling Texels; the Export button's glTF carries vertex bakes)")
+            return
+        try:
+            share = occlusion.shares(blender_object)
+        except ValueError as err:
+            if rec is not None or lightmap.has(blender_object.data):
+                _log(export_settings, f"'{blender_object.name}': shadows not exported: {err}")
+            gltf2_node.mesh = self._without_lightmap(mesh)
+            return
+        why = bake.stale(blender_object)
+        if why:
+            _log(export_settings, f"'{blender_object.name}': its bake is stale ({', '.join(why)}); "
+                                  "its shadows export as baked")
+        gltf2_node.mesh = _shadowed(mesh, share, blender_object.name, export_settings)
+
+    def _without_lightmap(self, mesh):
+        """The mesh without the lightmap attribute (one copy, shared by every node showing no shadows)."""
+        if id(mesh) not in self._stripped:
+            out = copy.copy(mesh)
+            out.primitives = [copy.copy(p) for p in mesh.primitives]
+            for p in out.primitives:
+                p.attributes = {k: v for k, v in p.attributes.items() if k != EXPORTED_LIGHTMAP}
+            self._stripped[id(mesh)] = (mesh, out)  # the original kept alive, so that its id stays its own
+        return self._stripped[id(mesh)][1]
 
     def gather_scene_hook(self, gltf2_scene, blender_scene, export_settings):
         world = blender_scene.world
@@ -159,6 +277,10 @@ def register(package):
         name="Basis Lighting world light", default=True,
         description=f"glTF export adds the world's stored model as {exports.EXT}: irradiance coefficients and "
                     "the world's prefiltered specular mips (when the world has a stored model)"))
+    setattr(bpy.types.Scene, SHADOWS, bpy.props.BoolProperty(
+        name="Basis Lighting shadows", default=False,
+        description="glTF export gives each object with a texel bake of its own its shadows under the world's stored "
+                    "model, as its materials' occlusion texture on its lightmap (a UV set after its own)"))
     try:  # from 4.5 the exporter draws only what add-ons put here (4.2 fills the same key itself)
         from io_scene_gltf2 import exporter_extension_layout_draw
     except ImportError:
@@ -173,3 +295,4 @@ def unregister(package):
     except ImportError:
         pass
     delattr(bpy.types.Scene, TOGGLE)
+    delattr(bpy.types.Scene, SHADOWS)

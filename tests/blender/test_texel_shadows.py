@@ -3,18 +3,23 @@ its linked duplicate (Alt+D), a cube cage under a Subdivision Surface modifier. 
 Auto sampling bakes them at lightmap texels; the preview is checked against Cycles' direct light
 and EEVEE's own world lighting, and the artist's data (UV maps, colour attributes, materials and
 Blender's own glTF export) against what it was before the bake."""
+import base64
 import json
+import logging
 import os
 
 import bpy
 import numpy as np
 import pytest
 
+from basis_lighting.addon.core.image import image_io
+
 from tests.blender.lines import heavy, heavy_on
 from tests.blender.scene import (clear_scene, environment_world, extension_module, load_bundled, look_along,
                                  preview_scene, render, select_only)
 from tests.blender.test_shadows import KEY, rel_rms, white_diffuse
 from tests.data import ROOT
+from tests.engines import node
 
 RECT, BLOCK, INSTANCES = "basis_lighting_rect", "basis_lighting_block", "basis_lighting_instances"
 
@@ -315,3 +320,122 @@ def test_collection_instances_each_have_their_own_shadows_go_stale_by_name_and_c
         assert all(obj.get(k) is None for k in (KEY, INSTANCES, RECT, BLOCK)), obj.name
         if obj.type == "MESH":
             assert obj.data.attributes.get("basis_lighting_lightmap") is None, obj.name
+
+
+
+def _sky_occlusion(points, boxes, n=4096):
+    """Brute-force truth: the cosine-weighted share of the sky that floor points (z = 0) see past
+    axis-aligned boxes standing on the floor [(min, max)]. Along an azimuth whose ray enters a
+    box's footprint at a horizontal distance s, the box of height h blocks exactly the zenith
+    angles past atan(s / h), a cosine-weighted share h^2 / (h^2 + s^2) of that azimuth (the
+    largest over the boxes); a midpoint rule over n azimuths does the rest."""
+    phi = 2 * np.pi * (np.arange(n) + 0.5) / n
+    d = np.stack([np.cos(phi), np.sin(phi)], -1)
+    blocked = np.zeros((len(points), n))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for lo, hi in boxes:
+            t0 = (np.asarray(lo[:2])[None, None] - points[:, None, :2]) / d[None]
+            t1 = (np.asarray(hi[:2])[None, None] - points[:, None, :2]) / d[None]
+            near, far = np.nanmax(np.minimum(t0, t1), axis=2), np.nanmin(np.maximum(t0, t1), axis=2)
+            h = hi[2] - lo[2]
+            share = h * h / (h * h + np.maximum(near, 0.0) ** 2)
+            blocked = np.maximum(blocked, np.where(far >= np.maximum(near, 0.0), share, 0.0))
+    return 1.0 - blocked.mean(axis=1)
+
+
+def _embedded(doc, k, kind="accessor"):
+    """The bytes of an embedded glTF's accessor (float32 rows) or image (PNG) k."""
+    blob = base64.b64decode(doc["buffers"][0]["uri"].split(",", 1)[1])
+    item = doc["accessors" if kind == "accessor" else "images"][k]
+    view = doc["bufferViews"][item["bufferView"]]
+    start = view.get("byteOffset", 0) + item.get("byteOffset", 0)
+    if kind == "image":
+        return blob[start : start + view["byteLength"]]
+    width = {"VEC2": 2, "VEC3": 3}[item["type"]]
+    return np.frombuffer(blob, np.float32, item["count"] * width, start).reshape(-1, width)
+
+
+# The exported floor's occlusion against the brute-force sky occlusion at each texel centre past the
+# boxes: SH's 256 rays a texel leave a standard error of about 0.003 (measured: 0.0033 mean, 0.017
+# the largest of 3,458 texels; Haar's one ray a cube texel 0.0019 and 0.009), and 8 bits round by
+# up to 0.002.
+OCCLUSION_MEAN, OCCLUSION_MAX = 0.01, 0.03
+
+
+@pytest.mark.parametrize("method", ["SH", "HAAR"])
+def test_texel_shadows_travel_in_blenders_gltf_as_occlusion_the_engines_read(extension, tmp_path, caplog, method):
+    """File > Export > glTF 2.0 with the exporter's Basis Lighting shadows checkbox: under a
+    uniform sky a 4-vertex floor's texel bake becomes its material's occlusion texture on a second
+    UV set, which Babylon.js's and three.js's loaders take as their ambient occlusion and the
+    Khronos validator passes, and whose values are the floor's sky occlusion past a box and its
+    linked duplicate; each duplicate gets its own texture. The exporter's log names a stale
+    bake (exported as baked) and a vertex bake (not exported: no UV set to carry it)."""
+    clear_scene()
+    sky = bpy.data.images.new("Sky", 64, 32, float_buffer=True)
+    sky.pixels.foreach_set(np.ones(64 * 32 * 4, np.float32))
+    environment_world(sky, name="Uniform sky")
+    bpy.ops.mesh.primitive_plane_add(size=4)
+    floor = bpy.context.object
+    floor.data.attributes.new("_wetness", "FLOAT", "POINT")  # the artist's: exported only with the Attributes option
+    bpy.ops.mesh.primitive_cube_add(size=1.0, location=(-0.4, 0.0, 0.5))
+    box = bpy.context.object
+    twin = bpy.data.objects.new("Twin", box.data)  # Alt+D
+    bpy.context.scene.collection.objects.link(twin)
+    twin.location = (1.1, 1.0, 0.5)
+    assert bpy.ops.basis_lighting.project_world(method=method, bands=3) == {"FINISHED"}
+    select_only(floor, box, twin)
+    assert bpy.ops.basis_lighting.bake_transfer(rays=256, sampling="TEXELS", density=16) == {"FINISHED"}
+    bpy.context.scene.basis_lighting_gltf_shadows = True
+    bpy.context.preferences.addons["io_scene_gltf2"].preferences.allow_embedded_format = True
+    path = str(tmp_path / "floor.gltf")
+    assert bpy.ops.export_scene.gltf(filepath=path, export_format="GLTF_EMBEDDED") == {"FINISHED"}
+
+    issues = node("validate.mjs", path)
+    assert issues["numErrors"] == 0, issues["messages"][:5]
+    three, babylon = node("occlusion.mjs", path), node("babylon.mjs", path, "right-handed")["occlusion"]
+    for name in (floor.name, box.name, twin.name):
+        assert three[name] == {"channel": 1, "uvs": True, "intensity": 1, "size": three[name]["size"]}, three
+        assert babylon[name] == {"coordinatesIndex": 1, "grayscale": True, "strength": 1, "uvs": True}, babylon
+    doc = json.load(open(path))
+    nodes = {n["name"]: n for n in doc["nodes"]}
+    textures = {name: doc["materials"][doc["meshes"][nodes[name]["mesh"]]["primitives"][0]["material"]]
+                ["occlusionTexture"]["index"] for name in (box.name, twin.name)}
+    assert textures[box.name] != textures[twin.name]  # one mesh, two objects, two shadows
+
+    plane = doc["meshes"][nodes[floor.name]["mesh"]]["primitives"][0]
+    assert sorted(plane["attributes"]) == ["NORMAL", "POSITION", "TEXCOORD_0", "TEXCOORD_1"]
+    texture = doc["materials"][plane["material"]]["occlusionTexture"]
+    png = _embedded(doc, doc["textures"][texture["index"]]["source"], "image")
+    share = image_io.bytes_rgba8(png, "occlusion")[..., 0] / 255.0  # top row first, as glTF's v runs
+    # The floor's one quad maps its lightmap UVs to the plane affinely: fitted on its 4 vertices.
+    uv, xyz = _embedded(doc, plane["attributes"]["TEXCOORD_1"]), _embedded(doc, plane["attributes"]["POSITION"])
+    fit, *_ = np.linalg.lstsq(np.column_stack([uv, np.ones(len(uv))]), xyz, rcond=None)
+    n = share.shape[0]
+    v, u = (np.mgrid[0:n, 0:n] + 0.5) / n
+    at = np.column_stack([u.ravel(), v.ravel(), np.ones(n * n)]) @ fit  # glTF's axes: y up
+    points = np.column_stack([at[:, 0], -at[:, 2], np.zeros(n * n)])  # Blender's
+    boxes = [(np.add(o.location, (-0.5, -0.5, -0.5)), np.add(o.location, (0.5, 0.5, 0.5))) for o in (box, twin)]
+    past = np.min([np.max(np.abs(points[:, :2] - o.location[:2]), axis=1) - 0.5 for o in (box, twin)], axis=0)
+    keep = (past > 2.0 / n) & (np.max(np.abs(points[:, :2]), axis=1) < 2.0 - 2.0 / n)  # half a texel's clear
+    error = share.ravel()[keep] - _sky_occlusion(points[keep], boxes)
+    assert np.abs(error).mean() < OCCLUSION_MEAN and np.abs(error).max() < OCCLUSION_MAX, \
+        (np.abs(error).mean(), np.abs(error).max())
+
+    twin.location.x -= 0.2  # stale since its bake: exported as baked, and said
+    bpy.ops.mesh.primitive_uv_sphere_add(radius=0.3, location=(-1.5, 1.5, 0.3))
+    ball = bpy.context.object  # a vertex bake: the Export button's glTF carries those
+    select_only(ball)
+    assert bpy.ops.basis_lighting.bake_transfer(rays=32, sampling="VERTICES") == {"FINISHED"}
+    caplog.clear()
+    again = str(tmp_path / "again.gltf")
+    with caplog.at_level(logging.WARNING):
+        assert bpy.ops.export_scene.gltf(filepath=again, export_format="GLTF_EMBEDDED") == {"FINISHED"}
+    said = caplog.text
+    assert f"'{twin.name}': its bake is stale (moved" in said, said
+    assert f"'{ball.name}': shadows not exported: glTF carries texel bakes" in said, said
+    doc = json.load(open(again))
+    assert node("validate.mjs", again)["numErrors"] == 0
+    exported = {n["name"]: doc["meshes"][n["mesh"]]["primitives"][0] for n in doc["nodes"] if "mesh" in n}
+    assert "TEXCOORD_1" in exported[twin.name]["attributes"]
+    assert sorted(exported[ball.name]["attributes"]) == ["NORMAL", "POSITION", "TEXCOORD_0"]
+    assert "material" not in exported[ball.name]

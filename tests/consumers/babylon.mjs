@@ -2,7 +2,7 @@
 // EXT_lights_image_based light became: the pre-scaled harmonics of the environment texture's
 // spherical polynomial (what its PBR shader evaluates, DEFAULT_USE_SPHERICAL_HARMONICS), its
 // level, size and LOD scale, the world matrix of the loader's root node (its handedness change), and
-// the meshes it loaded with their vertex counts.
+// the meshes it loaded with their vertex counts, and the ambient (occlusion) texture each one's material reads.
 // usage: node babylon.mjs FILE.gltf [right-handed]
 // NullEngine has no GPU and node no image decoder, so the two calls that would need them (a raw
 // cube texture's creation, a PNG's decode for upload) are stand-ins that keep the face's bytes
@@ -43,4 +43,11 @@ console.log(JSON.stringify({
   faces: faces.length, root: root ? Array.from(root.computeWorldMatrix(true).m) : null,
   rightHanded: scene.useRightHandedSystem,
   meshes: Object.fromEntries(scene.meshes.filter((m) => m.getTotalVertices() > 0).map((m) => [m.name, m.getTotalVertices()])),
+  // each mesh's ambient (glTF occlusion) texture as its material reads it: the UV set, grey or not, its size
+  occlusion: Object.fromEntries(scene.meshes.filter((m) => m.material?.ambientTexture).map((m) => {
+    const t = m.material.ambientTexture;
+    return [m.name, { coordinatesIndex: t.coordinatesIndex, grayscale: m.material.useAmbientInGrayScale,
+                      strength: m.material.ambientTextureStrength,
+                      uvs: m.isVerticesDataPresent(t.coordinatesIndex ? `uv${t.coordinatesIndex + 1}` : "uv") }];
+  })),
 }));

@@ -23,7 +23,7 @@ from .. import world as world_io
 from ..nodes import common
 from . import bake
 
-__all__ = ["Light", "lighting", "lit_group", "relight", "relight_all", "clear", "rescan"]
+__all__ = ["Light", "lighting", "lit_group", "relit", "relight", "relight_all", "clear", "rescan"]
 
 _shown = {}  # mesh.session_uid (world.session_uid for its atlas): the signature of what it shows
 _haar_kept = {}  # mesh.session_uid: what a Haar relight keeps between calls (_haar)
@@ -150,7 +150,7 @@ def _haar(key, rec, light):
     return open_
 
 
-def _relit(key, rec, light):
+def relit(key, rec, light):
     """(samples, 3) shadowed diffuse of a bake record under `light`, or None when they do not fit."""
     if light is None:
         return None
@@ -164,13 +164,14 @@ def relight(mesh, light):
     """Writes L . T into the mesh's attribute; clears it when the bake no longer fits the mesh
     or the world's model (a Haar bake under an SH world, and the other way round)."""
     rec = bake.record(mesh)
-    relit = _relit(mesh.session_uid, rec, light) if rec is not None and bake.samples_of(rec) == len(mesh.vertices) else None
-    if relit is None:
+    fits = rec is not None and bake.samples_of(rec) == len(mesh.vertices)
+    values = relit(mesh.session_uid, rec, light) if fits else None
+    if values is None:
         clear(mesh)
         return
     _attribute(mesh, storage.SHADOWED, "FLOAT_VECTOR").data.foreach_set(
-        "vector", np.ascontiguousarray(relit, np.float32).ravel())
-    _attribute(mesh, storage.BAKED, "FLOAT").data.foreach_set("value", np.ones(len(relit), np.float32))
+        "vector", np.ascontiguousarray(values, np.float32).ravel())
+    _attribute(mesh, storage.BAKED, "FLOAT").data.foreach_set("value", np.ones(len(values), np.float32))
     mesh.update_tag()
 
 
@@ -265,9 +266,9 @@ def _relight_atlas(world, light, bakes):
     spread over its square by the stored fill (core.transfer.atlas.fill), the squares laid out
     anew whenever the set of bakes changes. A bake that does not fit the world's model shows
     none."""
-    relit = [(b, _relit((b.holder.session_uid, b.obj_name), b.rec, light) if b.obj_name in bpy.data.objects else None)
-             for b in bakes]
-    shown = [(b, values) for b, values in relit if values is not None]
+    lit = [(b, relit((b.holder.session_uid, b.obj_name), b.rec, light) if b.obj_name in bpy.data.objects else None)
+           for b in bakes]
+    shown = [(b, values) for b, values in lit if values is not None]
     laid = _atlas(world, bakes, [b for b, _ in shown])
     for k, (_, values) in enumerate(shown):
         laid.write(k, values)
