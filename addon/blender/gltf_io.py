@@ -24,7 +24,7 @@ from ..core.model import reference, results
 from ..core.record import conversion, exports, storage
 from . import inputs, nodes, projecting, properties, versions
 from ..core.record.storage import LIGHTMAP
-from .transfer import bake, lightmap, occlusion, relight
+from .transfer import bake, instances, lightmap, occlusion, relight
 from .nodes.common import write_image
 
 __all__ = ["TOGGLE", "SHADOWS", "wanted", "draw_export", "Export", "Import", "register", "unregister"]
@@ -132,7 +132,7 @@ class Export:
 
     def __init__(self):
         self._lights, self._worlds = [], {}
-        self._shadows, self._attributes, self._stripped = False, False, {}
+        self._shadows, self._attributes, self._stripped, self._waiting = False, False, {}, {}
 
     def vtree_before_filter_hook(self, vtree, export_settings):
         """Before any mesh is gathered: with SHADOWS on, the exporter keeps custom attributes, the
@@ -149,27 +149,54 @@ class Export:
             keep_attribute.keep = False
 
     def gather_node_hook(self, gltf2_node, blender_object, export_settings):
-        mesh = gltf2_node.mesh
-        if not self._shadows or mesh is None or blender_object.type != "MESH":
+        """A node of an object with a texel bake of its own gets its shadows; any other node whose
+        mesh holds the lightmap loses it and waits: a collection instance's node (gathered after
+        its children) gives the meshes it holds bakes of their shadows back."""
+        if not self._shadows:
             return
-        rec = bake.record_of(blender_object)
+        if instances.records(blender_object):
+            self._instanced(gltf2_node, blender_object, export_settings)
+        mesh = gltf2_node.mesh
+        if mesh is None or blender_object.type != "MESH":
+            return
         if not any(EXPORTED_LIGHTMAP in p.attributes for p in mesh.primitives):
-            if rec is not None:
+            if bake.record_of(blender_object) is not None:
                 _log(export_settings, f"'{blender_object.name}': shadows not exported: glTF carries texel bakes "
                                       "(bake it with Sampling Texels; the Export button's glTF carries vertex bakes)")
             return
-        try:
-            share = occlusion.shares(blender_object)
-        except ValueError as err:
-            if rec is not None or lightmap.has(blender_object.data):
-                _log(export_settings, f"'{blender_object.name}': shadows not exported: {err}")
-            gltf2_node.mesh = self._without_lightmap(mesh)
+        own = bake.record(blender_object)
+        if own is not None and self._shadow(gltf2_node, mesh, bake.TexelBake(blender_object, blender_object.name, own),
+                                            export_settings):
             return
-        why = bake.stale(blender_object)
+        gltf2_node.mesh = self._without_lightmap(mesh)
+        if own is None:
+            self._waiting[id(gltf2_node)] = (gltf2_node, mesh, blender_object)
+
+    def _shadow(self, node, mesh, texel_bake, export_settings):
+        """Gives the node a copy of `mesh` with the TexelBake's shadows; whether it could (the log says why not)."""
+        try:
+            share = occlusion.shares(texel_bake)
+        except ValueError as err:
+            _log(export_settings, f"'{texel_bake.name}': shadows not exported: {err}")
+            return False
+        holder, name = texel_bake.holder, texel_bake.obj_name
+        why = bake.stale(holder) if holder.name == name else bake.stale(holder, name)
         if why:
-            _log(export_settings, f"'{blender_object.name}': its bake is stale ({', '.join(why)}); "
-                                  "its shadows export as baked")
-        gltf2_node.mesh = _shadowed(mesh, share, blender_object.name, export_settings)
+            _log(export_settings, f"'{texel_bake.name}': its bake is stale ({', '.join(why)}); its shadows export as baked")
+        node.mesh = _shadowed(mesh, share, texel_bake.name, export_settings)
+        return True
+
+    def _instanced(self, node, instancer, export_settings):
+        """The waiting nodes below a collection instance's that it holds bakes of get their shadows."""
+        bakes = {b.obj_name: b for b in bake.texel_bakes(instancer) if b.name != b.obj_name}
+        below = list(node.children or [])
+        while below:
+            child = below.pop()
+            below += list(child.children or [])
+            waiting = self._waiting.get(id(child))
+            if waiting is not None and waiting[2].name in bakes and \
+                    self._shadow(child, waiting[1], bakes[waiting[2].name], export_settings):
+                del self._waiting[id(child)]
 
     def _without_lightmap(self, mesh):
         """The mesh without the lightmap attribute (one copy, shared by every node showing no shadows)."""
@@ -195,6 +222,9 @@ class Export:
         gltf2_scene.extensions = dict(gltf2_scene.extensions or {}, **{exports.EXT: {"light": self._worlds[world.name]}})
 
     def gather_gltf_extensions_hook(self, gltf2_plan, export_settings):
+        for name in sorted({obj.name for _, _, obj in self._waiting.values() if lightmap.has(obj.data)}):
+            _log(export_settings, f"'{name}': shadows not exported: neither it nor a collection instance "
+                                  "placing it holds a texel bake of it")
         if not self._lights:
             return
         from io_scene_gltf2.io.com.gltf2_io import Image

@@ -439,3 +439,45 @@ def test_texel_shadows_travel_in_blenders_gltf_as_occlusion_the_engines_read(ext
     assert "TEXCOORD_1" in exported[twin.name]["attributes"]
     assert sorted(exported[ball.name]["attributes"]) == ["NORMAL", "POSITION", "TEXCOORD_0"]
     assert "material" not in exported[ball.name]
+
+
+def test_collection_instances_take_their_own_shadows_into_blenders_gltf(extension, tmp_path):
+    """Two collection instances of a sphere and a cage, baked: in the glTF each instance's copies
+    of the meshes carry their own occlusion texture, which the loaders take; each sphere's is dark
+    where it touches the floor and open at its top."""
+    world, (floor, ball, cage, first, second) = instances_scene("forest", "Texels instances glTF", size=32)
+    assert bpy.ops.basis_lighting.project_world(method="SH", bands=3) == {"FINISHED"}
+    assert bpy.ops.basis_lighting.bake_transfer(rays=64, sampling="TEXELS") == {"FINISHED"}
+    bpy.context.scene.basis_lighting_gltf_shadows = True
+    bpy.context.preferences.addons["io_scene_gltf2"].preferences.allow_embedded_format = True
+    path = str(tmp_path / "instances.gltf")
+    assert bpy.ops.export_scene.gltf(filepath=path, export_format="GLTF_EMBEDDED") == {"FINISHED"}
+    assert node("validate.mjs", path)["numErrors"] == 0
+    doc = json.load(open(path))
+
+    def below(k):
+        n = doc["nodes"][k]
+        return ([k] if "mesh" in n else []) + [m for c in n.get("children", []) for m in below(c)]
+
+    textures = {}
+    for instancer in (first, second):
+        k = next(i for i, n in enumerate(doc["nodes"]) if n["name"] == instancer.name)
+        for m in below(k):
+            primitive = doc["meshes"][doc["nodes"][m]["mesh"]]["primitives"][0]
+            texture = doc["materials"][primitive["material"]]["occlusionTexture"]
+            assert texture["texCoord"] == 1
+            textures[instancer.name, doc["nodes"][m]["name"]] = texture["index"]
+            if doc["nodes"][m]["name"] != ball.name:
+                continue
+            share = image_io.bytes_rgba8(_embedded(doc, doc["textures"][texture["index"]]["source"], "image"),
+                                         "occlusion")[..., 0] / 255.0
+            uv, xyz = _embedded(doc, primitive["attributes"]["TEXCOORD_1"]), _embedded(doc, primitive["attributes"]["POSITION"])
+            n = share.shape[0]
+            at = share[np.minimum((uv[:, 1] * n).astype(int), n - 1), np.minimum((uv[:, 0] * n).astype(int), n - 1)]
+            # The lowest ring of vertices faces the floor (no bounce: little reaches it), the highest the sky.
+            height = (xyz[:, 1] - xyz[:, 1].min()) / np.ptp(xyz[:, 1])
+            low, high = np.median(at[height < 0.1]), np.median(at[height > 0.9])
+            assert low < 0.3 and high > 0.9, (instancer.name, low, high)
+    assert len(textures) == 4 and len(set(textures.values())) == 4, textures  # each instance its own
+    three = node("occlusion.mjs", path)
+    assert sum(v is not None and v["channel"] == 1 and v["uvs"] for v in three.values()) >= 5, three  # the floor too
