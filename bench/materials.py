@@ -1,9 +1,11 @@
 """The artist's own materials under the basis lighting (the Materials shading) against Cycles and
 EEVEE's own world lighting: spheres wearing the materials of tests/blender/test_materials.py (a
-dielectric and a metal at roughness 0.4, a colour-grid texture, a normal map) under three bundled
+dielectric and a metal at roughness 0.4, a colour-grid texture, a normal map) and a public PBR
+asset imported with Blender's glTF importer (the DamagedHelmet, tests/assets) under three bundled
 HDRIs, each rendered three ways: the Materials preview (EEVEE), Cycles (the same material, the
 world alone, 256 samples) and EEVEE lighting it by the world itself. Relative RMS over the
-sphere's pixels against Cycles; and the cost: EEVEE's first render after switching the shading
+subject's pixels against Cycles (and without the 0.1 % furthest off: a sun's glint on the
+helmet's visor lands on other pixels in each renderer); and the cost: EEVEE's first render after switching the shading
 (shader compilation included) and a second one, the Materials preview against the clay.
    make bench  (bench/out/materials.{md,png}; docs/ gets them)
 """
@@ -25,7 +27,8 @@ import bpy  # noqa: E402
 import numpy as np  # noqa: E402
 
 from tests.blender import scene as blender_scene  # noqa: E402
-from tests.blender.test_materials import normal_mapped, principled, textured  # noqa: E402
+from tests.blender.test_materials import (HELMET_PIXEL, imported_helmet, normal_mapped, principled,  # noqa: E402
+                                          rel_rms_trimmed, textured)
 from tests.blender.test_shadows import rel_rms  # noqa: E402
 
 SIZE = 96
@@ -33,7 +36,9 @@ HDRIS = ("forest", "sunset", "studio")
 MATERIALS = {"dielectric, roughness 0.4": lambda n: principled(n, roughness=0.4),
              "metal, roughness 0.4": lambda n: principled(n, metallic=1.0, roughness=0.4),
              "colour-grid texture": textured, "normal map": normal_mapped}
-PICTURED = "colour-grid texture"
+ASSETS = {"DamagedHelmet (glTF import)": imported_helmet}  # each a function of the sphere: what shows instead
+ASSET_SIZE = 128
+PICTURED = "DamagedHelmet (glTF import)"
 
 
 def timed_render(path, engine="EEVEE"):
@@ -44,12 +49,22 @@ def timed_render(path, engine="EEVEE"):
 
 def one(folder, hdri, name, make):
     """{kind: (image, mask)}, errors against Cycles, and (first, second) render seconds of the
-    clay and of the Materials preview."""
-    sphere = blender_scene.preview_scene(SIZE)
+    clay and of the Materials preview. An asset's pixels are filtered alike by both engines
+    (test_materials.HELMET_PIXEL); a sphere's are one sample at the centre."""
+    asset = name in ASSETS
+    sphere = blender_scene.preview_scene(ASSET_SIZE if asset else SIZE)
     scene = bpy.context.scene
-    scene.render.film_transparent, scene.eevee.taa_render_samples = True, 1
-    scene.cycles.samples, scene.cycles.use_denoising, scene.cycles.filter_width = 256, False, 0.01
-    sphere.data.materials.append(make(f"{hdri} {name}"))
+    samples, width = HELMET_PIXEL if asset else (1, 0.01)
+    scene.render.film_transparent, scene.eevee.taa_render_samples = True, samples
+    scene.render.filter_size, scene.cycles.filter_width = width, width
+    scene.cycles.samples, scene.cycles.use_denoising = 256, False
+    before = set(bpy.data.objects)
+    if asset:
+        shown = make(sphere)
+    else:
+        sphere.data.materials.append(make(f"{hdri} {name}"))
+        shown = [sphere]
+    blender_scene.select_only(*shown)
     path = lambda kind: os.path.join(folder, f"{hdri}-{name}-{kind}.exr".replace(" ", "_").replace(",", ""))
     (own, covered), _ = timed_render(path("eevee"))
     (truth, traced), _ = timed_render(path("cycles"), "CYCLES")
@@ -63,6 +78,10 @@ def one(folder, hdri, name, make):
     images = {"preview": preview, "Cycles": truth, "EEVEE": own}
     want = truth["Combined"][mask][:, :3]
     errors = {k: rel_rms(images[k]["Combined"][mask][:, :3], want) for k in ("preview", "EEVEE")}
+    errors.update({f"{k} trimmed": rel_rms_trimmed(images[k]["Combined"][mask][:, :3], want)
+                   for k in ("preview", "EEVEE")})
+    for obj in set(bpy.data.objects) - before:  # an asset goes before the next subject
+        bpy.data.objects.remove(obj)
     return {k: (v["Combined"][..., :3], mask) for k, v in images.items()}, errors, clay, cost
 
 
@@ -94,7 +113,7 @@ def main():
     for hdri in HDRIS:
         blender_scene.environment_world(blender_scene.load_bundled(hdri), name=f"Materials {hdri}")
         assert bpy.ops.basis_lighting.project_world(method="SH", bands=7, specular=True) == {"FINISHED"}
-        for name, make in MATERIALS.items():
+        for name, make in {**MATERIALS, **ASSETS}.items():
             images, errors, clay, cost = one(folder, hdri, name, make)
             rows.append((hdri, name, errors))
             costs.append((clay, cost))
@@ -104,10 +123,15 @@ def main():
     picture(shown, os.path.join(args.out, "materials.png"))
     mean = lambda k, j: np.mean([c[k][j] for c in costs])
     machine = f"Blender {bpy.app.version_string}, {platform.machine()}, {os.cpu_count()} cores, EEVEE on the CPU's GL"
-    text = (f"Spheres at {SIZE} px, the world projected at SH 7 bands with Specular; relative RMS against Cycles "
-            "over the sphere's pixels:\n\n| HDRI | material | Materials preview | EEVEE's own |\n|---|---|---|---|\n"
-            + "".join(f"| {h} | {n} | {100 * e['preview']:.1f} % | {100 * e['EEVEE']:.1f} % |\n" for h, n, e in rows)
-            + f"\n![{PICTURED} under each HDRI](materials.png)\n\nCost, the mean of the {len(costs)} spheres: the "
+    text = (f"Spheres at {SIZE} px (one sample at each pixel's centre) and the asset at {ASSET_SIZE} px (each "
+            f"pixel filtered alike: EEVEE {HELMET_PIXEL[0]} samples, both engines' {HELMET_PIXEL[1]}-pixel filter), "
+            "the world projected at SH 7 bands with Specular; relative RMS against Cycles over the subject's pixels, "
+            "and in brackets without the 0.1 % of pixels furthest off (a sun's glint on the helmet's visor lands on "
+            "other pixels in each renderer, and those few pixels then carry most of the plain RMS):\n\n"
+            "| HDRI | subject | Materials preview | EEVEE's own |\n|---|---|---|---|\n"
+            + "".join(f"| {h} | {n} | {100 * e['preview']:.1f} % ({100 * e['preview trimmed']:.1f} %) | "
+                      f"{100 * e['EEVEE']:.1f} % ({100 * e['EEVEE trimmed']:.1f} %) |\n" for h, n, e in rows)
+            + f"\n![{PICTURED} under each HDRI](materials.png)\n\nCost, the mean of the {len(costs)} subjects: the "
               "first render after switching the shading (its shaders compiled) and the next one:\n\n"
               "| preview | first render | next render |\n|---|---|---|\n"
             + f"| clay (Diffuse) | {mean(0, 0):.2f} s | {mean(0, 1):.2f} s |\n"

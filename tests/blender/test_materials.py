@@ -1,11 +1,17 @@
 """The Materials shading: each object's own materials lit by the basis lighting, against Cycles
 rendering the same materials under the world (and EEVEE's own world lighting beside it)."""
+import os
+
 import bpy
+import mathutils
+import numpy as np
 import pytest
 
 from tests.blender.lines import heavy
-from tests.blender.scene import environment_world, extension_module, load_bundled, preview_scene, render, with_nodes
+from tests.blender.scene import (environment_world, extension_module, load_bundled, preview_scene, render, select_only,
+                                 with_nodes)
 from tests.blender.test_shadows import rel_rms
+from tests.data import ROOT
 
 
 @pytest.fixture(scope="module")
@@ -24,19 +30,28 @@ def principled(name, base=(0.8, 0.5, 0.3), metallic=0.0, roughness=0.5):
     return mat
 
 
-def three_renders(tmp_path, mat):
-    """(Materials preview, Cycles, EEVEE's own) of the preview sphere wearing `mat`: covered pixels."""
-    sphere = preview_scene(64)
-    bpy.context.scene.render.film_transparent = True
-    bpy.context.scene.eevee.taa_render_samples = 1
-    bpy.context.scene.cycles.samples, bpy.context.scene.cycles.use_denoising = 256, False
-    bpy.context.scene.cycles.filter_width = 0.01
-    sphere.data.materials.append(mat)
+def three_renders(tmp_path, mat, size=64, pixel=None):
+    """(Materials preview, Cycles, EEVEE's own) of the preview sphere wearing `mat` (or a function
+    of the sphere, as imported_helmet: what to render instead): covered pixels. One sample at
+    each pixel's centre, or with `pixel` (EEVEE's samples, the filter width) each pixel's
+    footprint filtered alike by both engines, as textures and normal maps finer than a pixel need."""
+    sphere = preview_scene(size)
+    scene = bpy.context.scene
+    scene.render.film_transparent = True
+    samples, width = pixel or (1, 0.01)
+    scene.eevee.taa_render_samples, scene.render.filter_size, scene.cycles.filter_width = samples, width, width
+    scene.cycles.samples, scene.cycles.use_denoising = 256, False
+    if callable(mat):
+        shown = mat(sphere)
+    else:
+        sphere.data.materials.append(mat)
+        shown = [sphere]
     own, covered = render(str(tmp_path / "eevee.exr"))
     truth, traced = render(str(tmp_path / "cycles.exr"), "CYCLES")
+    select_only(*shown)
     assert bpy.ops.basis_lighting.add_preview() == {"FINISHED"}
     assert bpy.ops.basis_lighting.preview_shading(shading="MATERIALS") == {"FINISHED"}
-    assert sphere.material_slots[0].material.get("basis_lighting_twin_of") == mat
+    assert all(s.material.get("basis_lighting_twin_of") is not None for o in shown for s in o.material_slots)
     preview, _ = render(str(tmp_path / "preview.exr"))
     mask = covered & traced
     return [image["Combined"][mask][:, :3] for image in (preview, truth, own)]
@@ -176,3 +191,50 @@ def test_the_artists_materials_are_never_edited_and_come_back_by_identity(forest
     names = [s.material.name if s.material else None for s in sphere.material_slots]
     assert names == ["Own", "Missing image", "Grouped", "No output", None]
     assert not [m for m in bpy.data.materials if m.get("basis_lighting_twin_of") is not None]
+
+
+HELMET = os.path.join(ROOT, "tests", "assets", "damaged_helmet", "DamagedHelmet.glb")
+
+
+def imported_helmet(sphere):
+    """The public DamagedHelmet (tests/assets/damaged_helmet) imported with Blender's own glTF
+    importer, fitted where the preview sphere was (its bounding box's largest half-side 1), which goes."""
+    assert bpy.ops.import_scene.gltf(filepath=HELMET) == {"FINISHED"}
+    meshes = [o for o in bpy.context.selected_objects if o.type == "MESH"]
+    bpy.data.objects.remove(sphere)
+    bpy.context.view_layer.update()
+    corners = np.array([o.matrix_world @ mathutils.Vector(c) for o in meshes for c in o.bound_box])
+    centre = 0.5 * (corners.min(0) + corners.max(0))
+    radius = 0.5 * np.ptp(corners, axis=0).max()
+    for root in {o for o in bpy.context.selected_objects if o.parent is None}:
+        root.matrix_world = mathutils.Matrix.Translation(-mathutils.Vector(centre) / radius) @ \
+            mathutils.Matrix.Scale(1.0 / radius, 4) @ root.matrix_world
+    return meshes
+
+
+def rel_rms_trimmed(got, want, share=0.001):
+    """rel_rms without the `share` of pixels that are furthest off: a sun's glint on a mirror-like
+    visor lands on other pixels in each renderer, and 5 of 7,800 pixels then carry 90 % of the
+    plain RMS (measured on the helmet, in either renderer)."""
+    error = np.sort(((got - want) ** 2).sum(axis=-1))
+    return float(np.sqrt(error[: len(error) - int(share * len(error))].sum() / (want ** 2).sum()))
+
+
+# Each pixel's footprint filtered alike (EEVEE 64 samples, both engines' 1.5-pixel filter) at 128 px:
+# the helmet's textures and normal map are finer than a pixel, and one sample at each pixel's centre
+# aliases differently in each engine (both 55-66 % off).
+HELMET_PIXEL = (64, 1.5)
+
+
+def test_a_public_pbr_asset_matches_cycles_closer_than_eevee(forest, tmp_path):
+    """A real PBR asset as an artist imports it: the DamagedHelmet (base colour, metallic-roughness,
+    normal, emissive and occlusion textures) through Blender's glTF importer."""
+    preview, truth, own = three_renders(tmp_path, imported_helmet, size=128, pixel=HELMET_PIXEL)
+    plain, trimmed = (rel_rms(preview, truth), rel_rms(own, truth)), \
+        (rel_rms_trimmed(preview, truth), rel_rms_trimmed(own, truth))
+    print(f"DamagedHelmet: preview {100 * plain[0]:.1f} % ({100 * trimmed[0]:.1f} % without the worst 0.1 %), "
+          f"EEVEE's own {100 * plain[1]:.1f} % ({100 * trimmed[1]:.1f} %)")
+    # Measured (plain / without the 0.1 % worst, preview vs EEVEE's own): 5.3.1 30.4 / 22.0 vs 97.1 /
+    # 25.3 %, 4.5.17 58.4 / 19.9 vs 52.1 / 27.1 %, 4.2.23 57.1 / 19.6 vs 117.7 / 22.7 %: the plain RMS
+    # is its few glint pixels' (EEVEE's own has a 54x firefly on 5.3.1), so the test holds the other.
+    assert trimmed[0] < trimmed[1]
