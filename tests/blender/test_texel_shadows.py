@@ -390,8 +390,13 @@ def test_texel_shadows_travel_in_blenders_gltf_as_occlusion_the_engines_read(ext
     path = str(tmp_path / "floor.gltf")
     assert bpy.ops.export_scene.gltf(filepath=path, export_format="GLTF_EMBEDDED") == {"FINISHED"}
 
-    issues = node("validate.mjs", path)
-    assert issues["numErrors"] == 0, issues["messages"][:5]
+    for form, suffix in (("GLTF_EMBEDDED", "gltf"), ("GLB", "glb"), ("GLTF_SEPARATE", "gltf")):  # each holds the PNGs
+        each = path if form == "GLTF_EMBEDDED" else str(tmp_path / form / f"floor.{suffix}")
+        if each != path:
+            os.makedirs(os.path.dirname(each))
+            assert bpy.ops.export_scene.gltf(filepath=each, export_format=form) == {"FINISHED"}
+        issues = node("validate.mjs", each)
+        assert issues["numErrors"] == 0, (form, issues["messages"][:5])
     three, babylon = node("occlusion.mjs", path), node("babylon.mjs", path, "right-handed")["occlusion"]
     for name in (floor.name, box.name, twin.name):
         assert three[name] == {"channel": 1, "uvs": True, "intensity": 1, "size": three[name]["size"]}, three
