@@ -8,6 +8,8 @@ reflects of the world's group:
   Specular) x the split-sum environment BRDF F0 A + B (core.basis.split_sum, read from a small
   table image at (n.v, roughness)), x 1 + F0 (1 / (A + B) - 1) for the light that multiple
   scattering between microfacets adds back (Fdez-Aguera 2019), as Cycles' Multiscatter GGX does;
+  x the specular occlusion of EEVEE's Ambient Occlusion node (_occlusion): the basis lighting
+  knows nothing of the scene's geometry, and a bake shadows the diffuse only;
 - emission added, alpha through a Transparent BSDF as the material blends.
 
 Textures, Normal Map and Bump nodes stay wired as the artist wired them, so they drive the group's
@@ -30,6 +32,7 @@ TWIN_OF = "basis_lighting_twin_of"  # twin material: the artist's material it sh
 _BUILT_FROM = "basis_lighting_built_from"  # twin material: signature() of the material when built
 _READ = {"BSDF_PRINCIPLED", "BSDF_DIFFUSE", "BSDF_GLOSSY"}
 _KEPT = {"EMISSION", "MIX_SHADER", "ADD_SHADER", "BSDF_TRANSPARENT", "HOLDOUT"}
+_BUILT = 2  # how twins are built (in their signature): a twin built otherwise (an older version) is rebuilt
 
 
 def _output(tree):
@@ -71,7 +74,7 @@ def unreadable(mat):
 def signature(mat):
     """A digest of what a twin is built from: the material's nodes, values, links and blending."""
     tree = mat.node_tree if versions.uses_nodes(mat) else None
-    parts = [getattr(mat, "blend_method", ""), getattr(mat, "surface_render_method", "")]
+    parts = [_BUILT, getattr(mat, "blend_method", ""), getattr(mat, "surface_render_method", "")]
     if tree is None:
         return hashlib.sha1(repr(parts).encode()).hexdigest()[:16]
     for n in sorted(tree.nodes, key=lambda n: n.name):
@@ -103,6 +106,28 @@ def _dielectric_f0(tree, ior, level, tint, at):
     f0 = node(tree, "ShaderNodeMath", "MINIMUM", (at[0] + 750, at[1]), i0=doubled.outputs[0], i1=1.0)
     tinted = node(tree, "ShaderNodeVectorMath", "SCALE", (at[0] + 900, at[1]), i0=tint, i3=f0.outputs[0])
     return f0.outputs[0], tinted.outputs["Vector"]
+
+
+def _occlusion(tree, normal, facing, roughness, at):
+    """Specular occlusion from ambient occlusion (Lagarde and de Rousiers 2014):
+    clamp((max(n.v, 0) + AO)^(2^(-16 roughness - 1)) - 1 + AO), so a rough lobe loses what AO
+    does and a smooth one only where AO is deep or n.v grazing. AO is EEVEE's Ambient Occlusion
+    node, the screen-space horizon scan EEVEE's own world lighting is occluded by (measured on the
+    imported DamagedHelmet against Cycles under sunset, preview at 128 px: 17.1 % without, 16.5 %
+    with AO itself, 16.0 % with this; EEVEE's own 16.7 %)."""
+    x, y = at
+    ao = node(tree, "ShaderNodeAmbientOcclusion", at=(x, y))
+    if isinstance(normal, bpy.types.NodeSocket):
+        tree.links.new(normal, ao.inputs["Normal"])
+    power = node(tree, "ShaderNodeMath", "MULTIPLY_ADD", (x, y - 200), i0=roughness, i1=-16.0, i2=-1.0)
+    power = node(tree, "ShaderNodeMath", "POWER", (x + 150, y - 200), i0=2.0, i1=power.outputs[0])
+    open_ = node(tree, "ShaderNodeMath", "MAXIMUM", (x + 150, y), i0=facing, i1=0.0)
+    base = node(tree, "ShaderNodeMath", "ADD", (x + 300, y), i0=open_.outputs[0], i1=ao.outputs["AO"])
+    raised = node(tree, "ShaderNodeMath", "POWER", (x + 450, y), i0=base.outputs[0], i1=power.outputs[0])
+    less = node(tree, "ShaderNodeMath", "ADD", (x + 600, y), i0=raised.outputs[0], i1=ao.outputs["AO"])
+    occlusion = node(tree, "ShaderNodeMath", "SUBTRACT", (x + 750, y), i0=less.outputs[0], i1=1.0)
+    occlusion.use_clamp = True
+    return occlusion.outputs[0]
 
 
 def _lit(tree, world, group, base, metallic, roughness, normal, f0=None, dielectric=None, at=(0, 0)):
@@ -145,6 +170,9 @@ def _lit(tree, world, group, base, metallic, roughness, normal, f0=None, dielect
                 i1=back.outputs["Vector"])
     specular = node(tree, "ShaderNodeVectorMath", "MULTIPLY", (x + 1850, y - 300), i0=g.outputs["Specular"],
                     i1=both.outputs["Vector"])
+    occlusion = _occlusion(tree, normal, facing.outputs["Value"], roughness, (x + 1100, y - 700))
+    specular = node(tree, "ShaderNodeVectorMath", "SCALE", (x + 1950, y - 300), i0=specular.outputs["Vector"],
+                    i3=occlusion)
     if dielectric is None:
         return specular.outputs["Vector"]
     return node(tree, "ShaderNodeVectorMath", "ADD", (x + 2000, y), i0=diffuse,
