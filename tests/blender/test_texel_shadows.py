@@ -362,7 +362,7 @@ def _embedded(doc, k, kind="accessor"):
 OCCLUSION_MEAN, OCCLUSION_MAX = 0.01, 0.03
 
 
-@pytest.mark.parametrize("method", ["SH", "HAAR"])
+@pytest.mark.parametrize("method", ["SH", pytest.param("HAAR", marks=heavy_on((5, 0)))])
 def test_texel_shadows_travel_in_blenders_gltf_as_occlusion_the_engines_read(extension, tmp_path, caplog, method):
     """File > Export > glTF 2.0 with the exporter's Basis Lighting shadows checkbox: under a
     uniform sky a 4-vertex floor's texel bake becomes its material's occlusion texture on a second
