@@ -235,7 +235,8 @@ def test_a_public_pbr_asset_matches_cycles_closer_than_eevee(forest, tmp_path):
     print(f"DamagedHelmet: preview {100 * plain[0]:.1f} % ({100 * trimmed[0]:.1f} % without the worst 0.1 %), "
           f"EEVEE's own {100 * plain[1]:.1f} % ({100 * trimmed[1]:.1f} %)")
     # Measured (plain / without the 0.1 % worst, preview vs EEVEE's own): 5.3.1 29.7 / 21.0 vs 97.1 /
-    # 25.3 %, 4.2.23 55.9 / 18.4 vs 117.7 / 22.7 % (4.5.17, before the specular occlusion: 58.4 / 19.9
-    # vs 52.1 / 27.1 %): the plain RMS is its few glint pixels' (EEVEE's own has a 54x firefly on
-    # 5.3.1), so the test holds the other.
+    # 25.3 %, 5.0.1 58.2 / 18.3 vs 53.2 / 27.1, 4.5.17 57.3 / 18.3 vs 52.3 / 27.1, 4.2.23 55.9 / 18.4
+    # vs 117.7 / 22.7: the plain RMS is a few glint pixels' (EEVEE's own has a 54x firefly on 5.3.1;
+    # on 4.5.17 the preview's sun glint on the visor is 2 pixels off Cycles' with twice its energy),
+    # so the test holds the other.
     assert trimmed[0] < trimmed[1]
