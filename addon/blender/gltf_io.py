@@ -132,13 +132,14 @@ class Export:
 
     def __init__(self):
         self._lights, self._worlds = [], {}
-        self._shadows, self._attributes, self._stripped, self._waiting = False, False, {}, {}
+        self._shadows, self._attributes, self._stripped, self._waiting = False, None, {}, {}
 
     def vtree_before_filter_hook(self, vtree, export_settings):
         """Before any mesh is gathered: with SHADOWS on, the exporter keeps custom attributes, the
         artist's only where its own Attributes option asks (gather_attribute_keep)."""
         self._shadows = bool(getattr(bpy.context.scene, SHADOWS, False))
-        self._attributes = export_settings["gltf_attributes"]
+        if self._attributes is None:  # the artist's option, read before the first scene's tree turns it on
+            self._attributes = export_settings["gltf_attributes"]
         if self._shadows:
             export_settings["gltf_attributes"] = True
 

@@ -431,6 +431,8 @@ def test_texel_shadows_travel_in_blenders_gltf_as_occlusion_the_engines_read(ext
     ball = bpy.context.object  # a vertex bake: the Export button's glTF carries those
     select_only(ball)
     assert bpy.ops.basis_lighting.bake_transfer(rays=32, sampling="VERTICES") == {"FINISHED"}
+    other = bpy.data.scenes.new("Scene 2")  # gathered after this one (by name), its tree made anew
+    other.collection.objects.link(bpy.data.objects.new("Floor again", floor.data.copy()))
     caplog.clear()
     again = str(tmp_path / "again.gltf")
     with caplog.at_level(logging.WARNING):
@@ -444,6 +446,7 @@ def test_texel_shadows_travel_in_blenders_gltf_as_occlusion_the_engines_read(ext
     assert "TEXCOORD_1" in exported[twin.name]["attributes"]
     assert sorted(exported[ball.name]["attributes"]) == ["NORMAL", "POSITION", "TEXCOORD_0"]
     assert "material" not in exported[ball.name]
+    assert not any("_WETNESS" in p["attributes"] for m in doc["meshes"] for p in m["primitives"])  # in either scene
 
 
 def test_collection_instances_take_their_own_shadows_into_blenders_gltf(extension, tmp_path):
