@@ -432,11 +432,18 @@ def test_texel_shadows_travel_in_blenders_gltf_as_occlusion_the_engines_read(ext
     select_only(ball)
     assert bpy.ops.basis_lighting.bake_transfer(rays=32, sampling="VERTICES") == {"FINISHED"}
     other = bpy.data.scenes.new("Scene 2")  # gathered after this one (by name), its tree made anew
-    other.collection.objects.link(bpy.data.objects.new("Floor again", floor.data.copy()))
+    again_floor = bpy.data.objects.new("Floor again", floor.data.copy())
+    other.collection.objects.link(again_floor)
     caplog.clear()
     again = str(tmp_path / "again.gltf")
-    with caplog.at_level(logging.WARNING):
-        assert bpy.ops.export_scene.gltf(filepath=again, export_format="GLTF_EMBEDDED") == {"FINISHED"}
+    try:
+        with caplog.at_level(logging.WARNING):
+            assert bpy.ops.export_scene.gltf(filepath=again, export_format="GLTF_EMBEDDED") == {"FINISHED"}
+    finally:  # the later tests' exports hold one scene
+        mesh = again_floor.data
+        bpy.data.scenes.remove(other)
+        bpy.data.objects.remove(again_floor)
+        bpy.data.meshes.remove(mesh)
     said = caplog.text
     assert f"'{twin.name}': its bake is stale (moved" in said, said
     assert f"'{ball.name}': shadows not exported: glTF carries texel bakes" in said, said
