@@ -47,7 +47,7 @@ def shares(texel_bake, depsgraph=None):
     light = relight.lighting(scene.world) if scene is not None else None
     shadowed = relight.relit((holder.session_uid, name), rec, light)
     if shadowed is None:
-        raise ValueError(f"its bake does not fit the model of scene '{rec.get('scene', '')}''s world")
+        raise ValueError(f"its bake does not fit the model of the world of scene '{rec.get('scene', '')}'")
     unshadowed = _open(texel_bake, light, depsgraph or bpy.context.evaluated_depsgraph_get())
     lit, open_ = shadowed @ LUMINANCE, unshadowed @ LUMINANCE
     share = np.where(open_ > _DARK, np.clip(lit / np.maximum(open_, _DARK), 0.0, 1.0), 1.0)
