@@ -120,9 +120,11 @@ def test_textures_normal_maps_and_emission_match_cycles_closer_than_eevee(forest
 
 
 def _dump(mat):
-    """Everything of a material's tree a twin might touch: its nodes, their unlinked values, its links."""
+    """Everything of a material's tree a twin might touch: its nodes, their unlinked values and
+    image reads, its links."""
     tree = mat.node_tree
-    return (sorted((n.name, n.bl_idname, [repr(getattr(s, "default_value", None)) for s in n.inputs])
+    return (sorted((n.name, n.bl_idname, getattr(n, "interpolation", None),
+                    [repr(getattr(s, "default_value", None)) for s in n.inputs])
                    for n in tree.nodes),
             sorted((l.from_node.name, l.from_socket.identifier, l.to_node.name, l.to_socket.identifier)
                    for l in tree.links))
@@ -138,6 +140,9 @@ def test_the_artists_materials_are_never_edited_and_come_back_by_identity(forest
     missing = textured("Missing image")
     missing.node_tree.nodes["Image Texture"].image.source = "FILE"
     missing.node_tree.nodes["Image Texture"].image.filepath = str(tmp_path / "gone.png")
+    bumpy = missing.node_tree.nodes.new("ShaderNodeNormalMap")  # its twin reads the image at full resolution
+    missing.node_tree.links.new(missing.node_tree.nodes["Image Texture"].outputs["Color"], bumpy.inputs["Color"])
+    missing.node_tree.links.new(bumpy.outputs["Normal"], missing.node_tree.nodes["Principled BSDF"].inputs["Normal"])
     grouped = principled("Grouped")  # its shader comes out of a node group the preview cannot look into
     inner = bpy.data.node_groups.new("Studio shader", "ShaderNodeTree")
     inner.interface.new_socket("Shader", in_out="OUTPUT", socket_type="NodeSocketShader")
@@ -166,6 +171,7 @@ def test_the_artists_materials_are_never_edited_and_come_back_by_identity(forest
     unread = extension_module("addon.blender.nodes").materials.unreadable
     assert "the group 'Studio shader' makes shaders" in unread(grouped) and "no Material Output" in unread(no_output)
     assert {m.name: _dump(m) for m in (own, missing, grouped, no_output)} == before  # never edited
+    assert shown[1].node_tree.nodes["Image Texture"].interpolation == "Cubic"  # the twin's copy, not the artist's
     own.node_tree.nodes["Principled BSDF"].inputs["Roughness"].default_value = 0.25
     bpy.context.view_layer.update()  # the twin follows at the depsgraph update
     twin = sphere.material_slots[0].material
@@ -234,9 +240,9 @@ def test_a_public_pbr_asset_matches_cycles_closer_than_eevee(forest, tmp_path):
         (rel_rms_trimmed(preview, truth), rel_rms_trimmed(own, truth))
     print(f"DamagedHelmet: preview {100 * plain[0]:.1f} % ({100 * trimmed[0]:.1f} % without the worst 0.1 %), "
           f"EEVEE's own {100 * plain[1]:.1f} % ({100 * trimmed[1]:.1f} %)")
-    # Measured (plain / without the 0.1 % worst, preview vs EEVEE's own): 5.3.1 29.7 / 21.0 vs 97.1 /
-    # 25.3 %, 5.0.1 58.2 / 18.3 vs 53.2 / 27.1, 4.5.17 57.3 / 18.3 vs 52.3 / 27.1, 4.2.23 55.9 / 18.4
-    # vs 117.7 / 22.7: the plain RMS is a few glint pixels' (EEVEE's own has a 54x firefly on 5.3.1;
-    # on 4.5.17 the preview's sun glint on the visor is 2 pixels off Cycles' with twice its energy),
-    # so the test holds the other.
-    assert trimmed[0] < trimmed[1]
+    # Measured (plain / without the 0.1 % worst, preview vs EEVEE's own), forest: 4.2.23 22.3 / 17.3 vs
+    # 117.7 / 22.7 %, 4.5.17 22.1 / 17.3 vs 52.3 / 27.1, 5.0.1 26.0 / 16.5 vs 53.2 / 27.1, 5.3.1 22.2 / 17.6
+    # vs 97.1 / 25.3. Before the twins read normal maps at full resolution (materials._full_resolution)
+    # the preview's visor glint gathered into one pixel and the plain RMS was 56-58 % on 4.2-5.0. A few
+    # glint pixels still weigh much in the plain RMS (EEVEE's own has a 54x firefly on 5.3.1), so both hold.
+    assert plain[0] < plain[1] and trimmed[0] < trimmed[1]

@@ -13,8 +13,9 @@ reflects of the world's group:
 - emission added, alpha through a Transparent BSDF as the material blends.
 
 Textures, Normal Map and Bump nodes stay wired as the artist wired them, so they drive the group's
-Albedo, Roughness and Normal per pixel. Mix and Add Shader mix the emissions. A tree with a shader
-the preview cannot read (an OSL script, a group that makes shaders, Subsurface, ...) gets no twin:
+Albedo, Roughness and Normal per pixel; the images behind normals and roughness are read at full
+resolution, as Cycles reads them (_full_resolution). Mix and Add Shader mix the emissions. A tree
+with a shader the preview cannot read (an OSL script, a group that makes shaders, Subsurface, ...) gets no twin:
 that material shows the clay, and unreadable() says why. The artist's material is never edited;
 a twin is rebuilt when its material changes (follow_all)."""
 import hashlib
@@ -32,7 +33,7 @@ TWIN_OF = "basis_lighting_twin_of"  # twin material: the artist's material it sh
 _BUILT_FROM = "basis_lighting_built_from"  # twin material: signature() of the material when built
 _READ = {"BSDF_PRINCIPLED", "BSDF_DIFFUSE", "BSDF_GLOSSY"}
 _KEPT = {"EMISSION", "MIX_SHADER", "ADD_SHADER", "BSDF_TRANSPARENT", "HOLDOUT"}
-_BUILT = 2  # how twins are built (in their signature): a twin built otherwise (an older version) is rebuilt
+_BUILT = 3  # how twins are built (in their signature): a twin built otherwise (an older version) is rebuilt
 
 
 def _output(tree):
@@ -79,6 +80,7 @@ def signature(mat):
         return hashlib.sha1(repr(parts).encode()).hexdigest()[:16]
     for n in sorted(tree.nodes, key=lambda n: n.name):
         parts.append((n.name, n.bl_idname, getattr(n, "image", None) and n.image.name,
+                      getattr(n, "interpolation", None),
                       getattr(n, "node_tree", None) and n.node_tree.name,
                       [repr(getattr(s, "default_value", None)) if not s.is_linked else "linked" for s in n.inputs]))
     parts += sorted((l.from_node.name, l.from_socket.identifier, l.to_node.name, l.to_socket.identifier)
@@ -222,12 +224,28 @@ def twins(world):
     return [m for m in bpy.data.materials if m.get(TWIN_OF) is not None and m.get(MODEL_TAG) == world]
 
 
+def _full_resolution(bsdfs):
+    """Reads the images that feed the BSDFs' normals and roughness at full resolution, as Cycles
+    reads every image (it filters a pixel by its samples): EEVEE's Linear reads a minified image's
+    mipmap, which averages normals before they are shaded, so a normal-mapped surface seen small
+    turns smooth and its glints gather into a pixel or two (the DamagedHelmet's visor under forest
+    on 4.5.17: 57 % from Cycles, 22 % so). EEVEE's Cubic reads level 0 (a B-spline of bilinear
+    taps). Colours keep their mipmaps: shading is linear in them."""
+    for bsdf in bsdfs:
+        for socket in (s for s in bsdf.inputs if s.name in ("Normal", "Roughness") and s.is_linked):
+            for n in _upstream(socket.links[0].from_node):
+                if n.type == "TEX_IMAGE" and n.interpolation == "Linear":
+                    n.interpolation = "Cubic"
+
+
 def _build(mat, world, group):
     made = mat.copy()
     made.name = f"{mat.name} (Basis Lighting)"
     made[TWIN_OF], made[MODEL_TAG], made[_BUILT_FROM] = mat, world, signature(mat)
     tree = made.node_tree
-    for bsdf in [n for n in _upstream(_output(tree)) if n.type in _READ]:
+    bsdfs = [n for n in _upstream(_output(tree)) if n.type in _READ]
+    _full_resolution(bsdfs)
+    for bsdf in bsdfs:
         _replace(tree, world, group, bsdf)
     return made
 
