@@ -27,7 +27,7 @@ import bpy  # noqa: E402
 import numpy as np  # noqa: E402
 
 from tests.blender import scene as blender_scene  # noqa: E402
-from tests.blender.test_materials import (HELMET_PIXEL, imported_helmet, normal_mapped, principled,  # noqa: E402
+from tests.blender.test_materials import (ASSET_PIXEL, ASSETS, imported, normal_mapped, principled,  # noqa: E402
                                           rel_rms_trimmed, textured)
 from tests.blender.test_shadows import rel_rms  # noqa: E402
 
@@ -36,7 +36,7 @@ HDRIS = ("forest", "sunset", "studio")
 MATERIALS = {"dielectric, roughness 0.4": lambda n: principled(n, roughness=0.4),
              "metal, roughness 0.4": lambda n: principled(n, metallic=1.0, roughness=0.4),
              "colour-grid texture": textured, "normal map": normal_mapped}
-ASSETS = {"DamagedHelmet (glTF import)": imported_helmet}  # each a function of the sphere: what shows instead
+SUBJECTS = {**MATERIALS, **{f"{name} (glTF import)": imported(name) for name in ASSETS}}
 ASSET_SIZE = 128
 PICTURED = "DamagedHelmet (glTF import)"
 
@@ -50,11 +50,11 @@ def timed_render(path, engine="EEVEE"):
 def one(folder, hdri, name, make):
     """{kind: (image, mask)}, errors against Cycles, and (first, second) render seconds of the
     clay and of the Materials preview. An asset's pixels are filtered alike by both engines
-    (test_materials.HELMET_PIXEL); a sphere's are one sample at the centre."""
-    asset = name in ASSETS
+    (test_materials.ASSET_PIXEL); a sphere's are one sample at the centre."""
+    asset = name not in MATERIALS
     sphere = blender_scene.preview_scene(ASSET_SIZE if asset else SIZE)
     scene = bpy.context.scene
-    samples, width = HELMET_PIXEL if asset else (1, 0.01)
+    samples, width = ASSET_PIXEL if asset else (1, 0.01)
     scene.render.film_transparent, scene.eevee.taa_render_samples = True, samples
     scene.render.filter_size, scene.cycles.filter_width = width, width
     scene.cycles.samples, scene.cycles.use_denoising = 256, False
@@ -113,7 +113,7 @@ def main():
     for hdri in HDRIS:
         blender_scene.environment_world(blender_scene.load_bundled(hdri), name=f"Materials {hdri}")
         assert bpy.ops.basis_lighting.project_world(method="SH", bands=7, specular=True) == {"FINISHED"}
-        for name, make in {**MATERIALS, **ASSETS}.items():
+        for name, make in SUBJECTS.items():
             images, errors, clay, cost = one(folder, hdri, name, make)
             rows.append((hdri, name, errors))
             costs.append((clay, cost))
@@ -124,7 +124,7 @@ def main():
     mean = lambda k, j: np.mean([c[k][j] for c in costs])
     machine = f"Blender {bpy.app.version_string}, {platform.machine()}, {os.cpu_count()} cores, EEVEE on the CPU's GL"
     text = (f"Spheres at {SIZE} px (one sample at each pixel's centre) and the asset at {ASSET_SIZE} px (each "
-            f"pixel filtered alike: EEVEE {HELMET_PIXEL[0]} samples, both engines' {HELMET_PIXEL[1]}-pixel filter), "
+            f"pixel filtered alike: EEVEE {ASSET_PIXEL[0]} samples, both engines' {ASSET_PIXEL[1]}-pixel filter), "
             "the world projected at SH 7 bands with Specular; relative RMS against Cycles over the subject's pixels, "
             "and in brackets without the 0.1 % of pixels furthest off (a sun's glint on the helmet's visor lands on "
             "other pixels in each renderer, and those few pixels then carry most of the plain RMS):\n\n"

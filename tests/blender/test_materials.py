@@ -7,7 +7,7 @@ import mathutils
 import numpy as np
 import pytest
 
-from tests.blender.lines import heavy
+from tests.blender.lines import heavy, heavy_on
 from tests.blender.scene import (environment_world, extension_module, load_bundled, preview_scene, render, select_only,
                                  with_nodes)
 from tests.blender.test_shadows import rel_rms
@@ -15,10 +15,22 @@ from tests.data import ROOT
 
 
 @pytest.fixture(scope="module")
-def forest(extension):
-    world = environment_world(load_bundled("forest"), name="Materials world")
-    assert bpy.ops.basis_lighting.project_world(method="SH", bands=7, specular=True) == {"FINISHED"}
+def worlds(extension):
+    """The scene's world under a bundled HDRI, made and projected once (SH 7 bands with Specular);
+    found by name, since an undo replaces every ID Python held."""
+    def world(hdri):
+        name = f"Materials {hdri}"
+        if name not in bpy.data.worlds:
+            environment_world(load_bundled(hdri), name=name)
+            assert bpy.ops.basis_lighting.project_world(method="SH", bands=7, specular=True) == {"FINISHED"}
+        bpy.context.scene.world = bpy.data.worlds[name]
+        return bpy.data.worlds[name]
     return world
+
+
+@pytest.fixture
+def forest(worlds):
+    return worlds("forest")
 
 
 def principled(name, base=(0.8, 0.5, 0.3), metallic=0.0, roughness=0.5):
@@ -32,7 +44,7 @@ def principled(name, base=(0.8, 0.5, 0.3), metallic=0.0, roughness=0.5):
 
 def three_renders(tmp_path, mat, size=64, pixel=None):
     """(Materials preview, Cycles, EEVEE's own) of the preview sphere wearing `mat` (or a function
-    of the sphere, as imported_helmet: what to render instead): covered pixels. One sample at
+    of the sphere, as imported(name) makes: what to render instead): covered pixels. One sample at
     each pixel's centre, or with `pixel` (EEVEE's samples, the filter width) each pixel's
     footprint filtered alike by both engines, as textures and normal maps finer than a pixel need."""
     sphere = preview_scene(size)
@@ -199,23 +211,28 @@ def test_the_artists_materials_are_never_edited_and_come_back_by_identity(forest
     assert not [m for m in bpy.data.materials if m.get("basis_lighting_twin_of") is not None]
 
 
-HELMET = os.path.join(ROOT, "tests", "assets", "damaged_helmet", "DamagedHelmet.glb")
+ASSETS = {name: os.path.join(ROOT, "tests", "assets", folder, f"{name}.glb")
+          for name, folder in (("DamagedHelmet", "damaged_helmet"), ("WaterBottle", "water_bottle"),
+                               ("BoomBox", "boom_box"))}
 
 
-def imported_helmet(sphere):
-    """The public DamagedHelmet (tests/assets/damaged_helmet) imported with Blender's own glTF
-    importer, fitted where the preview sphere was (its bounding box's largest half-side 1), which goes."""
-    assert bpy.ops.import_scene.gltf(filepath=HELMET) == {"FINISHED"}
-    meshes = [o for o in bpy.context.selected_objects if o.type == "MESH"]
-    bpy.data.objects.remove(sphere)
-    bpy.context.view_layer.update()
-    corners = np.array([o.matrix_world @ mathutils.Vector(c) for o in meshes for c in o.bound_box])
-    centre = 0.5 * (corners.min(0) + corners.max(0))
-    radius = 0.5 * np.ptp(corners, axis=0).max()
-    for root in {o for o in bpy.context.selected_objects if o.parent is None}:
-        root.matrix_world = mathutils.Matrix.Translation(-mathutils.Vector(centre) / radius) @ \
-            mathutils.Matrix.Scale(1.0 / radius, 4) @ root.matrix_world
-    return meshes
+def imported(name):
+    """A function of the preview sphere that imports the public glTF asset `name` (tests/assets)
+    with Blender's own glTF importer and fits it where the sphere was (its bounding box's largest
+    half-side 1; the sphere goes): the meshes to render."""
+    def place(sphere):
+        assert bpy.ops.import_scene.gltf(filepath=ASSETS[name]) == {"FINISHED"}
+        meshes = [o for o in bpy.context.selected_objects if o.type == "MESH"]
+        bpy.data.objects.remove(sphere)
+        bpy.context.view_layer.update()
+        corners = np.array([o.matrix_world @ mathutils.Vector(c) for o in meshes for c in o.bound_box])
+        centre = 0.5 * (corners.min(0) + corners.max(0))
+        radius = 0.5 * np.ptp(corners, axis=0).max()
+        for root in {o for o in bpy.context.selected_objects if o.parent is None}:
+            root.matrix_world = mathutils.Matrix.Translation(-mathutils.Vector(centre) / radius) @ \
+                mathutils.Matrix.Scale(1.0 / radius, 4) @ root.matrix_world
+        return meshes
+    return place
 
 
 def rel_rms_trimmed(got, want, share=0.001):
@@ -229,20 +246,30 @@ def rel_rms_trimmed(got, want, share=0.001):
 # Each pixel's footprint filtered alike (EEVEE 64 samples, both engines' 1.5-pixel filter) at 128 px:
 # the helmet's textures and normal map are finer than a pixel, and one sample at each pixel's centre
 # aliases differently in each engine (both 55-66 % off).
-HELMET_PIXEL = (64, 1.5)
+ASSET_PIXEL = (64, 1.5)
 
 
-def test_a_public_pbr_asset_matches_cycles_closer_than_eevee(forest, tmp_path):
-    """A real PBR asset as an artist imports it: the DamagedHelmet (base colour, metallic-roughness,
-    normal, emissive and occlusion textures) through Blender's glTF importer."""
-    preview, truth, own = three_renders(tmp_path, imported_helmet, size=128, pixel=HELMET_PIXEL)
+@pytest.mark.parametrize("name, hdri", [("DamagedHelmet", "forest"),
+                                        pytest.param("WaterBottle", "studio", marks=heavy_on((4, 5))),
+                                        pytest.param("BoomBox", "forest", marks=heavy_on((5, 0)))])
+def test_public_pbr_assets_match_cycles_closer_than_eevee(worlds, tmp_path, name, hdri):
+    """Real PBR assets as an artist imports them through Blender's glTF importer (tests/assets): the
+    DamagedHelmet (2k base colour, metallic-roughness, normal, emissive and occlusion textures), the
+    painted metal WaterBottle and the BoomBox (the same maps at 256²)."""
+    worlds(hdri)
+    preview, truth, own = three_renders(tmp_path, imported(name), size=128, pixel=ASSET_PIXEL)
     plain, trimmed = (rel_rms(preview, truth), rel_rms(own, truth)), \
         (rel_rms_trimmed(preview, truth), rel_rms_trimmed(own, truth))
-    print(f"DamagedHelmet: preview {100 * plain[0]:.1f} % ({100 * trimmed[0]:.1f} % without the worst 0.1 %), "
-          f"EEVEE's own {100 * plain[1]:.1f} % ({100 * trimmed[1]:.1f} %)")
-    # Measured (plain / without the 0.1 % worst, preview vs EEVEE's own), forest: 4.2.23 22.3 / 17.3 vs
-    # 117.7 / 22.7 %, 4.5.17 22.1 / 17.3 vs 52.3 / 27.1, 5.0.1 26.0 / 16.5 vs 53.2 / 27.1, 5.3.1 22.2 / 17.6
-    # vs 97.1 / 25.3. Before the twins read normal maps at full resolution (materials._full_resolution)
-    # the preview's visor glint gathered into one pixel and the plain RMS was 56-58 % on 4.2-5.0. A few
-    # glint pixels still weigh much in the plain RMS (EEVEE's own has a 54x firefly on 5.3.1), so both hold.
+    print(f"{name} under {hdri}: preview {100 * plain[0]:.1f} % ({100 * trimmed[0]:.1f} % without the worst "
+          f"0.1 %), EEVEE's own {100 * plain[1]:.1f} % ({100 * trimmed[1]:.1f} %)")
+    # Measured (plain / without the 0.1 % worst, preview vs EEVEE's own). DamagedHelmet, forest: 4.2.23
+    # 22.3 / 17.3 vs 117.7 / 22.7 %, 4.5.17 22.1 / 17.3 vs 52.3 / 27.1, 5.0.1 26.0 / 16.5 vs 53.2 / 27.1,
+    # 5.3.1 22.2 / 17.6 vs 97.1 / 25.3. Before the twins read normal maps at full resolution
+    # (materials._full_resolution) the preview's visor glint gathered into one pixel and the plain RMS
+    # was 56-58 % on 4.2-5.0. WaterBottle, studio: 4.5.17 39.4 / 35.9 vs 125.2 / 117.7, 5.3.1 38.9 / 35.4
+    # vs 125.1 / 117.6. BoomBox, forest: 4.5.17 21.6 / 14.5 vs 29.4 / 21.3, 5.3.1 21.7 / 14.7 vs 28.8 /
+    # 20.3. Part of each is Cycles' own noise at 256 samples (two seeds apart, one render's share: the
+    # WaterBottle under studio 9.2 %, the BoomBox under sunset 4.1 %), which both sides carry alike.
+    # A few glint pixels weigh much in the plain RMS (EEVEE's own has a 54x firefly on the helmet on
+    # 5.3.1), so both measures must hold.
     assert plain[0] < plain[1] and trimmed[0] < trimmed[1]
