@@ -250,7 +250,7 @@ ASSET_PIXEL = (64, 1.5)
 
 
 @pytest.mark.parametrize("name, hdri", [("DamagedHelmet", "forest"),
-                                        pytest.param("WaterBottle", "studio", marks=heavy_on((4, 5))),
+                                        pytest.param("WaterBottle", "studio", marks=heavy_on((4, 2))),
                                         pytest.param("BoomBox", "forest", marks=heavy_on((5, 0)))])
 def test_public_pbr_assets_match_cycles_closer_than_eevee(worlds, tmp_path, name, hdri):
     """Real PBR assets as an artist imports them through Blender's glTF importer (tests/assets): the
