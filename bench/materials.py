@@ -1,12 +1,12 @@
 """The artist's own materials under the basis lighting (the Materials shading) against Cycles and
 EEVEE's own world lighting: spheres wearing the materials of tests/blender/test_materials.py (a
-dielectric and a metal at roughness 0.4, a colour-grid texture, a normal map) and a public PBR
-asset imported with Blender's glTF importer (the DamagedHelmet, tests/assets) under three bundled
-HDRIs, each rendered three ways: the Materials preview (EEVEE), Cycles (the same material, the
+dielectric and a metal at roughness 0.4, a colour-grid texture, a normal map) and public PBR
+assets imported with Blender's glTF importer (DamagedHelmet, WaterBottle, BoomBox: tests/assets)
+under three bundled HDRIs, each rendered three ways: the Materials preview (EEVEE), Cycles (the same material, the
 world alone, 256 samples) and EEVEE lighting it by the world itself. Relative RMS over the
 subject's pixels against Cycles (and without the 0.1 % furthest off: a sun's glint on the
-helmet's visor lands on other pixels in each renderer); and the cost: EEVEE's first render after switching the shading
-(shader compilation included) and a second one, the Materials preview against the clay.
+helmet's visor lands on other pixels in each renderer); and the cost: EEVEE's first render after
+switching the shading (shader compilation included) and a second one, the Materials preview against the clay.
    make bench  (bench/out/materials.{md,png}; docs/ gets them)
 """
 import os
@@ -123,7 +123,7 @@ def main():
     picture(shown, os.path.join(args.out, "materials.png"))
     mean = lambda k, j: np.mean([c[k][j] for c in costs])
     machine = f"Blender {bpy.app.version_string}, {platform.machine()}, {os.cpu_count()} cores, EEVEE on the CPU's GL"
-    text = (f"Spheres at {SIZE} px (one sample at each pixel's centre) and the asset at {ASSET_SIZE} px (each "
+    text = (f"Spheres at {SIZE} px (one sample at each pixel's centre) and the assets at {ASSET_SIZE} px (each "
             f"pixel filtered alike: EEVEE {ASSET_PIXEL[0]} samples, both engines' {ASSET_PIXEL[1]}-pixel filter), "
             "the world projected at SH 7 bands with Specular; relative RMS against Cycles over the subject's pixels, "
             "and in brackets without the 0.1 % of pixels furthest off (a sun's glint on the helmet's visor lands on "

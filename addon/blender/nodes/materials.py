@@ -15,8 +15,8 @@ reflects of the world's group:
 Textures, Normal Map and Bump nodes stay wired as the artist wired them, so they drive the group's
 Albedo, Roughness and Normal per pixel; the images behind normals and roughness are read at full
 resolution, as Cycles reads them (_full_resolution). Mix and Add Shader mix the emissions. A tree
-with a shader the preview cannot read (an OSL script, a group that makes shaders, Subsurface, ...) gets no twin:
-that material shows the clay, and unreadable() says why. The artist's material is never edited;
+with a shader the preview cannot read (an OSL script, a group that makes shaders, Subsurface, ...)
+gets no twin: that material shows the clay, and unreadable() says why. The artist's material is never edited;
 a twin is rebuilt when its material changes (follow_all)."""
 import hashlib
 
