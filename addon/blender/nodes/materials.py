@@ -13,11 +13,11 @@ reflects of the world's group:
 - emission added, alpha through a Transparent BSDF as the material blends.
 
 Textures, Normal Map and Bump nodes stay wired as the artist wired them, so they drive the group's
-Albedo, Roughness and Normal per pixel; the images behind normals and roughness are read at full
-resolution, as Cycles reads them (_full_resolution). Mix and Add Shader mix the emissions. A tree
-with a shader the preview cannot read (an OSL script, a group that makes shaders, Subsurface, ...)
-gets no twin: that material shows the clay, and unreadable() says why. The artist's material is never edited;
-a twin is rebuilt when its material changes (follow_all)."""
+Albedo, Roughness and Normal per pixel; the images behind normals are read at full resolution, as
+Cycles reads them (_full_resolution). Mix and Add Shader mix the emissions. A tree with a shader
+the preview cannot read (an OSL script, a group that makes shaders, Subsurface, ...) gets no twin:
+that material shows the clay, and unreadable() says why. The artist's material is never edited; a
+twin is rebuilt when its material changes (follow_all)."""
 import hashlib
 
 import bpy
@@ -33,7 +33,7 @@ TWIN_OF = "basis_lighting_twin_of"  # twin material: the artist's material it sh
 _BUILT_FROM = "basis_lighting_built_from"  # twin material: signature() of the material when built
 _READ = {"BSDF_PRINCIPLED", "BSDF_DIFFUSE", "BSDF_GLOSSY"}
 _KEPT = {"EMISSION", "MIX_SHADER", "ADD_SHADER", "BSDF_TRANSPARENT", "HOLDOUT"}
-_BUILT = 3  # how twins are built (in their signature): a twin built otherwise (an older version) is rebuilt
+_BUILT = 4  # how twins are built (in their signature): a twin built otherwise (an older version) is rebuilt
 
 
 def _output(tree):
@@ -225,14 +225,16 @@ def twins(world):
 
 
 def _full_resolution(bsdfs):
-    """Reads the images that feed the BSDFs' normals and roughness at full resolution, as Cycles
-    reads every image (it filters a pixel by its samples): EEVEE's Linear reads a minified image's
-    mipmap, which averages normals before they are shaded, so a normal-mapped surface seen small
-    turns smooth and its glints gather into a pixel or two (the DamagedHelmet's visor under forest
-    on 4.5.17: 57 % from Cycles, 22 % so). EEVEE's Cubic reads level 0 (a B-spline of bilinear
-    taps). Colours keep their mipmaps: shading is linear in them."""
+    """Reads the images that feed the BSDFs' normals at full resolution, as Cycles reads every
+    image (it filters a pixel by its samples): EEVEE's Linear reads a minified image's mipmap,
+    which averages normals before they are shaded, so a normal-mapped surface seen small turns
+    smooth and its glints gather into a pixel or two (the DamagedHelmet's visor under forest on
+    4.5.17: 57 % from Cycles, 22 % so). EEVEE's Cubic reads level 0 (a B-spline of bilinear taps).
+    Colours keep their mipmaps, as shading is linear in them, and so do roughness maps: at full
+    resolution no asset came closer to Cycles, and the helmet under sunset went from 16.6 to 17.1 %
+    (5.3.1)."""
     for bsdf in bsdfs:
-        for socket in (s for s in bsdf.inputs if s.name in ("Normal", "Roughness") and s.is_linked):
+        for socket in (s for s in bsdf.inputs if s.name == "Normal" and s.is_linked):
             for n in _upstream(socket.links[0].from_node):
                 if n.type == "TEX_IMAGE" and n.interpolation == "Linear":
                     n.interpolation = "Cubic"
