@@ -249,9 +249,11 @@ def rel_rms_trimmed(got, want, share=0.001):
 ASSET_PIXEL = (64, 1.5)
 
 
-@pytest.mark.parametrize("name, hdri", [("DamagedHelmet", "forest"),
-                                        pytest.param("WaterBottle", "studio", marks=heavy_on((4, 2))),
-                                        pytest.param("BoomBox", "forest", marks=heavy_on((5, 0)))])
+# Every line runs an asset; the two slow ones (100 and 90 s on 2 cores) run off CI's longest path
+# (4.5 then 5.3): the helmet on 4.2 and 5.0, the BoomBox on 4.5.
+@pytest.mark.parametrize("name, hdri", [pytest.param("DamagedHelmet", "forest", marks=heavy_on((4, 2), (5, 0))),
+                                        ("WaterBottle", "studio"),
+                                        pytest.param("BoomBox", "forest", marks=heavy_on((4, 5)))])
 def test_public_pbr_assets_match_cycles_closer_than_eevee(worlds, tmp_path, name, hdri):
     """Real PBR assets as an artist imports them through Blender's glTF importer (tests/assets): the
     DamagedHelmet (2k base colour, metallic-roughness, normal, emissive and occlusion textures), the
