@@ -264,12 +264,13 @@ def test_public_pbr_assets_match_cycles_closer_than_eevee(worlds, tmp_path, name
         (rel_rms_trimmed(preview, truth), rel_rms_trimmed(own, truth))
     print(f"{name} under {hdri}: preview {100 * plain[0]:.1f} % ({100 * trimmed[0]:.1f} % without the worst "
           f"0.1 %), EEVEE's own {100 * plain[1]:.1f} % ({100 * trimmed[1]:.1f} %)")
-    # Measured (plain / without the 0.1 % worst, preview vs EEVEE's own). DamagedHelmet, forest: 4.2.23
-    # 22.3 / 17.3 vs 117.7 / 22.7 %, 4.5.17 22.1 / 17.3 vs 52.3 / 27.1, 5.0.1 26.0 / 16.5 vs 53.2 / 27.1,
-    # 5.3.1 22.2 / 17.6 vs 97.1 / 25.3. Before the twins read normal maps at full resolution
+    # Measured (plain / without the 0.1 % worst, preview vs EEVEE's own; 4.x and 5.0 while the twins
+    # read roughness maps at full resolution too). DamagedHelmet, forest: 4.2.23 22.3 / 17.3 vs
+    # 117.7 / 22.7 %, 4.5.17 22.1 / 17.3 vs 52.3 / 27.1, 5.0.1 26.0 / 16.5 vs 53.2 / 27.1, 5.3.1
+    # 22.3 / 17.7 vs 97.1 / 25.3. Before the twins read normal maps at full resolution
     # (materials._full_resolution) the preview's visor glint gathered into one pixel and the plain RMS
     # was 56-58 % on 4.2-5.0. WaterBottle, studio: 4.5.17 39.4 / 35.9 vs 125.2 / 117.7, 5.3.1 38.9 / 35.4
-    # vs 125.1 / 117.6. BoomBox, forest: 4.5.17 21.6 / 14.5 vs 29.4 / 21.3, 5.3.1 21.7 / 14.7 vs 28.8 /
+    # vs 125.1 / 117.6. BoomBox, forest: 4.5.17 21.6 / 14.5 vs 29.4 / 21.3, 5.3.1 21.6 / 14.8 vs 28.8 /
     # 20.3. Part of each is Cycles' own noise at 256 samples (two seeds apart, one render's share: the
     # WaterBottle under studio 9.2 %, the BoomBox under sunset 4.1 %), which both sides carry alike.
     # A few glint pixels weigh much in the plain RMS (EEVEE's own has a 54x firefly on the helmet on
