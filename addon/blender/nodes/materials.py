@@ -233,7 +233,7 @@ def _full_resolution(bsdfs):
     Colours keep their mipmaps, as shading is linear in them, and so do roughness maps: read at
     full resolution they moved the assets both ways (5.3.1: the helmet under sunset 16.6 to 17.1 %,
     behind EEVEE's own 16.7; the BoomBox under studio 64.5 to 60.1 %, its 0.1 % worst pixels aside
-    43.3 to 43.5 %): with their mipmaps every asset is closer than EEVEE's own."""
+    43.3 to 43.5 %): with their mipmaps every asset row of the bench is closer than EEVEE's own."""
     for bsdf in bsdfs:
         for socket in (s for s in bsdf.inputs if s.name == "Normal" and s.is_linked):
             for n in _upstream(socket.links[0].from_node):
