@@ -31,8 +31,9 @@ $(CONSUMERS): tests/consumers/package.json tests/consumers/package-lock.json
 	cd tests/consumers && npm ci --no-audit --no-fund --loglevel=error
 	@touch $@
 
+TESTS ?= tests
 test: $(VENV)/.installed wheels/.fetched $(CONSUMERS)  ## the whole suite on one Blender line (BLENDER=5.3 by default)
-	$(PY) -m pytest -q --durations=25 tests
+	$(PY) -m pytest -q --durations=25 $(TESTS)
 
 test-core: $(VENV)/.installed $(CONSUMERS)  ## the core's tests alone, with `import bpy` blocked: they must not need Blender
 	$(PY) -c "import sys; sys.modules['bpy'] = sys.modules['bmesh'] = None; import pytest; sys.exit(pytest.main(['-q', 'tests/core']))"
@@ -42,13 +43,17 @@ test-core: $(VENV)/.installed $(CONSUMERS)  ## the core's tests alone, with `imp
 # runs past LINE_TIMEOUT seconds (a hang: bpy 4.5 once deadlocked at exit) fails instead of stalling CI.
 JOBS ?= 2
 LINE_TIMEOUT ?= 2400
+# The core suite needs no Blender: only a line's Python, numpy and OpenImageIO (requirements/) and its
+# bundled HDRIs reach it, and 5.0's are all 4.5's, so test-all runs only the Blender tests there.
+CORE_REPEATS := 5.0
 LOGS := build/test-logs
 test-all:  ## the whole suite on every tested line, each in its own venv, JOBS at a time; all run, then any failure fails
 	@for line in $(LINES); do $(MAKE) --no-print-directory .venv/$$line/.installed BLENDER=$$line PYTHON= || exit 1; done
 	@$(MAKE) --no-print-directory wheels/.fetched $(CONSUMERS)
 	@rm -rf $(LOGS) && mkdir -p $(LOGS)
 	@printf '%s\n' $(LINES) | xargs -P $(JOBS) -I LINE sh -c 'start=$$(date +%s); \
-	  timeout -k 30 $(LINE_TIMEOUT) $(MAKE) --no-print-directory test BLENDER=LINE PYTHON= > $(LOGS)/LINE.log 2>&1; rc=$$?; \
+	  case " $(CORE_REPEATS) " in *" LINE "*) tests=tests/blender;; *) tests=tests;; esac; \
+	  timeout -k 30 $(LINE_TIMEOUT) $(MAKE) --no-print-directory test BLENDER=LINE PYTHON= TESTS=$$tests > $(LOGS)/LINE.log 2>&1; rc=$$?; \
 	  [ $$rc -eq 124 ] && echo "timed out after $(LINE_TIMEOUT) s (LINE_TIMEOUT)" >> $(LOGS)/LINE.log; \
 	  [ $$rc -eq 0 ] || touch $(LOGS)/LINE.failed; \
 	  echo "Blender LINE: $$(tail -n 1 $(LOGS)/LINE.log) ($$(( $$(date +%s) - start )) s)"'

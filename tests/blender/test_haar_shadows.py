@@ -154,6 +154,7 @@ def penumbra_metrics(image, truth, mask, edge):
             float(grad(image)[edge].mean() / grad(truth)[edge].mean()))
 
 
+@heavy
 def test_a_half_degree_sun_shadow_is_sharper_with_haar_than_sh_of_the_same_size(extension, tmp_path):
     # Haar at k = 128 (512 stored numbers) against SH at 13 bands (507), both shadowed, on the
     # same floor and sphere under a Sky Texture's 0.5 degree sun, each against Cycles' Diffuse

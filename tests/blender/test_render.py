@@ -8,6 +8,7 @@ import pytest
 from basis_lighting.addon.core.basis import irradiance
 from basis_lighting.addon.core.image import sphere
 from basis_lighting.addon.core.model import metrics
+from tests.blender.lines import heavy
 from tests.blender.scene import (coefficients, environment_world, fp16_normal_budget, load_bundled, preview_scene,
                                  render, reopened_without_auto_run, unit, white_diffuse_sphere)
 from tests.data import read_exr
@@ -69,6 +70,7 @@ def test_editing_a_coefficient_changes_the_next_render(eevee_preview):
     assert np.abs(change[:, [0, 2]]).max() < EEVEE_OTHER_CHANNELS * before["Combined"][mask].max()
 
 
+@heavy
 def test_cycles_white_diffuse_sphere_agrees_with_9_bands(extension, hdris, tmp_path):
     """Cycles is independent truth for the mapping, the rotation and the radiance scale."""
     angles = (math.radians(20), 0.0, math.radians(120))

@@ -10,6 +10,7 @@ import pytest
 
 from basis_lighting.addon.core.basis import irradiance
 from tests.blender import model
+from tests.blender.lines import heavy
 from tests.blender.scene import (camera_view, coefficients, environment_world, extension_module, load_bundled,
                                  look_along, plane_facing, preview_material, preview_scene, read_parts, render,
                                  render_animation, select_only, unit)
@@ -159,7 +160,7 @@ def test_haar_diffuse_on_faces_in_every_direction(faces, tmp_path):
         assert np.percentile(np.abs(got - want).max(-1) / want.max(-1), 99.5) < PREVIEW_PIXEL
 
 
-@pytest.mark.parametrize("roughness", [0.2, 0.9])  # the maps, then SH
+@pytest.mark.parametrize("roughness", [0.2, pytest.param(0.9, marks=heavy)])  # the maps, then SH
 def test_specular_on_faces_in_every_direction(faces, tmp_path, roughness):
     world, planes = faces
     assert project(bands=7, specular=True) == {"FINISHED"}
@@ -225,6 +226,7 @@ def test_a_script_edits_the_world_and_renders(extension, tmp_path):
 SKY_FRAMES = 6
 
 
+@heavy
 def test_a_keyframed_sky_renders_each_frame_with_its_own_lighting(extension, tmp_path):
     """A sunrise: the Sky Texture's sun elevation keyed from -2 to 20 degrees over SKY_FRAMES frames,
     rendered as an animation headless; each frame's preview against the model stored for that

@@ -10,7 +10,7 @@ import pytest
 
 from basis_lighting.addon.core.basis import rotation
 from tests.blender import model
-from tests.blender.lines import EVERY_TEST, heavy
+from tests.blender.lines import heavy
 from tests.blender.scene import (clear_scene, coefficients, environment_world, extension_module, load_bundled,
                                  render, render_animation, reopened_without_auto_run, select_only, shadow_scene,
                                  with_mapping, with_nodes)
@@ -76,7 +76,7 @@ def rel_rms(a, b):
     return float(np.sqrt(((a - b) ** 2).mean() / (b ** 2).mean()))
 
 
-@pytest.mark.parametrize("hdri", ["forest", "studio", "sunrise"] if EVERY_TEST else ["forest"])
+@pytest.mark.parametrize("hdri", ["forest", pytest.param("studio", marks=heavy), pytest.param("sunrise", marks=heavy)])
 def test_baked_preview_shows_the_shadows_cycles_renders(extension, tmp_path, hdri):
     world, objects = shadow_scene(hdri, f"Shadows {hdri}")
     # The truncation error of 3 bands, measured at the baked vertices against 9 bands.

@@ -128,10 +128,11 @@ def eevee_own(objects, path):
 
 
 @pytest.mark.parametrize("scene,hdri,method", [
-    ("primitives", "forest", "SH"), ("bunny", "forest", "SH"), ("instances", "forest", "SH"),
+    ("primitives", "forest", "SH"), pytest.param("bunny", "forest", "SH", marks=heavy),
+    pytest.param("instances", "forest", "SH", marks=heavy),
     pytest.param("primitives", "sunrise", "HAAR", marks=heavy_on((5, 0))),
     pytest.param("bunny", "sunrise", "HAAR", marks=heavy_on((4, 5))),
-    pytest.param("instances", "sunrise", "HAAR", marks=heavy)])
+    pytest.param("instances", "sunrise", "HAAR", marks=heavy_on((4, 2)))])
 def test_floors_cages_duplicates_and_a_scanned_character_show_the_shadows_cycles_renders(extension, tmp_path,
                                                                                         scene, hdri, method):
     world, objects = SCENES[scene](hdri, f"Texels {scene} {hdri}")
