@@ -32,7 +32,7 @@ $(CONSUMERS): tests/consumers/package.json tests/consumers/package-lock.json
 	@touch $@
 
 TESTS ?= tests
-test: $(VENV)/.installed wheels/.fetched $(CONSUMERS)  ## the whole suite on one Blender line (BLENDER=5.3 by default)
+test: $(VENV)/.installed wheels/.fetched $(CONSUMERS)  ## the suite on one Blender line (BLENDER=5.3 by default), with its share of the heavy tests
 	$(PY) -m pytest -q --durations=25 $(TESTS)
 
 test-core: $(VENV)/.installed $(CONSUMERS)  ## the core's tests alone, with `import bpy` blocked: they must not need Blender

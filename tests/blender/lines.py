@@ -21,7 +21,7 @@ heavy = pytest.mark.heavy
 
 
 def _skip_unless(lines):
-    names = " and ".join(f"{major}.{minor}" for major, minor in lines)
+    names = " and ".join(f"{major}.{minor}" for major, minor in sorted(lines))
     return pytest.mark.skipif(not (HERE in lines or EVERY_TEST),
                               reason=f"Blender {names}'s (BASIS_LIGHTING_EVERY_TEST=1 runs it here)")
 
