@@ -1,6 +1,6 @@
 """The artist's own materials under the basis lighting (the Materials shading) against Cycles and
 EEVEE's own world lighting: spheres wearing the materials of tests/blender/test_materials.py (a
-dielectric and a metal at roughness 0.4, a colour-grid texture, a normal map) and public PBR
+dielectric and a metal at roughness 0.1 and 0.4, a colour-grid texture, a normal map) and public PBR
 assets imported with Blender's glTF importer (DamagedHelmet, WaterBottle, BoomBox: tests/assets)
 under three bundled HDRIs, each rendered three ways: the Materials preview (EEVEE), Cycles (the same material, the
 world alone, 256 samples) and EEVEE lighting it by the world itself. Relative RMS over the
@@ -33,7 +33,9 @@ from tests.blender.test_shadows import rel_rms  # noqa: E402
 
 SIZE = 96
 HDRIS = ("forest", "sunset", "studio")
-MATERIALS = {"dielectric, roughness 0.4": lambda n: principled(n, roughness=0.4),
+MATERIALS = {"dielectric, roughness 0.1": lambda n: principled(n, roughness=0.1),
+             "metal, roughness 0.1": lambda n: principled(n, metallic=1.0, roughness=0.1),
+             "dielectric, roughness 0.4": lambda n: principled(n, roughness=0.4),
              "metal, roughness 0.4": lambda n: principled(n, metallic=1.0, roughness=0.4),
              "colour-grid texture": textured, "normal map": normal_mapped}
 SUBJECTS = {**MATERIALS, **{f"{name} (glTF import)": imported(name) for name in ASSETS}}

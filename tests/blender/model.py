@@ -7,6 +7,7 @@ import bpy
 import numpy as np
 
 from basis_lighting.addon.core.basis import haar, irradiance, rotation, specular, split_sum
+from basis_lighting.addon.core.model.glossy import MAP_RUNGS
 from basis_lighting.addon.core.record import storage
 from tests.blender.scene import unit
 
@@ -78,8 +79,8 @@ def diffuse(world, n):
 def glossy(world, roughness, n, view):
     """The Specular output at unit normals n (N, 3) seen along `view` (camera to surface): along
     the lobe's dominant direction, at its matched roughness M from the split-sum texture, SH with the
-    factor polynomials from specular_sh_from, the stored maps mixed linearly between neighbouring
-    levels below it."""
+    factor polynomials from specular_sh_from, the stored maps mixed between neighbouring levels below
+    it (by alpha = roughness^2 from the mirror, linearly in roughness above)."""
     group = world[storage.KEY].to_dict()
     low, sh_from = group["specular_min_roughness"], group.get("specular_sh_from")
     d = to_stored(world, reflections(n, view, roughness))
@@ -95,12 +96,14 @@ def glossy(world, roughness, n, view):
         levels = np.asarray(group["specular_levels"])
         images = {im["basis_lighting_level"]: im for im in bpy.data.images
                   if im.get("basis_lighting_model") == world and isinstance(im.get("basis_lighting_level"), int)}
-        maps = np.stack([bilinear(image_rgb(images[round(level * 3)]), d[~sh_part]) for level in levels])
+        keys = [int(np.argmin([abs(rung - level) for _, rung in MAP_RUNGS])) for level in levels]
+        maps = np.stack([bilinear(image_rgb(images[key]), d[~sh_part]) for key in keys])
         r = rough[~sh_part]
         k = np.clip(np.searchsorted(levels, r + 1e-9) - 1, 0, len(levels) - 1)
         upper = np.minimum(k + 1, len(levels) - 1)
-        span = levels[upper] - levels[k]
-        t = np.where(span > 0, (r - levels[k]) / np.where(span > 0, span, 1), 0.0)
+        power = np.where(levels[k] == 0.0, 2, 1)  # from the mirror the mix goes by alpha = roughness^2
+        lo, hi = levels[k] ** power, levels[upper] ** power
+        t = np.where(hi > lo, (r**power - lo) / np.where(hi > lo, hi - lo, 1), 0.0)
         pick = np.arange(len(r))
         out[~sh_part] = (1 - t)[:, None] * maps[k, pick] + t[:, None] * maps[upper, pick]
     return strength_factor(world) * out

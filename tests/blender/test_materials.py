@@ -76,9 +76,10 @@ def test_a_metal_and_a_dielectric_match_cycles_closer_than_eevee(forest, tmp_pat
                                                              roughness=roughness))
     errors = rel_rms(preview, truth), rel_rms(own, truth)
     print(f"metallic {metallic} roughness {roughness}: preview {100 * errors[0]:.1f} %, EEVEE's own {100 * errors[1]:.1f} %")
-    # Measured on 5.3.1 (64 px, Cycles 256 spp; preview / EEVEE's own): dielectric 0.1 5.4 / 29.9 %,
-    # 0.4 2.5 / 16.0 %, 0.8 2.0 / 16.3 %; metal 0.1 10.8 / 73.5 %, 0.4 10.3 / 11.7 %, 0.8 6.9 / 7.2 %
-    # (before the Specular read at the lobe's matched roughness, and the split-sum texture read
+    # Measured on 5.3.1 (64 px, Cycles 256 spp; preview / EEVEE's own): dielectric 0.1 4.8 / 29.9 %,
+    # 0.4 2.5 / 16.0 %, 0.8 2.0 / 16.3 %; metal 0.1 6.5 / 73.5 %, 0.4 10.3 / 11.7 %, 0.8 6.8 / 7.2 %
+    # (before the map rung at 1/6, mixed by alpha from the mirror: dielectric 0.1 5.4, metal 0.1 10.8;
+    # before the Specular read at the lobe's matched roughness, and the split-sum texture read
     # Closest: metal 0.4 13.7 %, 0.8 14.3 %). The metals' margin is thin: what is left is the
     # lobe's shape (stretched along the plane of incidence at grazing, the preview's is round).
     assert errors[0] < errors[1]
@@ -267,11 +268,11 @@ def test_public_pbr_assets_match_cycles_closer_than_eevee(worlds, tmp_path, name
     # Measured (plain / without the 0.1 % worst, preview vs EEVEE's own; 4.x and 5.0 while the twins
     # read roughness maps at full resolution too). DamagedHelmet, forest: 4.2.23 22.3 / 17.3 vs
     # 117.7 / 22.7 %, 4.5.17 22.1 / 17.3 vs 52.3 / 27.1, 5.0.1 26.0 / 16.5 vs 53.2 / 27.1, 5.3.1
-    # 22.3 / 17.7 vs 97.1 / 25.3. Before the twins read normal maps at full resolution
+    # 22.3 / 17.7 vs 97.1 / 25.3, 18.3 / 15.9 with the map rung at 1/6 (model.glossy). Before the twins read normal maps at full resolution
     # (materials._full_resolution) the preview's visor glint gathered into one pixel and the plain RMS
     # was 56-58 % on 4.2-5.0. WaterBottle, studio: 4.5.17 39.4 / 35.9 vs 125.2 / 117.7, 5.3.1 38.9 / 35.4
     # vs 125.1 / 117.6. BoomBox, forest: 4.5.17 21.6 / 14.5 vs 29.4 / 21.3, 5.3.1 21.6 / 14.8 vs 28.8 /
-    # 20.3. Part of each is Cycles' own noise at 256 samples (two seeds apart, one render's share: the
+    # 20.3 (20.3 / 15.5 with the rung at 1/6; the WaterBottle 38.8 / 35.3). Part of each is Cycles' own noise at 256 samples (two seeds apart, one render's share: the
     # WaterBottle under studio 9.2 %, the BoomBox under sunset 4.1 %), which both sides carry alike.
     # A few glint pixels weigh much in the plain RMS (EEVEE's own has a 54x firefly on the helmet on
     # 5.3.1), so both measures must hold.

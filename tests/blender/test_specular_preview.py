@@ -39,13 +39,14 @@ def test_the_stored_model_says_where_sh_serves(glossy):
     group = world["basis_lighting"].to_dict()
     # Forest at 7 bands: SH specular 0.46 % at roughness 2/3 and 0.55 % at 1, 27 % at 1/3 (measured).
     assert group["specular_sh_from"] == pytest.approx(2 / 3)
-    assert group["specular_levels"] == pytest.approx([0.0, 1 / 3, 2 / 3])
+    assert group["specular_levels"] == pytest.approx([0.0, 1 / 6, 1 / 3, 2 / 3])
     assert all(e <= 0.01 for r, e in zip(group["specular_checked"], group["specular_errors"]) if r >= 2 / 3 - 1e-9)
     tree = model_group(world)
     assert tree.nodes["Group Output"].inputs["Specular"].is_linked
 
 
-@pytest.mark.parametrize("roughness", [0.5, 0.85])  # maps (levels 1/3 and 2/3 mixed), then SH
+# Maps 0 and 1/6 mixed by alpha, maps 1/3 and 2/3 mixed by roughness, then SH.
+@pytest.mark.parametrize("roughness", [0.1, 0.5, 0.85])
 def test_eevee_specular_matches_numpy(glossy, roughness):
     world, folder = glossy
     got, n = render_at(world, folder, roughness, f"specular-{roughness}")
@@ -69,11 +70,11 @@ def test_a_haar_model_has_maps_at_every_level_and_a_plain_model_none(extension):
     world = environment_world(load_bundled("sunset"), name="Glossy Haar world")
     assert bpy.ops.basis_lighting.project_world(method="HAAR", terms=64, specular=True) == {"FINISHED"}
     group = world["basis_lighting"].to_dict()
-    # No SH to serve any roughness, so maps at all four levels, 0 to 1.
-    assert "specular_sh_from" not in group and group["specular_levels"] == pytest.approx([0, 1 / 3, 2 / 3, 1])
+    # No SH to serve any roughness, so maps at every rung, 0 to 1.
+    assert "specular_sh_from" not in group and group["specular_levels"] == pytest.approx([0, 1 / 6, 1 / 3, 2 / 3, 1])
     tree = model_group(world)
     levels = [n.image.get("basis_lighting_level") for n in tree.nodes if n.type == "TEX_ENVIRONMENT"]
-    assert sorted(k for k in levels if k is not None) == [0, 1, 2, 3]
+    assert sorted(k for k in levels if k is not None) == [0, 1, 2, 3, 4]  # the rung at 1/6 keyed last
     assert tree.nodes["Group Output"].inputs["Specular"].is_linked
     # Projected again without Specular: the maps go, and so do the group's specular nodes.
     assert bpy.ops.basis_lighting.project_world(method="HAAR", terms=64) == {"FINISHED"}

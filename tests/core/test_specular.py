@@ -106,9 +106,9 @@ def test_the_preview_maps_and_checks_match_brute_force(forest):
     rgb, c = forest
     found = glossy.glossy(rgb, coeffs=c[:49])
     # 7 bands of forest: 27 % at roughness 1/3, 0.46 % at 2/3 and 0.55 % at 1 (measured), so SH
-    # serves from 2/3 and maps 0, 1/3 and 2/3 below it.
+    # serves from 2/3 and maps 0, 1/6, 1/3 and 2/3 below it.
     assert found.sh_from == pytest.approx(2 / 3)
-    assert [r for r, _ in found.maps] == pytest.approx([0.0, 1 / 3, 2 / 3])
+    assert [r for r, _ in found.maps] == pytest.approx([0.0, 1 / 6, 1 / 3, 2 / 3])
     # The checks' truth (the coarse-plus-hot sum at 512 directions) against brute force at 64 of them.
     checks = glossy.Checks(*fit.specular_source(rgb, "EQUIRECTANGULAR"), 0.0)
     assert [(r, e["rel_rms"]) for r, e in checks.errors(c[:49])] == [(r, e["rel_rms"]) for r, e in found.errors]

@@ -3,7 +3,8 @@ Roughness input (clamped to the lowest roughness served), read at the BRDF lobe'
 roughness M from the split-sum table (wider than the Roughness at grazing). From the roughness where the SH model
 meets the tolerance (specular_sh_from), the SH band sums at the reflection times the lobe's
 factors, each a polynomial in roughness; below it, the prefiltered lat-long maps sampled by
-direction, two neighbouring levels mixed linearly in roughness as engines mix mips (model.glossy)."""
+direction, two neighbouring levels mixed as engines mix mips: from the mirror to the first rung by
+alpha = roughness^2, above it linearly in roughness (model.glossy)."""
 import bpy
 
 from ...core.basis import specular
@@ -21,18 +22,16 @@ def key(group):
                  [round(r, 6) for r in group.get("specular_levels", [])]))
 
 
-LADDER = specular.ladder(glossy.PREVIEW_SIZE)
-
-
 def _level_of(roughness):
-    return min(range(len(LADDER)), key=lambda k: abs(LADDER[k][1] - roughness))
+    """A map's image key: its rung's place in glossy.MAP_RUNGS."""
+    return min(range(len(glossy.MAP_RUNGS)), key=lambda k: abs(glossy.MAP_RUNGS[k][1] - roughness))
 
 
 def write_maps(world, levels):
     """Stores the prefiltered maps [(roughness, lat-long top row first)] as the world's images and
     removes its maps of other levels (a model without specular keeps none)."""
     kept = {_level_of(roughness) for roughness, _ in levels}
-    for k in range(len(LADDER)):
+    for k in range(len(glossy.MAP_RUNGS)):
         image = level_image(world, k)
         if image is not None and k not in kept:
             bpy.data.images.remove(image)
@@ -67,15 +66,24 @@ def _sh(tree, sums, rough, sh_from, at):
     return acc
 
 
+def _weight(tree, rough, lo, hi, at):
+    """The mix's t between rungs lo and hi: in alpha = roughness^2 from the mirror, else in roughness."""
+    if lo == 0.0:
+        alpha = node(tree, "ShaderNodeMath", "MULTIPLY", at, i0=rough, i1=rough).outputs[0]
+        return _ramp(tree, alpha, 0.0, hi * hi, 0.0, 1.0, (at[0] + 150, at[1]))
+    return _ramp(tree, rough, lo, hi, 0.0, 1.0, (at[0] + 150, at[1]))
+
+
 def _maps(tree, world, group, direction, rough, at):
-    """The maps at the reflection, mixed: level k + t_k (level k+1 - it) along the ladder."""
+    """The maps at the reflection, mixed: level k + t_k (level k+1 - it) along the rungs, t_k in
+    roughness, or in alpha from the mirror."""
     acc, prev = None, None
     for i, roughness in enumerate(group["specular_levels"]):
         color = latlong(tree, level_image(world, _level_of(roughness)), direction, (at[0], at[1] - 300 * i))
         if acc is None:
             acc = color
         else:
-            t = _ramp(tree, rough, prev, roughness, 0.0, 1.0, (at[0] + 300, at[1] - 300 * i))
+            t = _weight(tree, rough, prev, roughness, (at[0] + 150, at[1] - 300 * i))
             step = node(tree, "ShaderNodeVectorMath", "SUBTRACT", (at[0] + 450, at[1] - 300 * i), i0=color, i1=acc)
             acc = node(tree, "ShaderNodeVectorMath", "MULTIPLY_ADD", (at[0] + 600, at[1] - 300 * i),
                         i0=step.outputs["Vector"], i1=t, i2=acc).outputs["Vector"]

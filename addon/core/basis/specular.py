@@ -26,11 +26,14 @@ from ..image import cubemap
 from ..image.pixels import LUMINANCE
 from . import sh
 
-__all__ = ["LOWEST", "SOURCE_MAX", "HOT", "FACTOR_ERROR", "ladder", "lobe", "band_factors",
+__all__ = ["LOWEST", "SOURCE_MAX", "FINE_SOURCE", "FINE_BELOW", "HOT", "FACTOR_ERROR", "ladder", "lobe", "band_factors",
            "factor_polynomials", "polynomial_factors", "sh_radiance", "hottest", "convolve", "level", "chain"]
 
 LOWEST = 16  # face size of the last level, roughness 1 (EXT_lights_image_based: "say, 16x16")
 SOURCE_MAX = 16  # face size of the coarse cube the blurred levels sum, besides the HOT pixels
+# Below roughness 1/3 a lobe is narrower than a 16-face texel: at 1/6 the 16-face sum is 9.8 % off
+# brute force (forest), a 32-face one 1.6-1.8 % (forest, studio), a 64-face one 0.2-0.5 %.
+FINE_SOURCE, FINE_BELOW = 64, 1 / 3
 HOT = 4096  # the image's most energetic pixels, summed where they are (suns, lamps)
 # The factor polynomials' largest error: degree 8 on roughness 0.3..1 for 33 bands, whose
 # specular then moves 0.17 % at most on the bundled HDRIs (linear steps of 1/16: up to 2 %).
@@ -128,12 +131,13 @@ def hottest(rgb, dirs, weights, count=None):
     return cool.reshape(rgb.shape), where.reshape(rgb.shape), hot
 
 
-def convolve(source, directions, roughness, hot, chunk=256, progress=None):
+def convolve(sources, directions, roughness, hot, chunk=256, progress=None):
     """The prefiltered radiance (N, 3) at unit `directions` (N, 3) at `roughness` > 0: the sum
-    over a coarse source (radiance cube (6, M, M, 3) without the hot pixels, the fraction
-    (6, M, M) of each texel they leave) and over the hot pixels themselves. The weights partition
-    the sphere, so a constant world stays exactly constant."""
-    cube, left = source
+    over a source cube ({face size M: (radiance cube (6, M, M, 3) without the hot pixels, the
+    fraction (6, M, M) of each texel they leave)}: FINE_SOURCE below FINE_BELOW where there is
+    one, else SOURCE_MAX) and over the hot pixels themselves. The weights partition the sphere,
+    so a constant world stays exactly constant."""
+    cube, left = sources.get(FINE_SOURCE if roughness < FINE_BELOW else SOURCE_MAX, sources[SOURCE_MAX])
     m = cube.shape[1]
     omega = np.tile(cubemap.solid_angles(m).reshape(-1), 6) * left.reshape(-1)
     light = np.concatenate([np.concatenate([cube.reshape(-1, 3) * omega[:, None], omega[:, None]], axis=1),
@@ -147,17 +151,17 @@ def convolve(source, directions, roughness, hot, chunk=256, progress=None):
     return out[:, :3] / out[:, 3:]
 
 
-def level(source, size, roughness, hot, progress=None):
+def level(sources, size, roughness, hot, progress=None):
     """The prefiltered cube (6, size, size, 3) at `roughness` (convolve at its texel centres)."""
-    return convolve(source, cubemap.directions(size), roughness, hot, progress=progress).reshape(6, size, size, 3)
+    return convolve(sources, cubemap.directions(size), roughness, hot, progress=progress).reshape(6, size, size, 3)
 
 
-def chain(top, source, hot, lowest=LOWEST, progress=None):
+def chain(top, sources, hot, lowest=LOWEST, progress=None):
     """The mip chain [(roughness, cube (6, s, s, 3))] whose level 0 is the cube `top`, down to faces
-    of `lowest`; the blurred levels sum the coarse `source` and the `hot` pixels (level, hottest)."""
+    of `lowest`; the blurred levels sum the `sources` and the `hot` pixels (level, hottest)."""
     steps = ladder(top.shape[1], lowest)
     levels = [(0.0, top)]
     for k, (size, roughness) in enumerate(steps[1:], 1):
         part = pg.span(progress, (k - 1) / (len(steps) - 1), k / (len(steps) - 1))
-        levels.append((roughness, level(source, size, roughness, hot, progress=part)))
+        levels.append((roughness, level(sources, size, roughness, hot, progress=part)))
     return levels

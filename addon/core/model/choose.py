@@ -13,7 +13,7 @@ import time
 import numpy as np
 
 from .. import progress as pg
-from ..basis import haar, irradiance, projection, rotation, window
+from ..basis import haar, irradiance, projection, rotation, specular, window
 from ..image import pixels as px
 from . import fit, glossy, metrics, settings
 from .reference import reference
@@ -101,7 +101,7 @@ def project(params, pixels, layout="EQUIRECTANGULAR", strength=1.0, image_from_w
     if p["specular"]:
         model_end = 0.5
         rgb, _ = px.sanitize(pixels, name)
-        source, hot = fit.specular_source(rgb, layout, image_from_world)
+        source, hot = fit.specular_source(rgb, layout, image_from_world, low < specular.FINE_BELOW)
         prepared = (source, hot, glossy.Checks(source, hot, low, strength) if p["method"] != "HAAR" else None)
     part = pg.span(progress, 0.0, model_end)
     choice = None

@@ -78,27 +78,33 @@ def project_haar(pixels, layout="EQUIRECTANGULAR", terms=settings.HAAR_DEFAULT_T
     return HaarResult(index, kept * strength, face_size, rule, errors, timings, notes)
 
 
-def specular_source(rgb, layout, image_from_world=None):
-    """(source, hot) that specular.convolve sums for a sanitized image, in world axes: a coarse
-    cube of the image without its hottest pixels, and those pixels where they are."""
+def specular_source(rgb, layout, image_from_world=None, fine=True):
+    """(sources, hot) that specular.convolve sums for a sanitized image, in world axes: cubes of
+    the image without its hottest pixels, {face size: (cube, the fraction of each texel left)} of
+    SOURCE_MAX and with `fine` FINE_SOURCE, and those pixels where they are."""
     dirs, weights = layouts.grid(layout, *rgb.shape[:2])
     if image_from_world is not None:
         dirs = dirs @ np.asarray(image_from_world)
     cool, where, hot = specular.hottest(rgb, dirs, weights)
-    left = 1.0 - world_cube(where, layout, specular.SOURCE_MAX, image_from_world)[..., 0]
-    spread = world_cube(cool, layout, specular.SOURCE_MAX, image_from_world)  # the cool energy over whole texels
-    cube = np.divide(spread, left[..., None], out=np.zeros_like(spread), where=left[..., None] > 1e-9)
-    return (cube, left), hot
+    sizes = (specular.SOURCE_MAX,) + ((specular.FINE_SOURCE,) if fine else ())
+    return {size: _source(cool, where, layout, size, image_from_world) for size in sizes}, hot
+
+
+def _source(cool, where, layout, size, image_from_world):
+    left = 1.0 - world_cube(where, layout, size, image_from_world)[..., 0]
+    spread = world_cube(cool, layout, size, image_from_world)  # the cool energy over whole texels
+    return np.divide(spread, left[..., None], out=np.zeros_like(spread), where=left[..., None] > 1e-9), left
 
 
 def prefilter(pixels, layout="EQUIRECTANGULAR", size=128, strength=1.0, image_from_world=None, name="image",
               lowest=specular.LOWEST, progress=None):
     """The prefiltered specular mip chain [(roughness, cube (6, s, s, 3))] of a radiance image, in
     world axes, level 0 of face size `size` down to `lowest` (specular.py): level 0 is the
-    energy-exact cube, the blurred levels sum a coarse cube of the image and its hottest pixels
+    energy-exact cube, the blurred levels sum a coarse cube of the image (16 faces, also below
+    roughness 1/3, where the preview sums 64: the export keeps its cost) and its hottest pixels
     where they are."""
     rgb, _ = px.sanitize(pixels, name)
-    source, hot = specular_source(rgb, layout, image_from_world)
+    source, hot = specular_source(rgb, layout, image_from_world, fine=False)
     top = world_cube(rgb, layout, size, image_from_world, pg.span(progress, 0.0, 0.2), TOP_PER_TEXEL)
     levels = specular.chain(top, source, hot, lowest, pg.span(progress, 0.2, 1.0))
     return [(roughness, cube * strength) for roughness, cube in levels]

@@ -2,6 +2,12 @@
 prefiltered radiance meets the tolerance, and below it the prefiltered lat-long maps the shader
 samples by reflection direction, two neighbouring levels mixed by roughness as engines mix mips.
 
+The maps' rungs are the export's ladder (0, 1/3, 2/3, 1) and one at 1/6. Between the mirror and
+1/3 a linear mix is no GGX lobe: at 0.1 to 0.2 it keeps most of the mirror's sharp sun, a glint
+too bright and too small (the DamagedHelmet under sunset, 56 % of its roughness texels below 1/3).
+From the mirror to 1/6 the two mix by alpha = roughness^2, as a lobe widens from a mirror (the
+shader and tests.blender.model do the same); above it linearly in roughness.
+
 The SH model is judged against specular.convolve at CHECKS equal-area directions, at the lowest
 roughness served and at every ladder level above it. A Haar model has no SH, so maps serve all."""
 from dataclasses import dataclass
@@ -12,10 +18,18 @@ from ..image import cubemap, sphere
 from ..image import pixels as px
 from . import fit, metrics
 
-__all__ = ["CHECKS", "PREVIEW_SIZE", "Glossy", "Checks", "reach", "map_levels", "glossy"]
+__all__ = ["CHECKS", "PREVIEW_SIZE", "MAP_RUNGS", "rungs", "Glossy", "Checks", "reach", "map_levels", "glossy"]
 
 CHECKS = 512
 PREVIEW_SIZE = 128  # level 0's cube face: maps at roughness 0, 1/3, 2/3, 1 of 512, 256, 128, 64 x half
+# [(face size, roughness)]: a map's image key is its place here, so the rung at 1/6 comes last and
+# files saved before it keep their keys.
+MAP_RUNGS = specular.ladder(PREVIEW_SIZE) + [(PREVIEW_SIZE // 2, 1 / 6)]
+
+
+def rungs():
+    """MAP_RUNGS in roughness order."""
+    return sorted(MAP_RUNGS, key=lambda rung: rung[1])
 
 
 @dataclass
@@ -31,9 +45,9 @@ class Checks:
 
     def __init__(self, source, hot, min_roughness, strength=1.0):
         self.dirs = sphere.fibonacci(CHECKS)
-        rungs = [r for _, r in specular.ladder(PREVIEW_SIZE) if r > min_roughness]
+        above = [r for _, r in rungs() if r > min_roughness]
         self.truth = [(r, strength * specular.convolve(source, self.dirs, r, hot))
-                      for r in ([min_roughness] if min_roughness > 0 else []) + rungs]
+                      for r in ([min_roughness] if min_roughness > 0 else []) + above]
 
     def errors(self, coeffs):
         bands = sh.bands_of(len(coeffs))
@@ -52,8 +66,8 @@ def reach(errors, tolerance):
 
 
 def map_levels(min_roughness, sh_from):
-    """The ladder's [(face size, roughness)] that the maps need between min_roughness and sh_from."""
-    levels = specular.ladder(PREVIEW_SIZE)
+    """The rungs [(face size, roughness)] that the maps need between min_roughness and sh_from."""
+    levels = rungs()
     if sh_from is not None and sh_from <= min_roughness:
         return []
     first = max(k for k, (_, r) in enumerate(levels) if r <= min_roughness)
@@ -75,7 +89,8 @@ def glossy(pixels, layout="EQUIRECTANGULAR", coeffs=None, tolerance=0.01, min_ro
     applied), or for coeffs None (Haar): maps serve what SH does not. `prepared`: the
     (source, hot, Checks) a model choice already made."""
     rgb, _ = px.sanitize(pixels, name)
-    source, hot, checks = prepared or (fit.specular_source(rgb, layout, image_from_world) + (None,))
+    source, hot, checks = prepared or (fit.specular_source(rgb, layout, image_from_world,
+                                                           min_roughness < specular.FINE_BELOW) + (None,))
     errors = []
     if coeffs is not None:
         checks = checks or Checks(source, hot, min_roughness, strength)

@@ -186,7 +186,7 @@ def accuracy(group):
 
 def specular_text(group):
     """How the Specular output is served, e.g. "specular from roughness 0.00: SH from roughness 0.67,
-    3 maps 0.00-0.67"; "" without."""
+    4 maps 0.00-0.67"; "" without."""
     if "specular_min_roughness" not in group:
         return ""
     low, sh_from, levels = group["specular_min_roughness"], group.get("specular_sh_from"), group.get("specular_levels")
