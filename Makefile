@@ -33,7 +33,7 @@ $(CONSUMERS): tests/consumers/package.json tests/consumers/package-lock.json
 
 TESTS ?= tests
 test: $(VENV)/.installed wheels/.fetched $(CONSUMERS)  ## the suite on one Blender line (BLENDER=5.3 by default), with its share of the heavy tests
-	$(PY) -m pytest -q --durations=25 $(TESTS)
+	$(PY) -m pytest -q --durations=50 $(TESTS)
 
 test-core: $(VENV)/.installed $(CONSUMERS)  ## the core's tests alone, with `import bpy` blocked: they must not need Blender
 	$(PY) -c "import sys; sys.modules['bpy'] = sys.modules['bmesh'] = None; import pytest; sys.exit(pytest.main(['-q', 'tests/core']))"
