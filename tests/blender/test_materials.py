@@ -250,11 +250,13 @@ def rel_rms_trimmed(got, want, share=0.001):
 ASSET_PIXEL = (64, 1.5)
 
 
-# Every line runs an asset; the two slow ones (100 and 90 s on 2 cores) run off CI's longest path
-# (4.5 then 5.3): the helmet on 4.2 and 5.0, the BoomBox on 4.5.
+# Every line runs an asset; the slow ones (60-100 s on 2 cores) spread over the lines: the helmet under
+# forest on 4.2 and 5.0, the BoomBox on 4.5, and on 5.3 the helmet under sunset, whose sun glints on
+# low-roughness texels were the closest call (model.glossy).
 @pytest.mark.parametrize("name, hdri", [pytest.param("DamagedHelmet", "forest", marks=heavy_on((4, 2), (5, 0))),
                                         ("WaterBottle", "studio"),
-                                        pytest.param("BoomBox", "forest", marks=heavy_on((4, 5)))])
+                                        pytest.param("BoomBox", "forest", marks=heavy_on((4, 5))),
+                                        pytest.param("DamagedHelmet", "sunset", marks=heavy_on((5, 3)))])
 def test_public_pbr_assets_match_cycles_closer_than_eevee(worlds, tmp_path, name, hdri):
     """Real PBR assets as an artist imports them through Blender's glTF importer (tests/assets): the
     DamagedHelmet (2k base colour, metallic-roughness, normal, emissive and occlusion textures), the
@@ -265,15 +267,21 @@ def test_public_pbr_assets_match_cycles_closer_than_eevee(worlds, tmp_path, name
         (rel_rms_trimmed(preview, truth), rel_rms_trimmed(own, truth))
     print(f"{name} under {hdri}: preview {100 * plain[0]:.1f} % ({100 * trimmed[0]:.1f} % without the worst "
           f"0.1 %), EEVEE's own {100 * plain[1]:.1f} % ({100 * trimmed[1]:.1f} %)")
-    # Measured (plain / without the 0.1 % worst, preview vs EEVEE's own; 4.x and 5.0 while the twins
-    # read roughness maps at full resolution too). DamagedHelmet, forest: 4.2.23 22.3 / 17.3 vs
-    # 117.7 / 22.7 %, 4.5.17 22.1 / 17.3 vs 52.3 / 27.1, 5.0.1 26.0 / 16.5 vs 53.2 / 27.1, 5.3.1
-    # 22.3 / 17.7 vs 97.1 / 25.3, 18.3 / 15.9 with the map rung at 1/6 (model.glossy). Before the twins read normal maps at full resolution
-    # (materials._full_resolution) the preview's visor glint gathered into one pixel and the plain RMS
-    # was 56-58 % on 4.2-5.0. WaterBottle, studio: 4.5.17 39.4 / 35.9 vs 125.2 / 117.7, 5.3.1 38.9 / 35.4
-    # vs 125.1 / 117.6. BoomBox, forest: 4.5.17 21.6 / 14.5 vs 29.4 / 21.3, 5.3.1 21.6 / 14.8 vs 28.8 /
-    # 20.3 (20.3 / 15.5 with the rung at 1/6; the WaterBottle 38.8 / 35.3). Part of each is Cycles' own noise at 256 samples (two seeds apart, one render's share: the
-    # WaterBottle under studio 9.2 %, the BoomBox under sunset 4.1 %), which both sides carry alike.
+    # Measured (plain / without the 0.1 % worst, preview vs EEVEE's own; this test's scenes are the
+    # materials bench's), with the map rung at 1/6 (model.glossy):
+    # - DamagedHelmet, forest: 4.2.23 18.2 / 15.6 vs 117.7 / 22.7 %, 4.5.17 18.1 / 15.6 vs 52.3 / 27.1,
+    #   5.0.1 22.8 / 14.5 vs 53.2 / 27.1, 5.3.1 18.3 / 15.9 vs 97.1 / 25.3 (22.3 / 17.7 before the rung);
+    # - DamagedHelmet, sunset: 4.2.23 15.3 / 13.1 vs 17.4 / 15.0, 4.5.17 15.1 / 12.9 vs 17.5 / 15.0,
+    #   5.0.1 15.8 / 12.9 vs 17.4 / 14.8, 5.3.1 15.7 / 13.2 vs 16.7 / 14.9 (before the rung 16.6 vs 16.7
+    #   on 5.3.1, and behind on 5.0.1: 17.7 vs 17.4);
+    # - WaterBottle, studio: 4.5.17 39.3 / 35.8 vs 125.2 / 117.7, 5.0.1 40.5 / 36.5 vs 124.8 / 117.4,
+    #   5.3.1 38.8 / 35.3 vs 125.1 / 117.6;
+    # - BoomBox, forest: 4.5.17 20.1 / 15.2 vs 29.4 / 21.3, 5.0.1 18.1 / 14.8 vs 27.3 / 20.7, 5.3.1
+    #   20.3 / 15.5 vs 28.8 / 20.3.
+    # Before the twins read normal maps at full resolution (materials._full_resolution) the preview's
+    # visor glint gathered into one pixel and the plain RMS was 56-58 % on 4.2-5.0. Part of each is
+    # Cycles' own noise at 256 samples (two seeds apart, one render's share: the WaterBottle under
+    # studio 9.2 %, the BoomBox under sunset 4.1 %), which both sides carry alike.
     # A few glint pixels weigh much in the plain RMS (EEVEE's own has a 54x firefly on the helmet on
     # 5.3.1), so both measures must hold.
     assert plain[0] < plain[1] and trimmed[0] < trimmed[1]
