@@ -40,6 +40,20 @@ def test_every_blurred_level_matches_brute_force(chain):
         assert np.sqrt(np.mean((got - want) ** 2)) <= PREFILTER * np.sqrt(np.mean(want**2)), roughness
 
 
+@pytest.mark.parametrize("name", ["forest", "studio"])
+def test_a_full_chain_matches_brute_force_below_a_third_too(name):
+    # KTX's chain (128 down to 1) has levels at 1/7 and 2/7, narrower lobes than a 16-face source
+    # resolves: from it 1/7 was 5.6 % (forest) and 11.6 % (studio) off; from 64 faces 0.6 and 0.1 %.
+    rgb, _ = px.sanitize(read_exr(bundled_hdris()[name]))
+    rng = np.random.default_rng(12)
+    for roughness, cube in fit.prefilter(rgb, size=SIZE, lowest=1)[1:3]:
+        n = cube.shape[1]
+        pick = rng.choice(6 * n * n, DIRECTIONS, replace=False)
+        want = ggx_reference(rgb, cubemap.directions(n).reshape(-1, 3)[pick], roughness)
+        got = cube.reshape(-1, 3)[pick]
+        assert np.sqrt(np.mean((got - want) ** 2)) <= PREFILTER * np.sqrt(np.mean(want**2)), roughness
+
+
 def test_roughness_zero_is_the_radiance_with_its_energy(chain):
     rgb, levels = chain
     roughness, top = levels[0]

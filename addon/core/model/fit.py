@@ -100,11 +100,12 @@ def prefilter(pixels, layout="EQUIRECTANGULAR", size=128, strength=1.0, image_fr
               lowest=specular.LOWEST, progress=None):
     """The prefiltered specular mip chain [(roughness, cube (6, s, s, 3))] of a radiance image, in
     world axes, level 0 of face size `size` down to `lowest` (specular.py): level 0 is the
-    energy-exact cube, the blurred levels sum a coarse cube of the image (16 faces, also below
-    roughness 1/3, where the preview sums 64: the export keeps its cost) and its hottest pixels
-    where they are."""
+    energy-exact cube, the blurred levels sum a coarse cube of the image (and a fine one for a
+    chain with levels below roughness 1/3: KTX's full chain has 1/7 and 2/7) and its hottest
+    pixels where they are."""
     rgb, _ = px.sanitize(pixels, name)
-    source, hot = specular_source(rgb, layout, image_from_world, fine=False)
+    fine = any(0.0 < r < specular.FINE_BELOW for _, r in specular.ladder(size, lowest))
+    source, hot = specular_source(rgb, layout, image_from_world, fine)
     top = world_cube(rgb, layout, size, image_from_world, pg.span(progress, 0.0, 0.2), TOP_PER_TEXEL)
     levels = specular.chain(top, source, hot, lowest, pg.span(progress, 0.2, 1.0))
     return [(roughness, cube * strength) for roughness, cube in levels]
