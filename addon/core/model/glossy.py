@@ -9,7 +9,7 @@ From the mirror to 1/6 the two mix by alpha = roughness^2, as a lobe widens from
 shader and tests.blender.model do the same); above it linearly in roughness.
 
 The SH model is judged against specular.convolve at CHECKS equal-area directions, at the lowest
-roughness served and at every ladder level above it. A Haar model has no SH, so maps serve all."""
+roughness served and at every rung above it. A Haar model has no SH, so maps serve all."""
 from dataclasses import dataclass
 
 from .. import progress as pg
@@ -21,7 +21,7 @@ from . import fit, metrics
 __all__ = ["CHECKS", "PREVIEW_SIZE", "MAP_RUNGS", "rungs", "Glossy", "Checks", "reach", "map_levels", "glossy"]
 
 CHECKS = 512
-PREVIEW_SIZE = 128  # level 0's cube face: maps at roughness 0, 1/3, 2/3, 1 of 512, 256, 128, 64 x half
+PREVIEW_SIZE = 128  # level 0's cube face: maps at roughness 0, 1/6, 1/3, 2/3, 1 of 512, 256, 256, 128, 64 x half
 # [(face size, roughness)]: a map's image key is its place here, so the rung at 1/6 comes last and
 # files saved before it keep their keys.
 MAP_RUNGS = specular.ladder(PREVIEW_SIZE) + [(PREVIEW_SIZE // 2, 1 / 6)]
