@@ -80,11 +80,12 @@ def glossy(world, roughness, n, view):
     """The Specular output at unit normals n (N, 3) seen along `view` (camera to surface): along
     the lobe's dominant direction, at its matched roughness M from the split-sum texture, SH with the
     factor polynomials from specular_sh_from, the stored maps mixed between neighbouring levels below
-    it (by alpha = roughness^2 from the mirror, linearly in roughness above)."""
+    it (by alpha = roughness^2 from the mirror, linearly in roughness above) plus the stored sun as GGX
+    reflects it."""
     group = world[storage.KEY].to_dict()
     low, sh_from = group["specular_min_roughness"], group.get("specular_sh_from")
     d = to_stored(world, reflections(n, view, roughness))
-    rough = split_sum.nearest(split_sum.texture(), -(n @ view), max(roughness, low))[2]
+    a, b, rough = split_sum.nearest(split_sum.texture(), -(n @ view), max(roughness, low))
     rough = np.maximum(rough, low)
     out = np.zeros_like(n)
     sh_part = np.zeros(len(n), bool) if sh_from is None else rough >= sh_from
@@ -106,6 +107,11 @@ def glossy(world, roughness, n, view):
         t = np.where(hi > lo, (r**power - lo) / np.where(hi > lo, hi - lo, 1), 0.0)
         pick = np.arange(len(r))
         out[~sh_part] = (1 - t)[:, None] * maps[k, pick] + t[:, None] * maps[upper, pick]
+        sun = storage.sun(group)
+        if sun is not None:  # over the environment BRDF of Fresnel 1, as the shader divides it
+            views = to_stored(world, np.broadcast_to(-view, n.shape)[~sh_part])
+            out[~sh_part] += (specular.sun_reflected(sun, to_stored(world, n[~sh_part]), views, max(roughness, low))
+                              / (a + b)[~sh_part, None])
     return strength_factor(world) * out
 
 

@@ -6,7 +6,8 @@ import bpy
 import numpy as np
 import pytest
 
-from basis_lighting.addon.core.basis import irradiance
+from basis_lighting.addon.core.basis import irradiance, rotation
+from basis_lighting.addon.core.image import sphere
 from tests.blender import model
 from tests.blender.scene import (coefficients, environment_world, extension_module, load_bundled, model_group,
                                  preview_material, preview_scene, render, unit)
@@ -81,6 +82,42 @@ def test_a_haar_model_has_maps_at_every_level_and_a_plain_model_none(extension):
     assert not [im for im in bpy.data.images if im.get("basis_lighting_model") == world
                 and isinstance(im.get("basis_lighting_level"), int)]  # (the split-sum table may stay)
     assert not tree.nodes["Group Output"].inputs["Specular"].is_linked
+
+
+@pytest.fixture(scope="module")
+def sunny(extension, tmp_path_factory):
+    # Haar, so maps serve every roughness, with the sunset's sun apart; turned, so the sun turns live.
+    world = environment_world(load_bundled("sunset"), name="Glossy sun world", rotation=(0.0, 0.0, math.radians(-40)))
+    assert bpy.ops.basis_lighting.project_world(method="HAAR", terms=64, specular=True) == {"FINISHED"}
+    preview_scene()
+    assert bpy.ops.basis_lighting.add_preview() == {"FINISHED"}
+    assert bpy.ops.basis_lighting.preview_shading(shading="SPECULAR") == {"FINISHED"}
+    bpy.context.scene.eevee.taa_render_samples = 1
+    return world, tmp_path_factory.mktemp("sunny")
+
+
+def test_the_sun_is_stored_apart_from_the_maps(sunny):
+    world, _ = sunny
+    group = world["basis_lighting"].to_dict()
+    image = next(n.image for n in world.node_tree.nodes if n.type == "TEX_ENVIRONMENT")
+    w, h = image.size
+    rgb = np.asarray(image.pixels[:], np.float64).reshape(h, w, 4)[::-1, :, :3]  # top row first
+    row, col = np.unravel_index(np.argmax(rgb @ [0.2126, 0.7152, 0.0722]), (h, w))
+    brightest = sphere.equirect_grid(h, w)[0][row, col] @ rotation.euler_xyz(np.array([0.0, 0.0, math.radians(-40)]))
+    # The stored direction (world axes, the Mapping's turn applied) is the brightest pixel's, within its 0.35 degrees.
+    assert math.degrees(math.acos(min(1.0, brightest @ group["specular_sun_direction"]))) < 0.5
+    assert 0 < group["specular_sun_radius"] < math.radians(0.75)
+    assert min(group["specular_sun_energy"]) > 0
+
+
+# Near a mirror the glint is the sun's lobe, a few pixels far above the sky; at 0.4 a soft one.
+@pytest.mark.parametrize("roughness, peak", [(0.1, 20), (0.4, 5)])
+def test_eevee_draws_the_suns_glint_as_numpy_does(sunny, roughness, peak):
+    world, folder = sunny
+    got, n = render_at(world, folder, roughness, f"sun-{roughness}")
+    want = model.glossy(world, roughness, n, VIEW)
+    assert want.max() > peak * np.median(want)  # the glint is in view
+    assert np.sqrt(np.mean((got - want) ** 2)) <= EEVEE_SPECULAR * np.sqrt(np.mean(want**2))
 
 
 class Layout:

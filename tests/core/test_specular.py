@@ -124,7 +124,7 @@ def test_the_preview_maps_and_checks_match_brute_force(forest):
     assert found.sh_from == pytest.approx(2 / 3)
     assert [r for r, _ in found.maps] == pytest.approx([0.0, 1 / 6, 1 / 3, 2 / 3])
     # The checks' truth (the coarse-plus-hot sum at 512 directions) against brute force at 64 of them.
-    checks = glossy.Checks(*fit.specular_source(rgb, "EQUIRECTANGULAR"), 0.0)
+    checks = glossy.Checks(*fit.specular_source(rgb, "EQUIRECTANGULAR")[:2], 0.0)
     assert [(r, e["rel_rms"]) for r, e in checks.errors(c[:49])] == [(r, e["rel_rms"]) for r, e in found.errors]
     pick = np.random.default_rng(4).choice(glossy.CHECKS, DIRECTIONS, replace=False)
     for r, truth in checks.truth:
@@ -166,3 +166,86 @@ def test_the_batch_records_where_sh_serves_specular(tmp_path):
     assert record["specular_sh_from"] == 0.5 and "specular_levels" not in record
     assert record["specular_checked"] == pytest.approx([0.5, 2 / 3, 1.0]) and max(record["specular_errors"]) <= 0.01
     assert record["parameters"]["specular"] and record["parameters"]["min_roughness"] == 0.5
+
+
+def _disc_world(radius_deg, centre=(0.3, -0.5, 0.81), radiance=1e4):
+    """A 512 x 1024 sky of 1 with a disc of `radiance` and angular radius `radius_deg` at `centre`."""
+    dirs, omega = sphere.equirect_grid(512, 1024)
+    c = np.asarray(centre) / np.linalg.norm(centre)
+    disc = dirs @ c > math.cos(math.radians(radius_deg))
+    rgb = np.where(disc[..., None], radiance, 1.0) * np.array([1.0, 0.9, 0.8])
+    return rgb, dirs, omega, c, (rgb * omega[..., None])[disc].sum(0)
+
+
+def test_a_compact_sun_is_found_with_its_energy_and_size():
+    rgb, dirs, omega, centre, energy = _disc_world(1.0)
+    sun = specular.find_sun(rgb, dirs, omega)
+    # Its direction within a tenth of the 0.35-degree pixel, its energy the disc's own pixels'.
+    assert math.degrees(math.acos(min(1.0, sun.direction @ centre))) < 0.035
+    assert sun.energy == pytest.approx(energy, rel=1e-9)
+    # A uniform disc of radius R has RMS radius R / sqrt(2); pixels make it 10 % ragged at 3 pixels.
+    assert math.degrees(sun.radius) == pytest.approx(1 / math.sqrt(2), rel=0.1)
+    # A source too wide to be a sun, and a sky without one, stay in the maps.
+    assert specular.find_sun(*_disc_world(1.5)[:3]) is None
+    assert specular.find_sun(np.ones_like(rgb), dirs, omega) is None
+
+
+@pytest.fixture(scope="module", params=["sunset", "sunrise"])
+def sunny(request):
+    rgb, _ = px.sanitize(read_exr(bundled_hdris()[request.param]))
+    found = glossy.glossy(rgb)  # Haar: maps at every rung, and the sun apart
+    assert found.sun is not None and len(found.sun.pixels) > 0
+    return rgb, found
+
+
+def _near_sun(sun, dirs, degrees=5.0):
+    return np.flatnonzero(dirs.reshape(-1, 3) @ sun.direction > math.cos(math.radians(degrees)))
+
+
+def test_the_maps_are_the_prefilter_of_the_world_without_its_sun(sunny):
+    rgb, found = sunny
+    cool = rgb.copy()
+    cool.reshape(-1, 3)[found.sun.pixels] = 0.0
+    rng = np.random.default_rng(5)
+    for r, m in found.maps[1:]:
+        dirs, _ = sphere.equirect_grid(*m.shape[:2])
+        pick = np.concatenate([rng.choice(_near_sun(found.sun, dirs), DIRECTIONS),
+                               rng.choice(m.shape[0] * m.shape[1], DIRECTIONS)])
+        want = ggx_reference(cool, dirs.reshape(-1, 3)[pick], r)
+        assert np.sqrt(np.mean((m.reshape(-1, 3)[pick] - want) ** 2)) <= PREFILTER * np.sqrt(np.mean(want**2)), r
+    # and the mirror holds none of it: within 3 degrees of the sun only its halo, under 2 % of its peak
+    mirror = found.maps[0][1]
+    dirs, _ = sphere.equirect_grid(*mirror.shape[:2])
+    assert mirror.reshape(-1, 3)[_near_sun(found.sun, dirs, 3.0)].max() < 0.02 * rgb.max()
+
+
+def _ggx(n, v, l, roughness):
+    """GGX of Fresnel 1 times n.l: D G1 G1 / (4 n.v), Smith's G1, for unit normals (N, 3)."""
+    a2 = roughness**4
+    h = (v + l) / np.linalg.norm(v + l)
+    nl, nv, nh = np.maximum(n @ l, 0.0), n @ v, n @ h
+    g1 = lambda x: 2 * x / (x + np.sqrt(a2 + (1 - a2) * x * x))
+    return a2 / (math.pi * (nh * nh * (a2 - 1) + 1) ** 2) * g1(nl) * g1(nv) / (4 * nv)
+
+
+@pytest.mark.parametrize("roughness, bound", [(0.1, 0.06), (0.2, 0.01)])
+def test_a_spheres_glint_is_the_suns_own_pixels(sunny, roughness, bound):
+    # An orthographic sphere of 400 pixels seen at right angles to the sun: its glint as the sun's
+    # own pixels, each a point light, make it, against the one widened GGX lobe the shader draws.
+    rgb, found = sunny
+    sun = found.sun
+    v = np.cross(sun.direction, [0.0, 0.0, 1.0])
+    v /= np.linalg.norm(v)
+    x, z = np.meshgrid(np.linspace(-1, 1, 400), np.linspace(1, -1, 400))
+    inside = x * x + z * z < 0.999
+    up = np.cross(v, np.cross([0.0, 0.0, 1.0], v))
+    up /= np.linalg.norm(up)
+    n = (x[inside, None] * np.cross(up, v) + np.sqrt(np.clip(1 - x * x - z * z, 0, 1))[inside, None] * v
+         + z[inside, None] * up)
+    dirs, omega = sphere.equirect_grid(*rgb.shape[:2])
+    pixels = zip(dirs.reshape(-1, 3)[sun.pixels], rgb.reshape(-1, 3)[sun.pixels] * omega.reshape(-1, 1)[sun.pixels])
+    want = sum(_ggx(n, v, l, roughness)[:, None] * e for l, e in pixels)
+    got = specular.sun_reflected(sun, n, np.broadcast_to(v, n.shape), roughness)
+    # Measured 2.8 / 3.0 % at 0.1 and 0.2 / 0.6 % at 0.2 (sunset / sunrise): the lobe's shape stands
+    # in for the sun's (SUN_WIDEN); a sphere's whole glint is 1,400 times the sky it sits on.
+    assert np.sqrt(np.mean((got - want) ** 2)) <= bound * np.sqrt(np.mean(want**2))

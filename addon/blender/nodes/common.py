@@ -52,7 +52,7 @@ def drive(socket, channel, world, data_path, k=1.0, per=None):
             var.targets[0].data_path = path
 
 
-def _live_rotation(tree, world, normal, y=-250):
+def live_rotation(tree, world, normal, y=-250):
     """Turns a lookup direction with the world's Mapping rotation, so turning it needs no new
     projection: the stored lighting, rotated by M0 (mapping_rotation when projected), seen under
     the current M1 is the stored one at M0^T M1 n (POINT/VECTOR; M = R^T for TEXTURE)."""
@@ -116,7 +116,7 @@ def start(tree, world):
     links.new(pick.outputs["Vector"], normalize.inputs[0])
     for x, node in enumerate((length, unset, geometry, use_geometry, pick, normalize)):
         node.location = (-600 + 130 * x, 200 if node is geometry else 0)
-    return inp, out, _live_rotation(tree, world, normalize.outputs["Vector"]), normalize.outputs["Vector"]
+    return inp, out, live_rotation(tree, world, normalize.outputs["Vector"]), normalize.outputs["Vector"]
 
 
 def reflection(tree, world, normal, roughness):
@@ -136,7 +136,7 @@ def reflection(tree, world, normal, roughness):
     towards_r = node(tree, "ShaderNodeMath", "MULTIPLY", (220, -750), i0=rest.outputs[0], i1=plus.outputs[0])
     dominant = node(tree, "ShaderNodeVectorMath", "NORMALIZE", (220, -450),
                     i0=mix(tree, towards_r.outputs[0], normal, mirror.outputs["Vector"], (90, -450)))
-    return _live_rotation(tree, world, dominant.outputs["Vector"], y=-450)
+    return live_rotation(tree, world, dominant.outputs["Vector"], y=-450)
 
 
 def latlong(tree, image, direction, at):

@@ -4,12 +4,16 @@ roughness M from the split-sum table (wider than the Roughness at grazing). From
 meets the tolerance (specular_sh_from), the SH band sums at the reflection times the lobe's
 factors, each a polynomial in roughness; below it, the prefiltered lat-long maps sampled by
 direction, two neighbouring levels mixed as engines mix mips: from the mirror to the first rung by
-alpha = roughness^2, above it linearly in roughness (model.glossy)."""
+alpha = roughness^2, above it linearly in roughness (model.glossy), plus the sun the maps leave out
+as GGX reflects it (specular.sun_reflected)."""
+import math
+
 import bpy
 
 from ...core.basis import specular
 from ...core.model import glossy
-from .common import environment_brdf, float_image, latlong, level_image, node, write_image
+from ...core.record import storage
+from .common import environment_brdf, float_image, latlong, level_image, live_rotation, node, write_image
 
 __all__ = ["key", "write_maps", "build"]
 
@@ -18,8 +22,10 @@ def key(group):
     """What the specular nodes are built for, as a tag value: "" without specular."""
     if "specular_min_roughness" not in group:
         return ""
+    sun = storage.sun(group)
     return repr((round(group["specular_min_roughness"], 6), group.get("specular_sh_from"),
-                 [round(r, 6) for r in group.get("specular_levels", [])]))
+                 [round(r, 6) for r in group.get("specular_levels", [])],
+                 None if sun is None else [round(float(v), 6) for v in (*sun.direction, *sun.energy, sun.radius)]))
 
 
 def _level_of(roughness):
@@ -91,6 +97,48 @@ def _maps(tree, world, group, direction, rough, at):
     return acc
 
 
+def _math(tree, op, at, *inputs):
+    return node(tree, "ShaderNodeMath", op, at, **{f"i{k}": v for k, v in enumerate(inputs)}).outputs[0]
+
+
+def _g1(tree, x, a2, at):
+    """Smith's G1 = 2x / (x + sqrt(a2 + (1 - a2) x^2))."""
+    rest = _math(tree, "MULTIPLY", (at[0], at[1]), _math(tree, "SUBTRACT", (at[0] - 150, at[1]), 1.0, a2),
+                 _math(tree, "MULTIPLY", (at[0] - 150, at[1] - 150), x, x))
+    root = _math(tree, "SQRT", (at[0] + 300, at[1]), _math(tree, "ADD", (at[0] + 150, at[1]), rest, a2))
+    return _math(tree, "DIVIDE", (at[0] + 600, at[1]), _math(tree, "MULTIPLY", (at[0] + 450, at[1] + 150), x, 2.0),
+                 _math(tree, "ADD", (at[0] + 450, at[1]), x, root))
+
+
+def _sun(tree, world, sun, normal, n_v, rough, white, at):
+    """The sun as GGX reflects it (specular.sun_reflected) over the environment BRDF of Fresnel 1,
+    `white` = A + B, which the materials multiply back by theirs: in the stored frame, so the
+    normal and view turn with the world."""
+    x, y = at
+    n = live_rotation(tree, world, normal, y=y)
+    geometry = node(tree, "ShaderNodeNewGeometry", at=(x - 300, y - 300))
+    v = live_rotation(tree, world, geometry.outputs["Incoming"], y=y - 300)
+    half = node(tree, "ShaderNodeVectorMath", "ADD", (x + 300, y - 300), i0=v, i1=tuple(sun.direction))
+    half = node(tree, "ShaderNodeVectorMath", "NORMALIZE", (x + 450, y - 300), i0=half.outputs["Vector"])
+    n_h = node(tree, "ShaderNodeVectorMath", "DOT_PRODUCT", (x + 600, y - 300), i0=n,
+               i1=half.outputs["Vector"]).outputs["Value"]
+    n_l = node(tree, "ShaderNodeVectorMath", "DOT_PRODUCT", (x + 600, y), i0=n, i1=tuple(sun.direction)).outputs["Value"]
+    n_l = _math(tree, "MAXIMUM", (x + 750, y), n_l, 0.0)
+    n_v = _math(tree, "MAXIMUM", (x + 750, y - 150), n_v, 1e-3)
+    a2 = _math(tree, "MULTIPLY_ADD", (x + 300, y - 600), _math(tree, "POWER", (x + 150, y - 600), rough, 4.0), 1.0,
+               specular.SUN_WIDEN * sun.radius**2)
+    spread = _math(tree, "MULTIPLY_ADD", (x + 900, y - 450), _math(tree, "MULTIPLY", (x + 750, y - 450), n_h, n_h),
+                   _math(tree, "SUBTRACT", (x + 750, y - 600), a2, 1.0), 1.0)
+    d = _math(tree, "DIVIDE", (x + 1200, y - 450), a2,
+              _math(tree, "MULTIPLY", (x + 1050, y - 450), _math(tree, "MULTIPLY", (x + 1050, y - 600), spread, spread),
+                    math.pi))
+    g = _math(tree, "MULTIPLY", (x + 1800, y), _g1(tree, n_l, a2, (x + 1050, y)), _g1(tree, n_v, a2, (x + 1050, y - 150)))
+    under = _math(tree, "MULTIPLY", (x + 1800, y - 300), _math(tree, "MULTIPLY", (x + 1650, y - 300), n_v, 4.0), white)
+    weight = _math(tree, "DIVIDE", (x + 2100, y), _math(tree, "MULTIPLY", (x + 1950, y), d, g), under)
+    return node(tree, "ShaderNodeVectorMath", "MULTIPLY", (x + 2250, y), i0=weight,
+                i1=tuple(float(v) for v in sun.energy)).outputs["Vector"]
+
+
 def build(tree, world, group, inp, normal, direction, sums=None, at=(0, -1500)):
     """The Specular output's value (None when nothing serves it): `normal` the unit shading
     normal, `direction` the turned reflection, `sums` the SH band sums [S_l] there (None for Haar)."""
@@ -100,11 +148,19 @@ def build(tree, world, group, inp, normal, direction, sums=None, at=(0, -1500)):
     geometry = node(tree, "ShaderNodeNewGeometry", at=(at[0], at[1] + 300))
     facing = node(tree, "ShaderNodeVectorMath", "DOT_PRODUCT", (at[0] + 150, at[1] + 300), i0=normal,
                   i1=geometry.outputs["Incoming"])
-    _, _, matched = environment_brdf(tree, world, facing.outputs["Value"], rough.outputs[0], (at[0] + 300, at[1] + 300))
+    a, b, matched = environment_brdf(tree, world, facing.outputs["Value"], rough.outputs[0], (at[0] + 300, at[1] + 300))
+    served = rough.outputs[0]
     rough = node(tree, "ShaderNodeMath", "MAXIMUM", (at[0] + 900, at[1] + 300), i0=matched, i1=low).outputs[0]
     value = _sh(tree, sums, rough, sh_from, (at[0] + 200, at[1])) if sums and sh_from is not None else None
     if group.get("specular_levels"):
         mapped = _maps(tree, world, group, direction, rough, (at[0] + 200, at[1] - 120 * len(sums or ()) - 200))
+        sun = storage.sun(group)
+        if sun is not None:
+            white = _math(tree, "ADD", (at[0] + 900, at[1] + 450), a, b)
+            glint = _sun(tree, world, sun, normal, facing.outputs["Value"], served, white,
+                         (at[0] + 200, at[1] - 120 * len(sums or ()) - 2000))
+            mapped = node(tree, "ShaderNodeVectorMath", "ADD", (at[0] + 2000, at[1] - 1800), i0=mapped,
+                          i1=glint).outputs["Vector"]
         if value is None:
             value = mapped
         else:  # maps below sh_from, SH from it on

@@ -15,9 +15,16 @@ On SH the same lobe is a zonal kernel, so by Funk-Hecke its prefilter scales ban
 f_l = integral of K(c) P_l(c) dc / integral of K(c) dc (f_0 = 1; at roughness 1 GGX's D is
 constant and f_l = A_l / pi, Lambert's). The preview's shader evaluates each f_l as a
 polynomial in roughness over the range it serves.
+
+A sun is too small for any map: at roughness 0.1 the lobe is about a degree wide, a 128-face
+mirror texel 0.7 degree, and no mix of a mirror's texel box with a blurred map is that lobe. So
+the preview takes a compact sun out of its maps and adds it as EEVEE does a sun light: GGX's own
+reflection of a point light at its direction, alpha widened by the sun's own size (find_sun,
+sun_reflected). SH, smooth already, keeps it.
 """
 import functools
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -27,7 +34,8 @@ from ..image.pixels import LUMINANCE
 from . import sh
 
 __all__ = ["LOWEST", "SOURCE_MAX", "FINE_SOURCE", "FINE_BELOW", "HOT", "FACTOR_ERROR", "ladder", "lobe", "band_factors",
-           "factor_polynomials", "polynomial_factors", "sh_radiance", "hottest", "convolve", "level", "chain"]
+           "factor_polynomials", "polynomial_factors", "sh_radiance", "Sun", "find_sun", "sun_reflected",
+           "hottest", "without_sun", "convolve", "level", "chain"]
 
 LOWEST = 16  # face size of the last level, roughness 1 (EXT_lights_image_based: "say, 16x16")
 SOURCE_MAX = 16  # face size of the coarse cube the blurred levels sum, besides the HOT pixels
@@ -38,6 +46,15 @@ HOT = 4096  # the image's most energetic pixels, summed where they are (suns, la
 # The factor polynomials' largest error: degree 8 on roughness 0.3..1 for 33 bands, whose
 # specular then moves 0.17 % at most on the bundled HDRIs (linear steps of 1/16: up to 2 %).
 FACTOR_ERROR = 2e-4
+# A sun: the pixels above SUN_CONTRAST x the median luminance within SUN_REACH of the brightest,
+# when their RMS radius is at most SUN_RADIUS_MAX. On the bundled HDRIs the suns and lamps of city,
+# interior, night, sunrise and sunset measure 0.23-0.50 degree; forest's canopy-broken sun (1.18),
+# studio's softbox (1.46) and courtyard's sky (1.10) are shapes the maps keep.
+SUN_CONTRAST, SUN_REACH, SUN_RADIUS_MAX = 50.0, math.radians(3.0), math.radians(0.75)
+# alpha'^2 = alpha^2 + SUN_WIDEN radius^2, GGX through a sun of that size. A sphere's glint against
+# the sum over the sun's own pixels, the five suns: 2.8-5.9 % at roughness 0.1 (0 gives 5.0-10.0, 0.5
+# 1.7-11.7), 0.2-0.6 % at 0.2, 9-52 % at 0.05. Near a sun the maps' mix is 118-244 % off at 0.1.
+SUN_WIDEN = 0.25
 _NODES = 1 << 14  # midpoint rule over the angle r.l: the narrowest lobe served (0.05 rad) gets 300
 
 
@@ -117,18 +134,73 @@ def sh_radiance(coeffs, directions, factors):
     return (sh.evaluate(directions, bands) * np.asarray(factors)[..., l]) @ np.asarray(coeffs)
 
 
-def hottest(rgb, dirs, weights, count=None):
+@dataclass(frozen=True)
+class Sun:
+    direction: np.ndarray  # (3,) unit, the axes of the image's directions
+    energy: np.ndarray  # (3,) the sum of L dOmega over its pixels
+    radius: float  # the RMS angle of its pixels from the direction, radians, luminance-weighted
+    pixels: np.ndarray  # flat indices of its pixels
+
+
+def find_sun(rgb, dirs, weights):
+    """The image's compact sun or lamp (Sun), or None: pixels of directions (H, W, 3) and solid
+    angles (H, W)."""
+    y = rgb.reshape(-1, 3) @ LUMINANCE
+    d = dirs.reshape(-1, 3)
+    peak = int(np.argmax(y))
+    pixels = np.flatnonzero((y > SUN_CONTRAST * np.median(y)) & (d @ d[peak] > math.cos(SUN_REACH)))
+    if len(pixels) == 0:
+        return None
+    w = weights.reshape(-1)[pixels]
+    yw = y[pixels] * w
+    centre = yw @ d[pixels]
+    centre /= np.linalg.norm(centre)
+    radius = math.sqrt(float(yw @ np.arccos(np.clip(d[pixels] @ centre, -1.0, 1.0)) ** 2 / yw.sum()))
+    if radius > SUN_RADIUS_MAX:
+        return None
+    return Sun(centre, (rgb.reshape(-1, 3)[pixels] * w[:, None]).sum(0), radius, pixels)
+
+
+def sun_reflected(sun, normals, views, roughness):
+    """What a GGX surface of Fresnel 1 reflects of the sun towards unit `views` (N, 3, surface to
+    eye) at unit `normals` (N, 3): E D(h) G1(n.l) G1(n.v) / (4 n.v), the sun as a point light at
+    its direction with alpha widened by its size, as EEVEE draws a sun light (Smith's G1)."""
+    a2 = np.asarray(roughness, np.float64) ** 4 + SUN_WIDEN * sun.radius**2
+    h = views + sun.direction
+    h /= np.linalg.norm(h, axis=-1, keepdims=True)
+    nh = np.einsum("ij,ij->i", normals, h)
+    nl = np.maximum(normals @ sun.direction, 0.0)
+    nv = np.maximum(np.einsum("ij,ij->i", normals, views), 1e-3)
+    g1 = lambda x: 2.0 * x / (x + np.sqrt(a2 + (1.0 - a2) * x * x))
+    d = a2 / (math.pi * (nh * nh * (a2 - 1.0) + 1.0) ** 2)
+    return (d * g1(nl) * g1(nv) / (4.0 * nv))[:, None] * sun.energy
+
+
+def hottest(rgb, dirs, weights, count=None, keep=None):
     """The image's `count` most energetic pixels, which the blurred levels sum where they are (a
     sun or a lamp keeps its exact place instead of spreading over a coarse texel): (the image
     without them, an image that is 1 where they were, and (their directions (K, 3), L dOmega
-    (K, 3), dOmega (K,))), for pixels of directions (H, W, 3) and solid angles (H, W)."""
+    (K, 3), dOmega (K,), flat pixel indices (K,))), for pixels of directions (H, W, 3) and solid
+    angles (H, W); the flat indices `keep` (a sun's) are among them."""
     count = HOT if count is None else count
     energy = rgb.reshape(-1, 3) * weights.reshape(-1, 1)
-    top = np.argpartition(-(energy @ LUMINANCE), count)[:count] if count < len(energy) else np.arange(len(energy))
+    rank = energy @ LUMINANCE
+    if keep is not None:
+        rank[keep] = np.inf
+    top = np.argpartition(-rank, count)[:count] if count < len(energy) else np.arange(len(energy))
     cool, where = rgb.reshape(-1, 3).copy(), np.zeros((len(energy), 3), np.float32)
     cool[top], where[top] = 0.0, 1.0
-    hot = (dirs.reshape(-1, 3)[top], energy[top], weights.reshape(-1)[top])
+    hot = (dirs.reshape(-1, 3)[top], energy[top], weights.reshape(-1)[top], top)
     return cool.reshape(rgb.shape), where.reshape(rgb.shape), hot
+
+
+def without_sun(hot, sun):
+    """The hot pixels with the sun's dark: they keep their solid angle, so the weights still
+    partition the sphere."""
+    if sun is None:
+        return hot
+    energy = np.where(np.isin(hot[3], sun.pixels)[:, None], 0.0, hot[1])
+    return hot[:1] + (energy,) + hot[2:]
 
 
 def convolve(sources, directions, roughness, hot, chunk=256, progress=None):

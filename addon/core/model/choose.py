@@ -60,7 +60,7 @@ def choose(pixels, layout="EQUIRECTANGULAR", method="AUTO", tolerance=0.01, stre
            progress=None):
     """Picks the cheapest model of `method` (SH, HAAR or AUTO for both) whose irradiance error is
     at most `tolerance` relative RMS with no negative irradiance; else the most accurate one.
-    specular: (source, hot, Checks) of fit.specular_source and glossy.Checks, when SH models must
+    specular: (source, hot, sun, Checks) of fit.specular_source and glossy.Checks, when SH models must
     also meet the tolerance for specular down to the Checks' first roughness."""
     t0 = time.perf_counter()
     rgb, notes = px.sanitize(pixels, name)
@@ -68,7 +68,7 @@ def choose(pixels, layout="EQUIRECTANGULAR", method="AUTO", tolerance=0.01, stre
     found = []
     sh_end = 0.65 if method == "AUTO" else 1.0
     if method in ("SH", "AUTO"):
-        checks = specular[2] if specular else None
+        checks = specular[3] if specular else None
         sizes = list(SPECULAR_BANDS) if checks else [b for b in SH_BANDS if b <= max_bands]
         found += _sh_candidates(rgb, layout, image_from_world, normals, truth, tolerance, sizes, checks,
                                 strength, pg.span(progress, 0.3, sh_end))
@@ -101,8 +101,8 @@ def project(params, pixels, layout="EQUIRECTANGULAR", strength=1.0, image_from_w
     if p["specular"]:
         model_end = 0.5
         rgb, _ = px.sanitize(pixels, name)
-        source, hot = fit.specular_source(rgb, layout, image_from_world, low < specular.FINE_BELOW)
-        prepared = (source, hot, glossy.Checks(source, hot, low, strength) if p["method"] != "HAAR" else None)
+        source, hot, sun = fit.specular_source(rgb, layout, image_from_world, low < specular.FINE_BELOW)
+        prepared = (source, hot, sun, glossy.Checks(source, hot, low, strength) if p["method"] != "HAAR" else None)
     part = pg.span(progress, 0.0, model_end)
     choice = None
     if p["auto"] or p["method"] == "AUTO":

@@ -79,15 +79,17 @@ def project_haar(pixels, layout="EQUIRECTANGULAR", terms=settings.HAAR_DEFAULT_T
 
 
 def specular_source(rgb, layout, image_from_world=None, fine=True):
-    """(sources, hot) that specular.convolve sums for a sanitized image, in world axes: cubes of
-    the image without its hottest pixels, {face size: (cube, the fraction of each texel left)} of
-    SOURCE_MAX and with `fine` FINE_SOURCE, and those pixels where they are."""
+    """(sources, hot, sun) that specular.convolve sums for a sanitized image, in world axes: cubes
+    of the image without its hottest pixels, {face size: (cube, the fraction of each texel left)}
+    of SOURCE_MAX and with `fine` FINE_SOURCE, those pixels where they are (its sun's among them),
+    and its compact sun (specular.find_sun) or None."""
     dirs, weights = layouts.grid(layout, *rgb.shape[:2])
     if image_from_world is not None:
         dirs = dirs @ np.asarray(image_from_world)
-    cool, where, hot = specular.hottest(rgb, dirs, weights)
+    sun = specular.find_sun(rgb, dirs, weights)
+    cool, where, hot = specular.hottest(rgb, dirs, weights, keep=None if sun is None else sun.pixels)
     sizes = (specular.SOURCE_MAX,) + ((specular.FINE_SOURCE,) if fine else ())
-    return {size: _source(cool, where, layout, size, image_from_world) for size in sizes}, hot
+    return {size: _source(cool, where, layout, size, image_from_world) for size in sizes}, hot, sun
 
 
 def _source(cool, where, layout, size, image_from_world):
@@ -105,7 +107,7 @@ def prefilter(pixels, layout="EQUIRECTANGULAR", size=128, strength=1.0, image_fr
     pixels where they are."""
     rgb, _ = px.sanitize(pixels, name)
     fine = any(0.0 < r < specular.FINE_BELOW for _, r in specular.ladder(size, lowest))
-    source, hot = specular_source(rgb, layout, image_from_world, fine)
+    source, hot, _ = specular_source(rgb, layout, image_from_world, fine)  # exports keep their sun
     top = world_cube(rgb, layout, size, image_from_world, pg.span(progress, 0.0, 0.2), TOP_PER_TEXEL)
     levels = specular.chain(top, source, hot, lowest, pg.span(progress, 0.2, 1.0))
     return [(roughness, cube * strength) for roughness, cube in levels]

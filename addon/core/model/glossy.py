@@ -9,8 +9,9 @@ From the mirror to 1/6 the two mix by alpha = roughness^2, as a lobe widens from
 shader and tests.blender.model do the same); above it linearly in roughness.
 
 The SH model is judged against specular.convolve at CHECKS equal-area directions, at the lowest
-roughness served and at every rung above it. A Haar model has no SH, so maps serve all."""
-from dataclasses import dataclass
+roughness served and at every rung above it. A Haar model has no SH, so maps serve all. The maps
+leave out a compact sun, which the shader adds as its own lobe (specular.sun_radiance)."""
+from dataclasses import dataclass, replace
 
 from .. import progress as pg
 from ..basis import sh, specular
@@ -38,6 +39,7 @@ class Glossy:
     sh_from: float  # SH serves roughness >= sh_from; None: maps serve every roughness
     errors: list  # [(roughness, metrics.errors)] of the SH model's specular
     maps: list  # [(roughness, lat-long (2s, 4s, 3) in world axes, top row first)]
+    sun: specular.Sun = None  # the sun the maps leave out (energy with strength), or None
 
 
 class Checks:
@@ -75,10 +77,15 @@ def map_levels(min_roughness, sh_from):
     return levels[first : last + 1]
 
 
-def _lat_long(rgb, layout, size, roughness, source, hot, image_from_world, progress):
+def _lat_long(rgb, layout, size, roughness, source, hot, sun, image_from_world, progress):
+    """A map without the sun."""
     dirs, _ = sphere.equirect_grid(2 * size, 4 * size)
     if roughness > 0:
-        return specular.convolve(source, dirs, roughness, hot, progress=progress).reshape(dirs.shape)
+        return specular.convolve(source, dirs, roughness, specular.without_sun(hot, sun),
+                                 progress=progress).reshape(dirs.shape)
+    if sun is not None:
+        rgb = rgb.copy()
+        rgb.reshape(-1, 3)[sun.pixels] = 0.0
     top = fit.world_cube(rgb, layout, size, image_from_world, progress, fit.TOP_PER_TEXEL)  # the radiance itself
     return top[cubemap.texel_of(dirs, size)]
 
@@ -87,17 +94,18 @@ def glossy(pixels, layout="EQUIRECTANGULAR", coeffs=None, tolerance=0.01, min_ro
            image_from_world=None, name="image", prepared=None, progress=None):
     """The Glossy of a radiance image for an SH model's coefficients (world axes, strength
     applied), or for coeffs None (Haar): maps serve what SH does not. `prepared`: the
-    (source, hot, Checks) a model choice already made."""
+    (source, hot, sun, Checks) a model choice already made."""
     rgb, _ = px.sanitize(pixels, name)
-    source, hot, checks = prepared or (fit.specular_source(rgb, layout, image_from_world,
-                                                           min_roughness < specular.FINE_BELOW) + (None,))
+    source, hot, sun, checks = prepared or (fit.specular_source(rgb, layout, image_from_world,
+                                                                min_roughness < specular.FINE_BELOW) + (None,))
     errors = []
     if coeffs is not None:
         checks = checks or Checks(source, hot, min_roughness, strength)
         errors = checks.errors(coeffs)
     sh_from = reach(errors, tolerance)
     levels = map_levels(min_roughness, sh_from)
-    maps = [(r, strength * _lat_long(rgb, layout, size, r, source, hot, image_from_world,
+    maps = [(r, strength * _lat_long(rgb, layout, size, r, source, hot, sun, image_from_world,
                                      pg.span(progress, k / len(levels), (k + 1) / len(levels))))
             for k, (size, r) in enumerate(levels)]
-    return Glossy(min_roughness, sh_from, errors, maps)
+    kept = replace(sun, energy=strength * sun.energy) if maps and sun is not None else None
+    return Glossy(min_roughness, sh_from, errors, maps, kept)

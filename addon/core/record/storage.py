@@ -8,12 +8,12 @@ import hashlib
 
 import numpy as np
 
-from ..basis import sh
+from ..basis import sh, specular
 from ..model.metrics import NEGATIVE
 
 __all__ = ["KEY", "MAPPING_ROTATION", "STRENGTH", "INPUTS", "RENDER_TIME", "TABLE_KEY", "MATERIALS_KEY", "MODEL_TAG", "PICTURE_TAG", "LEVEL_KEY", "HASH_KEY", "SHOWN_KEY",
            "TRANSFER_KEY", "INSTANCES_KEY", "SHADOWED", "BAKED", "LIGHTMAP", "RECT", "BLOCK", "ATLAS",
-           "FORMAT_VERSION", "StorageError", "group", "specular_fields", "sh_group", "haar_group", "haar_terms", "sh_coefficients",
+           "FORMAT_VERSION", "StorageError", "group", "specular_fields", "sh_group", "haar_group", "haar_terms", "sun", "sh_coefficients",
            "validate", "at_strength", "model_digest", "params_of", "describe", "accuracy", "specular_text", "summary"]
 
 KEY = "basis_lighting"  # World: the stored model (this module's groups), the contract
@@ -57,7 +57,8 @@ def group(result, source=""):
 
 def specular_fields(glossy):
     """The fields of a model.glossy.Glossy (none without one): the lowest roughness served, where
-    SH takes over (absent when it never does), the roughness of each prefiltered map, and the SH
+    SH takes over (absent when it never does), the roughness of each prefiltered map, the sun the
+    maps leave out (direction in world axes, RGB energy, RMS radius in radians), and the SH
     specular's relative RMS error at each checked roughness."""
     if glossy is None:
         return {}
@@ -66,6 +67,10 @@ def specular_fields(glossy):
         out["specular_sh_from"] = float(glossy.sh_from)
     if glossy.maps:
         out["specular_levels"] = [float(r) for r, _ in glossy.maps]
+    if glossy.sun is not None:
+        out["specular_sun_direction"] = [float(v) for v in glossy.sun.direction]
+        out["specular_sun_energy"] = [float(v) for v in glossy.sun.energy]
+        out["specular_sun_radius"] = float(glossy.sun.radius)
     if glossy.errors:
         out["specular_checked"] = [float(r) for r, _ in glossy.errors]
         out["specular_errors"] = [e["rel_rms"] for _, e in glossy.errors]
@@ -117,6 +122,17 @@ def haar_terms(group):
         raise StorageError(f"stored Haar terms are inconsistent: face_size {n}, {index.size} indices, "
                            f"{rgb.size} values")
     return n, index, rgb.reshape(-1, 3)
+
+
+def sun(group):
+    """The specular.Sun a stored group's maps leave out, or None."""
+    if "specular_sun_energy" not in group:
+        return None
+    direction = np.asarray(list(group["specular_sun_direction"]), np.float64)
+    energy = np.asarray(list(group["specular_sun_energy"]), np.float64)
+    if direction.shape != (3,) or energy.shape != (3,) or not np.isclose(np.linalg.norm(direction), 1.0, atol=1e-4):
+        raise StorageError(f"stored sun is inconsistent: direction {direction.tolist()}, energy {energy.tolist()}")
+    return specular.Sun(direction, energy, float(group["specular_sun_radius"]), np.zeros(0, np.int64))
 
 
 def sh_coefficients(group):
