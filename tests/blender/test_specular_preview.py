@@ -8,6 +8,7 @@ import pytest
 
 from basis_lighting.addon.core.basis import irradiance, rotation
 from basis_lighting.addon.core.image import sphere
+from basis_lighting.addon.core.record import storage
 from tests.blender import model
 from tests.blender.scene import (coefficients, environment_world, extension_module, load_bundled, model_group,
                                  preview_material, preview_scene, render, unit)
@@ -16,15 +17,20 @@ from tests.tolerances import EEVEE_SPECULAR
 VIEW = np.array([0.0, 1.0, 0.0])  # the preview camera looks along +Y (orthographic)
 
 
-@pytest.fixture(scope="module")
-def glossy(extension, tmp_path_factory):
-    world = environment_world(load_bundled("forest"), name="Glossy world", rotation=(0.0, 0.0, math.radians(30)))
-    assert bpy.ops.basis_lighting.project_world(method="SH", bands=7, specular=True) == {"FINISHED"}
+def specular_preview(world, **projection):
+    """The world projected with Specular and its preview showing the Specular output, one sample."""
+    assert bpy.ops.basis_lighting.project_world(specular=True, **projection) == {"FINISHED"}
     preview_scene()
     assert bpy.ops.basis_lighting.add_preview() == {"FINISHED"}
     assert bpy.ops.basis_lighting.preview_shading(shading="SPECULAR") == {"FINISHED"}
     bpy.context.scene.eevee.taa_render_samples = 1
-    return world, tmp_path_factory.mktemp("glossy")
+    return world
+
+
+@pytest.fixture(scope="module")
+def glossy(extension, tmp_path_factory):
+    world = environment_world(load_bundled("forest"), name="Glossy world", rotation=(0.0, 0.0, math.radians(30)))
+    return specular_preview(world, method="SH", bands=7), tmp_path_factory.mktemp("glossy")
 
 
 def render_at(world, folder, roughness, name):
@@ -88,12 +94,7 @@ def test_a_haar_model_has_maps_at_every_level_and_a_plain_model_none(extension):
 def sunny(extension, tmp_path_factory):
     # Haar, so maps serve every roughness, with the sunset's sun apart; turned, so the sun turns live.
     world = environment_world(load_bundled("sunset"), name="Glossy sun world", rotation=(0.0, 0.0, math.radians(-40)))
-    assert bpy.ops.basis_lighting.project_world(method="HAAR", terms=64, specular=True) == {"FINISHED"}
-    preview_scene()
-    assert bpy.ops.basis_lighting.add_preview() == {"FINISHED"}
-    assert bpy.ops.basis_lighting.preview_shading(shading="SPECULAR") == {"FINISHED"}
-    bpy.context.scene.eevee.taa_render_samples = 1
-    return world, tmp_path_factory.mktemp("sunny")
+    return specular_preview(world, method="HAAR", terms=64), tmp_path_factory.mktemp("sunny")
 
 
 def test_the_sun_is_stored_apart_from_the_maps(sunny):
@@ -108,6 +109,7 @@ def test_the_sun_is_stored_apart_from_the_maps(sunny):
     assert math.degrees(math.acos(min(1.0, brightest @ group["specular_sun_direction"]))) < 0.5
     assert 0 < group["specular_sun_radius"] < math.radians(0.75)
     assert min(group["specular_sun_energy"]) > 0
+    assert storage.specular_text(group).endswith(", the sun apart")  # what the panel's box says
 
 
 # Near a mirror the glint is the sun's lobe, a few pixels far above the sky; at 0.4 a soft one.

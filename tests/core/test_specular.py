@@ -249,3 +249,15 @@ def test_a_spheres_glint_is_the_suns_own_pixels(sunny, roughness, bound):
     # Measured 2.8 / 3.0 % at 0.1 and 0.2 / 0.6 % at 0.2 (sunset / sunrise): the lobe's shape stands
     # in for the sun's (SUN_WIDEN); a sphere's whole glint is 1,400 times the sky it sits on.
     assert np.sqrt(np.mean((got - want) ** 2)) <= bound * np.sqrt(np.mean(want**2))
+
+
+def test_the_sun_is_stored_and_read_back_and_a_broken_one_is_named(sunny):
+    from basis_lighting.addon.core.record import storage
+    _, found = sunny
+    fields = storage.specular_fields(found)
+    back = storage.sun(fields)
+    assert np.allclose(back.direction, found.sun.direction) and np.allclose(back.energy, found.sun.energy)
+    assert back.radius == found.sun.radius
+    with pytest.raises(storage.StorageError, match="stored sun is inconsistent"):
+        storage.sun(dict(fields, specular_sun_direction=[0.0, 0.0]))
+    assert storage.sun({}) is None  # a file from before suns were drawn apart: the maps hold it

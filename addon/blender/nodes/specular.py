@@ -22,10 +22,10 @@ def key(group):
     """What the specular nodes are built for, as a tag value: "" without specular."""
     if "specular_min_roughness" not in group:
         return ""
-    sun = storage.sun(group)
+    sun = storage.sun(group)  # a group without one keeps the tag it had before suns were drawn apart
     return repr((round(group["specular_min_roughness"], 6), group.get("specular_sh_from"),
-                 [round(r, 6) for r in group.get("specular_levels", [])],
-                 None if sun is None else [round(float(v), 6) for v in (*sun.direction, *sun.energy, sun.radius)]))
+                 [round(r, 6) for r in group.get("specular_levels", [])])
+                + (() if sun is None else ([round(float(v), 6) for v in (*sun.direction, *sun.energy, sun.radius)],)))
 
 
 def _level_of(roughness):

@@ -185,8 +185,8 @@ def hottest(rgb, dirs, weights, count=None, keep=None):
     count = HOT if count is None else count
     energy = rgb.reshape(-1, 3) * weights.reshape(-1, 1)
     rank = energy @ LUMINANCE
-    if keep is not None:
-        rank[keep] = np.inf
+    if keep is not None:  # all of them, however many a large image's sun has
+        rank[keep], count = np.inf, max(count, len(keep))
     top = np.argpartition(-rank, count)[:count] if count < len(energy) else np.arange(len(energy))
     cool, where = rgb.reshape(-1, 3).copy(), np.zeros((len(energy), 3), np.float32)
     cool[top], where[top] = 0.0, 1.0

@@ -202,12 +202,13 @@ def accuracy(group):
 
 def specular_text(group):
     """How the Specular output is served, e.g. "specular from roughness 0.00: SH from roughness 0.67,
-    4 maps 0.00-0.67"; "" without."""
+    4 maps 0.00-0.67" (", the sun apart" where the maps leave one out); "" without."""
     if "specular_min_roughness" not in group:
         return ""
     low, sh_from, levels = group["specular_min_roughness"], group.get("specular_sh_from"), group.get("specular_levels")
     parts = ([f"SH from roughness {sh_from:.2f}"] if sh_from is not None else []) + (
-        [f"{len(levels)} maps {levels[0]:.2f}-{levels[-1]:.2f}"] if levels else [])
+        [f"{len(levels)} maps {levels[0]:.2f}-{levels[-1]:.2f}"] if levels else []) + (
+        ["the sun apart"] if "specular_sun_energy" in group else [])
     return f"specular from roughness {low:.2f}: " + ", ".join(parts)
 
 
