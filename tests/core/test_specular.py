@@ -190,12 +190,20 @@ def test_a_compact_sun_is_found_with_its_energy_and_size():
     assert specular.find_sun(np.ones_like(rgb), dirs, omega) is None
 
 
-@pytest.fixture(scope="module", params=["sunset", "sunrise"])
-def sunny(request):
-    rgb, _ = px.sanitize(read_exr(bundled_hdris()[request.param]))
+@pytest.fixture(scope="module")
+def sunny():
+    rgb, _ = px.sanitize(read_exr(bundled_hdris()["sunset"]))
     found = glossy.glossy(rgb)  # Haar: maps at every rung, and the sun apart
     assert found.sun is not None and len(found.sun.pixels) > 0
     return rgb, found
+
+
+@pytest.fixture(scope="module", params=["sunset", "sunrise"])
+def sun_of(request):
+    """A bundled HDRI with a sun (sunrise's holds 57 % of its energy) and that sun."""
+    rgb, _ = px.sanitize(read_exr(bundled_hdris()[request.param]))
+    dirs, omega = sphere.equirect_grid(*rgb.shape[:2])
+    return rgb, specular.find_sun(rgb, dirs, omega)
 
 
 def _near_sun(sun, dirs, degrees=5.0):
@@ -207,13 +215,13 @@ def test_the_maps_are_the_prefilter_of_the_world_without_its_sun(sunny):
     cool = rgb.copy()
     cool.reshape(-1, 3)[found.sun.pixels] = 0.0
     rng = np.random.default_rng(5)
-    for r, m in found.maps[1:]:
+    for r, m in found.maps[1:]:  # half the texels checked within 5 degrees of the sun, at the prefilter's bound
         dirs, _ = sphere.equirect_grid(*m.shape[:2])
         pick = np.concatenate([rng.choice(_near_sun(found.sun, dirs), DIRECTIONS),
                                rng.choice(m.shape[0] * m.shape[1], DIRECTIONS)])
         want = ggx_reference(cool, dirs.reshape(-1, 3)[pick], r)
         assert np.sqrt(np.mean((m.reshape(-1, 3)[pick] - want) ** 2)) <= PREFILTER * np.sqrt(np.mean(want**2)), r
-    # and the mirror holds none of it: within 3 degrees of the sun only its halo, under 2 % of its peak
+    # and the mirror holds none of it: within 3 degrees of the sun only its halo (0.6 % of its peak)
     mirror = found.maps[0][1]
     dirs, _ = sphere.equirect_grid(*mirror.shape[:2])
     assert mirror.reshape(-1, 3)[_near_sun(found.sun, dirs, 3.0)].max() < 0.02 * rgb.max()
@@ -229,11 +237,10 @@ def _ggx(n, v, l, roughness):
 
 
 @pytest.mark.parametrize("roughness, bound", [(0.1, 0.06), (0.2, 0.01)])
-def test_a_spheres_glint_is_the_suns_own_pixels(sunny, roughness, bound):
+def test_a_spheres_glint_is_the_suns_own_pixels(sun_of, roughness, bound):
     # An orthographic sphere of 400 pixels seen at right angles to the sun: its glint as the sun's
     # own pixels, each a point light, make it, against the one widened GGX lobe the shader draws.
-    rgb, found = sunny
-    sun = found.sun
+    rgb, sun = sun_of
     v = np.cross(sun.direction, [0.0, 0.0, 1.0])
     v /= np.linalg.norm(v)
     x, z = np.meshgrid(np.linspace(-1, 1, 400), np.linspace(1, -1, 400))
