@@ -8,6 +8,7 @@ import pytest
 
 from basis_lighting.addon.core.basis import irradiance, rotation
 from basis_lighting.addon.core.image import sphere
+from basis_lighting.addon.core.image.pixels import LUMINANCE
 from basis_lighting.addon.core.record import storage
 from tests.blender import model
 from tests.blender.scene import (coefficients, environment_world, extension_module, load_bundled, model_group,
@@ -90,10 +91,13 @@ def test_a_haar_model_has_maps_at_every_level_and_a_plain_model_none(extension):
     assert not tree.nodes["Group Output"].inputs["Specular"].is_linked
 
 
+SUN_TURN = (0.0, 0.0, math.radians(-40))  # the sunny world's Mapping rotation
+
+
 @pytest.fixture(scope="module")
 def sunny(extension, tmp_path_factory):
     # Haar, so maps serve every roughness, with the sunset's sun apart; turned, so the sun turns live.
-    world = environment_world(load_bundled("sunset"), name="Glossy sun world", rotation=(0.0, 0.0, math.radians(-40)))
+    world = environment_world(load_bundled("sunset"), name="Glossy sun world", rotation=SUN_TURN)
     return specular_preview(world, method="HAAR", terms=64), tmp_path_factory.mktemp("sunny")
 
 
@@ -101,10 +105,9 @@ def test_the_sun_is_stored_apart_from_the_maps(sunny):
     world, _ = sunny
     group = world["basis_lighting"].to_dict()
     image = next(n.image for n in world.node_tree.nodes if n.type == "TEX_ENVIRONMENT")
-    w, h = image.size
-    rgb = np.asarray(image.pixels[:], np.float64).reshape(h, w, 4)[::-1, :, :3]  # top row first
-    row, col = np.unravel_index(np.argmax(rgb @ [0.2126, 0.7152, 0.0722]), (h, w))
-    brightest = sphere.equirect_grid(h, w)[0][row, col] @ rotation.euler_xyz(np.array([0.0, 0.0, math.radians(-40)]))
+    rgb = model.image_rgb(image)[::-1]  # top row first
+    row, col = np.unravel_index(np.argmax(rgb @ LUMINANCE), rgb.shape[:2])
+    brightest = sphere.equirect_grid(*rgb.shape[:2])[0][row, col] @ rotation.euler_xyz(np.array(SUN_TURN))
     # The stored direction (world axes, the Mapping's turn applied) is the brightest pixel's, within its 0.35 degrees.
     assert math.degrees(math.acos(min(1.0, brightest @ group["specular_sun_direction"]))) < 0.5
     assert 0 < group["specular_sun_radius"] < math.radians(0.75)

@@ -110,19 +110,19 @@ def _g1(tree, x, a2, at):
                  _math(tree, "ADD", (at[0] + 450, at[1]), x, root))
 
 
-def _sun(tree, world, sun, normal, n_v, rough, white, at):
+def _sun(tree, world, sun, normal, incoming, n_v, rough, white, at):
     """The sun as GGX reflects it (specular.sun_reflected) over the environment BRDF of Fresnel 1,
     `white` = A + B, which the materials multiply back by theirs: in the stored frame, so the
     normal and view turn with the world."""
     x, y = at
     n = live_rotation(tree, world, normal, y=y)
-    geometry = node(tree, "ShaderNodeNewGeometry", at=(x - 300, y - 300))
-    v = live_rotation(tree, world, geometry.outputs["Incoming"], y=y - 300)
+    v = live_rotation(tree, world, incoming, y=y - 300)
     half = node(tree, "ShaderNodeVectorMath", "ADD", (x + 300, y - 300), i0=v, i1=tuple(sun.direction))
     half = node(tree, "ShaderNodeVectorMath", "NORMALIZE", (x + 450, y - 300), i0=half.outputs["Vector"])
     n_h = node(tree, "ShaderNodeVectorMath", "DOT_PRODUCT", (x + 600, y - 300), i0=n,
                i1=half.outputs["Vector"]).outputs["Value"]
-    n_l = node(tree, "ShaderNodeVectorMath", "DOT_PRODUCT", (x + 600, y), i0=n, i1=tuple(sun.direction)).outputs["Value"]
+    n_l = node(tree, "ShaderNodeVectorMath", "DOT_PRODUCT", (x + 600, y), i0=n,
+               i1=tuple(sun.direction)).outputs["Value"]
     n_l = _math(tree, "MAXIMUM", (x + 750, y), n_l, 0.0)
     n_v = _math(tree, "MAXIMUM", (x + 750, y - 150), n_v, 1e-3)
     a2 = _math(tree, "MULTIPLY_ADD", (x + 300, y - 600), _math(tree, "POWER", (x + 150, y - 600), rough, 4.0), 1.0,
@@ -132,7 +132,8 @@ def _sun(tree, world, sun, normal, n_v, rough, white, at):
     d = _math(tree, "DIVIDE", (x + 1200, y - 450), a2,
               _math(tree, "MULTIPLY", (x + 1050, y - 450), _math(tree, "MULTIPLY", (x + 1050, y - 600), spread, spread),
                     math.pi))
-    g = _math(tree, "MULTIPLY", (x + 1800, y), _g1(tree, n_l, a2, (x + 1050, y)), _g1(tree, n_v, a2, (x + 1050, y - 150)))
+    g = _math(tree, "MULTIPLY", (x + 1800, y), _g1(tree, n_l, a2, (x + 1050, y)),
+              _g1(tree, n_v, a2, (x + 1050, y - 150)))
     under = _math(tree, "MULTIPLY", (x + 1800, y - 300), _math(tree, "MULTIPLY", (x + 1650, y - 300), n_v, 4.0), white)
     weight = _math(tree, "DIVIDE", (x + 2100, y), _math(tree, "MULTIPLY", (x + 1950, y), d, g), under)
     return node(tree, "ShaderNodeVectorMath", "MULTIPLY", (x + 2250, y), i0=weight,
@@ -157,8 +158,8 @@ def build(tree, world, group, inp, normal, direction, sums=None, at=(0, -1500)):
         sun = storage.sun(group)
         if sun is not None:
             white = _math(tree, "ADD", (at[0] + 900, at[1] + 450), a, b)
-            glint = _sun(tree, world, sun, normal, facing.outputs["Value"], served, white,
-                         (at[0] + 200, at[1] - 120 * len(sums or ()) - 2000))
+            glint = _sun(tree, world, sun, normal, geometry.outputs["Incoming"], facing.outputs["Value"], served,
+                         white, (at[0] + 200, at[1] - 120 * len(sums or ()) - 2000))
             mapped = node(tree, "ShaderNodeVectorMath", "ADD", (at[0] + 2000, at[1] - 1800), i0=mapped,
                           i1=glint).outputs["Vector"]
         if value is None:

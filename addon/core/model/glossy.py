@@ -10,7 +10,7 @@ shader and tests.blender.model do the same); above it linearly in roughness.
 
 The SH model is judged against specular.convolve at CHECKS equal-area directions, at the lowest
 roughness served and at every rung above it. A Haar model has no SH, so maps serve all. The maps
-leave out a compact sun, which the shader adds as its own lobe (specular.sun_radiance)."""
+leave out a compact sun, which the shader adds as GGX reflects it (specular.sun_reflected)."""
 from dataclasses import dataclass, replace
 
 from .. import progress as pg
@@ -77,12 +77,11 @@ def map_levels(min_roughness, sh_from):
     return levels[first : last + 1]
 
 
-def _lat_long(rgb, layout, size, roughness, source, hot, sun, image_from_world, progress):
-    """A map without the sun."""
+def _lat_long(rgb, layout, size, roughness, source, cool_hot, sun, image_from_world, progress):
+    """A map without the sun: `cool_hot` the hot pixels without it (specular.without_sun)."""
     dirs, _ = sphere.equirect_grid(2 * size, 4 * size)
     if roughness > 0:
-        return specular.convolve(source, dirs, roughness, specular.without_sun(hot, sun),
-                                 progress=progress).reshape(dirs.shape)
+        return specular.convolve(source, dirs, roughness, cool_hot, progress=progress).reshape(dirs.shape)
     if sun is not None:
         rgb = rgb.copy()
         rgb.reshape(-1, 3)[sun.pixels] = 0.0
@@ -104,7 +103,8 @@ def glossy(pixels, layout="EQUIRECTANGULAR", coeffs=None, tolerance=0.01, min_ro
         errors = checks.errors(coeffs)
     sh_from = reach(errors, tolerance)
     levels = map_levels(min_roughness, sh_from)
-    maps = [(r, strength * _lat_long(rgb, layout, size, r, source, hot, sun, image_from_world,
+    cool_hot = specular.without_sun(hot, sun)
+    maps = [(r, strength * _lat_long(rgb, layout, size, r, source, cool_hot, sun, image_from_world,
                                      pg.span(progress, k / len(levels), (k + 1) / len(levels))))
             for k, (size, r) in enumerate(levels)]
     kept = replace(sun, energy=strength * sun.energy) if maps and sun is not None else None
