@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from tests.blender.lines import heavy, heavy_on
-from tests.blender.scene import (environment_world, extension_module, load_bundled, preview_scene, render, select_only,
-                                 with_nodes)
+from tests.blender.scene import (environment_world, extension_module, load_bundled, plane_facing, preview_scene, render,
+                                 select_only, with_nodes)
 from tests.blender.test_shadows import rel_rms
 from tests.data import ROOT
 
@@ -42,11 +42,13 @@ def principled(name, base=(0.8, 0.5, 0.3), metallic=0.0, roughness=0.5):
     return mat
 
 
-def three_renders(tmp_path, mat, size=64, pixel=None):
+def three_renders(tmp_path, mat, size=64, pixel=None, shadows=False):
     """(Materials preview, Cycles, EEVEE's own) of the preview sphere wearing `mat` (or a function
     of the sphere, as imported(name) makes: what to render instead): covered pixels. One sample at
     each pixel's centre, or with `pixel` (EEVEE's samples, the filter width) each pixel's
-    footprint filtered alike by both engines, as textures and normal maps finer than a pixel need."""
+    footprint filtered alike by both engines, as textures and normal maps finer than a pixel need.
+    With `shadows` the preview's diffuse is shadowed by a bake at the vertices, as an artist bakes
+    under a sun."""
     sphere = preview_scene(size)
     scene = bpy.context.scene
     scene.render.film_transparent = True
@@ -64,6 +66,8 @@ def three_renders(tmp_path, mat, size=64, pixel=None):
     assert bpy.ops.basis_lighting.add_preview() == {"FINISHED"}
     assert bpy.ops.basis_lighting.preview_shading(shading="MATERIALS") == {"FINISHED"}
     assert all(s.material.get("basis_lighting_twin_of") is not None for o in shown for s in o.material_slots)
+    if shadows:
+        assert bpy.ops.basis_lighting.bake_transfer(sampling="VERTICES", rays=256) == {"FINISHED"}
     preview, _ = render(str(tmp_path / "preview.exr"))
     mask = covered & traced
     return [image["Combined"][mask][:, :3] for image in (preview, truth, own)]
@@ -143,6 +147,45 @@ def _dump(mat):
                    for l in tree.links))
 
 
+def test_a_normal_maps_texels_are_read_bilinearly_at_level_0(extension, tmp_path):
+    """materials.texels, which the twins read normal maps through: a 64-texel image of random
+    values on a plane that fills a 16-px frame (each pixel 4 texels wide, one sample at its
+    centre) renders the bilinear mix of the four texels around each centre, computed here from the
+    image's own values. EEVEE's Linear reads the mipmap's average there instead."""
+    bpy.data.objects.remove(preview_scene(16))
+    scene = bpy.context.scene
+    scene.eevee.taa_render_samples = 1
+    plane = plane_facing((0.0, -1.0, 0.0), (0.0, 0.0, 0.0), size=scene.camera.data.ortho_scale, name="Texels")
+    texels = np.random.default_rng(3).random((64, 64, 4), dtype=np.float32)
+    texels[..., 3] = 1.0
+    image = bpy.data.images.new("Random texels", 64, 64, float_buffer=True)
+    image.colorspace_settings.name = "Non-Color"
+    image.pixels.foreach_set(texels.ravel())
+    mat = with_nodes(bpy.data.materials.new("Texels"))
+    tree = mat.node_tree
+    tree.nodes.remove(tree.nodes["Principled BSDF"])
+    texture, glow = tree.nodes.new("ShaderNodeTexImage"), tree.nodes.new("ShaderNodeEmission")
+    texture.image = image
+    tree.links.new(texture.outputs["Color"], glow.inputs["Color"])
+    tree.links.new(glow.outputs[0], tree.nodes["Material Output"].inputs["Surface"])
+    plane.data.materials.append(mat)
+    mipmap, _ = render(str(tmp_path / "mipmap.exr"))
+    extension_module("addon.blender.nodes").materials.texels(tree, texture)
+    read, covered = render(str(tmp_path / "read.exr"))
+    # Each pixel centre's place in texels (the image's rows run up, the render's down), and the
+    # bilinear mix of the four texels around it.
+    centre = (np.arange(16) + 0.5) / 16
+    x, y = centre * 64 - 0.5, (1 - centre) * 64 - 0.5
+    (column, right), (row, up) = ((np.floor(t).astype(int), t - np.floor(t)) for t in (x, y))
+    texel = lambda dy, dx: texels[row[:, None] + dy, column[None, :] + dx, :3]
+    across = lambda dy: texel(dy, 0) * (1 - right)[None, :, None] + texel(dy, 1) * right[None, :, None]
+    want = across(0) * (1 - up)[:, None, None] + across(1) * up[:, None, None]
+    error = lambda got: float(np.abs(got["Combined"][..., :3] - want).max())
+    # Random texels in [0, 1] are 0.4 apart on average and a 4x4 mipmap texel 0.27 from a texel;
+    # the taps' arithmetic is float32 on texel centres: 1e-3.
+    assert covered.all() and error(read) < 1e-3 < 0.1 < error(mipmap), (error(read), error(mipmap))
+
+
 def test_the_artists_materials_are_never_edited_and_come_back_by_identity(forest, tmp_path):
     """Twins follow edits (one that makes a material unreadable brings the clay), unreadable
     trees (a group that makes shaders, no output) and empty slots show the clay and are named, a
@@ -153,7 +196,7 @@ def test_the_artists_materials_are_never_edited_and_come_back_by_identity(forest
     missing = textured("Missing image")
     missing.node_tree.nodes["Image Texture"].image.source = "FILE"
     missing.node_tree.nodes["Image Texture"].image.filepath = str(tmp_path / "gone.png")
-    bumpy = missing.node_tree.nodes.new("ShaderNodeNormalMap")  # its twin reads the image at full resolution
+    bumpy = missing.node_tree.nodes.new("ShaderNodeNormalMap")  # an image without texels: the twin keeps its read
     missing.node_tree.links.new(missing.node_tree.nodes["Image Texture"].outputs["Color"], bumpy.inputs["Color"])
     missing.node_tree.links.new(bumpy.outputs["Normal"], missing.node_tree.nodes["Principled BSDF"].inputs["Normal"])
     grouped = principled("Grouped")  # its shader comes out of a node group the preview cannot look into
@@ -184,7 +227,7 @@ def test_the_artists_materials_are_never_edited_and_come_back_by_identity(forest
     unread = extension_module("addon.blender.nodes").materials.unreadable
     assert "the group 'Studio shader' makes shaders" in unread(grouped) and "no Material Output" in unread(no_output)
     assert {m.name: _dump(m) for m in (own, missing, grouped, no_output)} == before  # never edited
-    assert shown[1].node_tree.nodes["Image Texture"].interpolation == "Cubic"  # the twin's copy, not the artist's
+    assert shown[1].node_tree.nodes["Image Texture"].outputs["Color"].links[0].to_node.type == "NORMAL_MAP"
     own.node_tree.nodes["Principled BSDF"].inputs["Roughness"].default_value = 0.25
     bpy.context.view_layer.update()  # the twin follows at the depsgraph update
     twin = sphere.material_slots[0].material
@@ -251,37 +294,38 @@ ASSET_PIXEL = (64, 1.5)
 
 
 # Every line runs an asset; the slow ones (60-100 s on 2 cores) spread over the lines: the helmet under
-# forest on 4.2 and 5.0, the BoomBox on 4.5, and on 5.3 the helmet under sunset, whose sun glints on
-# low-roughness texels were the closest call (model.glossy).
-@pytest.mark.parametrize("name, hdri", [pytest.param("DamagedHelmet", "forest", marks=heavy_on((4, 2), (5, 0))),
-                                        ("WaterBottle", "studio"),
-                                        pytest.param("BoomBox", "forest", marks=heavy_on((4, 5))),
-                                        pytest.param("DamagedHelmet", "sunset", marks=heavy_on((5, 3)))])
-def test_public_pbr_assets_match_cycles_closer_than_eevee(worlds, tmp_path, name, hdri):
+# forest on 4.2, the BoomBox under forest on 4.5 and under sunrise (baked) on 5.0, and on 5.3 the
+# helmet under sunset, whose sun glints on low-roughness texels were the closest call (model.glossy).
+@pytest.mark.parametrize("name, hdri, shadows", [
+    pytest.param("DamagedHelmet", "forest", False, marks=heavy_on((4, 2))),
+    ("WaterBottle", "studio", False),
+    pytest.param("BoomBox", "forest", False, marks=heavy_on((4, 5))),
+    pytest.param("BoomBox", "sunrise", True, marks=heavy_on((5, 0))),
+    pytest.param("DamagedHelmet", "sunset", False, marks=heavy_on((5, 3)))])
+def test_public_pbr_assets_match_cycles_closer_than_eevee(worlds, tmp_path, name, hdri, shadows):
     """Real PBR assets as an artist imports them through Blender's glTF importer (tests/assets): the
     DamagedHelmet (2k base colour, metallic-roughness, normal, emissive and occlusion textures), the
-    painted metal WaterBottle and the BoomBox (the same maps at 256²)."""
+    painted metal WaterBottle and the BoomBox (the same maps at 256²). Under sunrise, whose sun
+    holds most of its light and casts EEVEE's own shadows, the artist bakes the preview's."""
     worlds(hdri)
-    preview, truth, own = three_renders(tmp_path, imported(name), size=128, pixel=ASSET_PIXEL)
+    preview, truth, own = three_renders(tmp_path, imported(name), size=128, pixel=ASSET_PIXEL, shadows=shadows)
     plain, trimmed = (rel_rms(preview, truth), rel_rms(own, truth)), \
         (rel_rms_trimmed(preview, truth), rel_rms_trimmed(own, truth))
     print(f"{name} under {hdri}: preview {100 * plain[0]:.1f} % ({100 * trimmed[0]:.1f} % without the worst "
           f"0.1 %), EEVEE's own {100 * plain[1]:.1f} % ({100 * trimmed[1]:.1f} %)")
     # Measured (plain / without the 0.1 % worst, preview vs EEVEE's own; this test's scenes are the
-    # materials bench's), with the map rung at 1/6 (model.glossy):
-    # - DamagedHelmet, forest: 4.2.23 18.2 / 15.6 vs 117.7 / 22.7 %, 4.5.17 18.1 / 15.6 vs 52.3 / 27.1,
-    #   5.0.1 22.8 / 14.5 vs 53.2 / 27.1, 5.3.1 18.3 / 15.9 vs 97.1 / 25.3 (22.3 / 17.7 before the rung);
-    # - DamagedHelmet, sunset: 4.2.23 15.3 / 13.1 vs 17.4 / 15.0, 4.5.17 15.1 / 12.9 vs 17.5 / 15.0,
-    #   5.0.1 15.8 / 12.9 vs 17.4 / 14.8, 5.3.1 15.7 / 13.2 vs 16.7 / 14.9 (before the rung 16.6 vs 16.7
-    #   on 5.3.1, and behind on 5.0.1: 17.7 vs 17.4);
-    # - WaterBottle, studio: 4.5.17 39.3 / 35.8 vs 125.2 / 117.7, 5.0.1 40.5 / 36.5 vs 124.8 / 117.4,
-    #   5.3.1 38.8 / 35.3 vs 125.1 / 117.6;
-    # - BoomBox, forest: 4.5.17 20.1 / 15.2 vs 29.4 / 21.3, 5.0.1 18.1 / 14.8 vs 27.3 / 20.7, 5.3.1
-    #   20.3 / 15.5 vs 28.8 / 20.3.
-    # Before the twins read normal maps at full resolution (materials._full_resolution) the preview's
-    # visor glint gathered into one pixel and the plain RMS was 56-58 % on 4.2-5.0. Part of each is
-    # Cycles' own noise at 256 samples (two seeds apart, one render's share: the WaterBottle under
-    # studio 9.2 %, the BoomBox under sunset 4.1 %), which both sides carry alike.
+    # materials bench's), the normal maps read texel by texel (materials.texels):
+    # - DamagedHelmet, forest: 4.2.23 17.5 / 14.2 vs 117.7 / 22.7 %, 5.3.1 17.3 / 14.3 vs 97.1 / 25.3;
+    # - DamagedHelmet, sunset: 5.3.1 15.4 / 13.0 vs 16.7 / 14.9 (14.9 / 13.2 with the Cubic read before);
+    # - WaterBottle, studio: 4.2.23 34.0 / 31.1 vs 83.6 / 79.1, 4.5.17 39.2 / 35.7 vs 125.2 / 117.7,
+    #   5.0.1 40.4 / 36.5 vs 124.8 / 117.4, 5.3.1 38.7 / 35.2 vs 125.1 / 117.6;
+    # - BoomBox, forest: 4.5.17 16.4 / 13.0 vs 29.4 / 21.3, 5.3.1 16.7 / 13.3 vs 28.8 / 20.3 (20.3 / 15.5
+    #   with the Cubic read);
+    # - BoomBox, sunrise, baked: 5.0.1 11.2 / 9.8 vs 16.2 / 11.5, 5.3.1 13.5 / 10.4 vs 18.3 / 12.8; unbaked
+    #   16.0 / 13.4 on 5.3.1 (EEVEE's own draws the sun as a light that casts shadows), and 25.7 / 16.4
+    #   with the Cubic read, which blurred the 256-texel normal map's bevels.
+    # Part of each is Cycles' own noise at 256 samples (two seeds apart, one render's share: the
+    # WaterBottle under studio 9.2 %, the BoomBox under sunset 4.1 %), which both sides carry alike.
     # A few glint pixels weigh much in the plain RMS (EEVEE's own has a 54x firefly on the helmet on
     # 5.3.1), so both measures must hold.
     assert plain[0] < plain[1] and trimmed[0] < trimmed[1]

@@ -13,11 +13,11 @@ reflects of the world's group:
 - emission added, alpha through a Transparent BSDF as the material blends.
 
 Textures, Normal Map and Bump nodes stay wired as the artist wired them, so they drive the group's
-Albedo, Roughness and Normal per pixel; the images behind normals are read at full resolution, as
-Cycles reads them (_full_resolution). Mix and Add Shader mix the emissions. A tree with a shader
-the preview cannot read (an OSL script, a group that makes shaders, Subsurface, ...) gets no twin:
-that material shows the clay, and unreadable() says why. The artist's material is never edited; a
-twin is rebuilt when its material changes (follow_all)."""
+Albedo, Roughness and Normal per pixel; the images behind normals are read at level 0, bilinearly
+(texels), so a pixel's samples shade its texels' own normals. Mix and Add Shader mix the emissions.
+A tree with a shader the preview cannot read (an OSL script, a group that makes shaders,
+Subsurface, ...) gets no twin: that material shows the clay, and unreadable() says why. The
+artist's material is never edited; a twin is rebuilt when its material changes (follow_all)."""
 import hashlib
 
 import bpy
@@ -33,7 +33,7 @@ TWIN_OF = "basis_lighting_twin_of"  # twin material: the artist's material it sh
 _BUILT_FROM = "basis_lighting_built_from"  # twin material: signature() of the material when built
 _READ = {"BSDF_PRINCIPLED", "BSDF_DIFFUSE", "BSDF_GLOSSY"}
 _KEPT = {"EMISSION", "MIX_SHADER", "ADD_SHADER", "BSDF_TRANSPARENT", "HOLDOUT"}
-_BUILT = 4  # how twins are built (in their signature): a twin built otherwise (an older version) is rebuilt
+_BUILT = 5  # how twins are built (in their signature): a twin built otherwise (an older version) is rebuilt
 
 
 def _output(tree):
@@ -224,21 +224,54 @@ def twins(world):
     return [m for m in bpy.data.materials if m.get(TWIN_OF) is not None and m.get(MODEL_TAG) == world]
 
 
-def _full_resolution(bsdfs):
-    """Reads the images that feed the BSDFs' normals at full resolution, as Cycles reads every
-    image (it filters a pixel by its samples): EEVEE's Linear reads a minified image's mipmap,
-    which averages normals before they are shaded, so a normal-mapped surface seen small turns
-    smooth and its glints gather into a pixel or two (the DamagedHelmet's visor under forest on
-    4.5.17: 57 % from Cycles, 22 % so). EEVEE's Cubic reads level 0 (a B-spline of bilinear taps).
-    Colours keep their mipmaps, as shading is linear in them, and so do roughness maps: read at
-    full resolution they moved the assets both ways (5.3.1: the helmet under sunset 16.6 to 17.1 %,
-    behind EEVEE's own 16.7; the BoomBox under studio 64.5 to 60.1 %, its 0.1 % worst pixels aside
-    43.3 to 43.5 %): with their mipmaps every asset row of the bench is closer than EEVEE's own."""
-    for bsdf in bsdfs:
-        for socket in (s for s in bsdf.inputs if s.name == "Normal" and s.is_linked):
-            for n in _upstream(socket.links[0].from_node):
-                if n.type == "TEX_IMAGE" and n.interpolation == "Linear":
-                    n.interpolation = "Cubic"
+def texels(tree, image_node):
+    """Reads `image_node`'s image at level 0, bilinearly: four Closest taps at the texels around
+    the point, mixed by its place between them. So each of a pixel's samples shades its own
+    texels' normals, and the pixel is the mean of their shading, as a path tracer's is. EEVEE's
+    Linear reads a minified image's mipmap, which shades the mean normal: a normal-mapped surface
+    seen small turns smooth and its glints gather into a pixel or two. Its Cubic reads a B-spline,
+    which blurs features a few texels wide. Measured on 5.3.1 against Cycles (the materials
+    bench's assets at 128 px; Cubic / Linear / these taps, EEVEE's own):
+    the BoomBox (256-texel maps) under city 33.4 / 13.4 / 12.8 % (17.2), under sunrise
+    25.7 / 19.8 / 16.0 % (18.3); the DamagedHelmet (2048-texel maps) under forest
+    18.4 / 26.9 / 17.3 % (96.9), under sunset 14.9 / 15.2 / 15.4 % (16.7). An image it cannot tap
+    (not flat, tiled, a movie, no texels) keeps its own read."""
+    image = image_node.image
+    if image is None or image_node.projection != "FLAT" or image.source not in ("FILE", "GENERATED") \
+            or 0 in image.size[:]:
+        return
+    x, y = image_node.location
+    size = (float(image.size[0]), float(image.size[1]), 1.0)
+    where = image_node.inputs["Vector"].links[0].from_socket if image_node.inputs["Vector"].is_linked \
+        else node(tree, "ShaderNodeTexCoord", at=(x - 900, y)).outputs["UV"]
+    place = node(tree, "ShaderNodeVectorMath", "MULTIPLY_ADD", (x - 750, y), i0=where, i1=size,
+                 i2=(-0.5, -0.5, 0.0)).outputs["Vector"]
+    corner = node(tree, "ShaderNodeVectorMath", "FLOOR", (x - 600, y), i0=place).outputs["Vector"]
+    between = node(tree, "ShaderNodeSeparateXYZ", at=(x - 450, y + 200),
+                   i0=node(tree, "ShaderNodeVectorMath", "FRACTION", (x - 600, y + 200), i0=place).outputs["Vector"])
+    taps = []
+    for k, offset in enumerate(((0.5, 0.5), (1.5, 0.5), (0.5, 1.5), (1.5, 1.5))):
+        at = node(tree, "ShaderNodeVectorMath", "ADD", (x - 450, y - 150 * k), i0=corner, i1=(*offset, 0.0))
+        at = node(tree, "ShaderNodeVectorMath", "DIVIDE", (x - 300, y - 150 * k), i0=at.outputs["Vector"], i1=size)
+        tap = node(tree, "ShaderNodeTexImage", at=(x - 150, y - 300 * k), i0=at.outputs["Vector"])
+        tap.image, tap.extension, tap.interpolation = image, image_node.extension, "Closest"
+        taps.append(tap.outputs["Color"])
+    across = [mix(tree, between.outputs["X"], a, b, (x + 100, y - 300 * k)) for k, (a, b) in
+              enumerate((taps[:2], taps[2:]))]
+    read = mix(tree, between.outputs["Y"], *across, (x + 250, y))
+    for link in list(image_node.outputs["Color"].links):
+        tree.links.new(read, link.to_socket)
+
+
+def _normals_at_level_0(bsdfs):
+    """The images behind the BSDFs' normals read at level 0 (texels); colours and roughness keep
+    their mipmaps, as shading is linear in colour and a roughness map read at full resolution
+    moved the assets both ways (5.3.1, through Cubic: the helmet under sunset 16.6 to 17.1 %, the
+    BoomBox under studio 64.5 to 60.1 %)."""
+    images = {n.name: n for bsdf in bsdfs for socket in bsdf.inputs if socket.name == "Normal" and socket.is_linked
+              for n in _upstream(socket.links[0].from_node) if n.type == "TEX_IMAGE" and n.interpolation == "Linear"}
+    for n in images.values():
+        texels(n.id_data, n)
 
 
 def _build(mat, world, group):
@@ -247,7 +280,7 @@ def _build(mat, world, group):
     made[TWIN_OF], made[MODEL_TAG], made[_BUILT_FROM] = mat, world, signature(mat)
     tree = made.node_tree
     bsdfs = [n for n in _upstream(_output(tree)) if n.type in _READ]
-    _full_resolution(bsdfs)
+    _normals_at_level_0(bsdfs)
     for bsdf in bsdfs:
         _replace(tree, world, group, bsdf)
     return made
