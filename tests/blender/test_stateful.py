@@ -29,8 +29,9 @@ from tests.blender.scene import (camera_view, coefficients, environment_world, e
 from tests.blender.test_materials import principled, textured as textured_material
 from tests.tolerances import PREVIEW_RMS, SAME_SH
 
-# CI: 3 sequences of 8 steps on the current release, 2 of 6 on the other lines (each step renders).
-SEQUENCES = int(os.environ.get("BASIS_LIGHTING_SEQUENCES", "3" if CURRENT else "2"))
+# CI: 2 sequences of 8 steps on the current release, 2 of 6 on the other lines (each step renders;
+# a third sequence on 5.3 cost 70 s of a CI run that has to stay under 40 minutes).
+SEQUENCES = int(os.environ.get("BASIS_LIGHTING_SEQUENCES", "2"))
 STEPS = int(os.environ.get("BASIS_LIGHTING_STEPS", "8" if CURRENT else "6"))
 WORLD = "Artist's world"
 IMAGES = ("forest", "sunset", "city")
