@@ -2,11 +2,13 @@
 EEVEE's own world lighting: spheres wearing the materials of tests/blender/test_materials.py (a
 dielectric and a metal at roughness 0.1 and 0.4, a colour-grid texture, a normal map) and public PBR
 assets imported with Blender's glTF importer (DamagedHelmet, WaterBottle, BoomBox: tests/assets)
-under three bundled HDRIs, each rendered three ways: the Materials preview (EEVEE), Cycles (the same material, the
-world alone, 256 samples) and EEVEE lighting it by the world itself. Relative RMS over the
-subject's pixels against Cycles (and without the 0.1 % furthest off: a sun's glint on the
-helmet's visor lands on other pixels in each renderer); and the cost: EEVEE's first render after
-switching the shading (shader compilation included) and a second one, the Materials preview against the clay.
+under five bundled HDRIs (two with a sun that holds most of their light), each rendered three
+ways: the Materials preview (EEVEE; an asset also with its shadows baked at the vertices, as an
+artist bakes under a sun), Cycles (the same material, the world alone, 256 samples) and EEVEE
+lighting it by the world itself. Relative RMS over the subject's pixels against Cycles (and
+without the 0.1 % furthest off: a sun's glint on the helmet's visor lands on other pixels in each
+renderer); and the cost: EEVEE's first render after switching the shading (shader compilation
+included) and a second one, the Materials preview against the clay.
    make bench  (bench/out/materials.{md,png}; docs/ gets them)
 """
 import os
@@ -32,7 +34,7 @@ from tests.blender.test_materials import (ASSET_PIXEL, ASSETS, imported, normal_
 from tests.blender.test_shadows import rel_rms  # noqa: E402
 
 SIZE = 96
-HDRIS = ("forest", "sunset", "studio")
+HDRIS = ("forest", "sunset", "studio", "sunrise", "city")
 MATERIALS = {"dielectric, roughness 0.1": lambda n: principled(n, roughness=0.1),
              "metal, roughness 0.1": lambda n: principled(n, metallic=1.0, roughness=0.1),
              "dielectric, roughness 0.4": lambda n: principled(n, roughness=0.4),
@@ -78,10 +80,13 @@ def one(folder, hdri, name, make):
     (preview, _), cost = renders[0][0], [seconds for _, seconds in renders]
     mask = covered & traced
     images = {"preview": preview, "Cycles": truth, "EEVEE": own}
+    if asset:
+        assert bpy.ops.basis_lighting.bake_transfer(sampling="VERTICES", rays=256) == {"FINISHED"}
+        images["baked"] = blender_scene.render(path("baked"))[0]
     want = truth["Combined"][mask][:, :3]
-    errors = {k: rel_rms(images[k]["Combined"][mask][:, :3], want) for k in ("preview", "EEVEE")}
-    errors.update({f"{k} trimmed": rel_rms_trimmed(images[k]["Combined"][mask][:, :3], want)
-                   for k in ("preview", "EEVEE")})
+    compared = [k for k in images if k != "Cycles"]
+    errors = {k: rel_rms(images[k]["Combined"][mask][:, :3], want) for k in compared}
+    errors.update({f"{k} trimmed": rel_rms_trimmed(images[k]["Combined"][mask][:, :3], want) for k in compared})
     for obj in set(bpy.data.objects) - before:  # an asset goes before the next subject
         bpy.data.objects.remove(obj)
     return {k: (v["Combined"][..., :3], mask) for k, v in images.items()}, errors, clay, cost
@@ -107,6 +112,13 @@ def picture(shown, path):
     fig.savefig(path, dpi=110)
 
 
+def cell(errors, kind):
+    """A table cell: the plain relative RMS and, in brackets, without the 0.1 % furthest off."""
+    if kind not in errors:
+        return "–"
+    return f"{100 * errors[kind]:.1f} % ({100 * errors[kind + ' trimmed']:.1f} %)"
+
+
 def main():
     args = arguments.parse()
     blender_scene.install_extension(tempfile.mkdtemp())
@@ -130,9 +142,9 @@ def main():
             "the world projected at SH 7 bands with Specular; relative RMS against Cycles over the subject's pixels, "
             "and in brackets without the 0.1 % of pixels furthest off (a sun's glint on the helmet's visor lands on "
             "other pixels in each renderer, and those few pixels then carry most of the plain RMS):\n\n"
-            "| HDRI | subject | Materials preview | EEVEE's own |\n|---|---|---|---|\n"
-            + "".join(f"| {h} | {n} | {100 * e['preview']:.1f} % ({100 * e['preview trimmed']:.1f} %) | "
-                      f"{100 * e['EEVEE']:.1f} % ({100 * e['EEVEE trimmed']:.1f} %) |\n" for h, n, e in rows)
+            "| HDRI | subject | Materials preview | shadows baked | EEVEE's own |\n|---|---|---|---|---|\n"
+            + "".join(f"| {h} | {n} | {cell(e, 'preview')} | {cell(e, 'baked')} | {cell(e, 'EEVEE')} |\n"
+                      for h, n, e in rows)
             + f"\n![{PICTURED} under each HDRI](materials.png)\n\nCost, the mean of the {len(costs)} subjects: the "
               "first render after switching the shading (its shaders compiled) and the next one:\n\n"
               "| preview | first render | next render |\n|---|---|---|\n"
