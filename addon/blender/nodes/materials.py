@@ -27,7 +27,7 @@ from .. import versions
 from . import preview
 from .common import environment_brdf, mix, model_group, node, tag_of
 
-__all__ = ["TWIN_OF", "unreadable", "signature", "twin", "twins", "follow_all", "remove_unused"]
+__all__ = ["TWIN_OF", "unreadable", "signature", "texels", "twin", "twins", "follow_all", "remove_unused"]
 
 TWIN_OF = "basis_lighting_twin_of"  # twin material: the artist's material it shows
 _BUILT_FROM = "basis_lighting_built_from"  # twin material: signature() of the material when built
