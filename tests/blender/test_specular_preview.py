@@ -125,6 +125,50 @@ def test_eevee_draws_the_suns_glint_as_numpy_does(sunny, roughness, peak):
     assert np.sqrt(np.mean((got - want) ** 2)) <= EEVEE_SPECULAR * np.sqrt(np.mean(want**2))
 
 
+def _rms(x):
+    return float(np.sqrt(np.mean(x**2)))
+
+
+# The Materials twins feed EEVEE's ambient occlusion to the Occlusion input: it darkens the world's
+# reflection in creases, but a sun's glint is the sun's visibility, which AO does not tell.
+def test_occlusion_scales_the_worlds_specular_not_the_suns_glint(sunny):
+    world, folder = sunny
+    node = next(n for n in preview_material(world).node_tree.nodes if n.type == "GROUP")
+    node.inputs["Occlusion"].default_value = 0.25
+    try:
+        got, n = render_at(world, folder, 0.1, "sun-occluded")
+    finally:
+        node.inputs["Occlusion"].default_value = 1.0
+    want, open_ = model.glossy(world, 0.1, n, VIEW, occlusion=0.25), model.glossy(world, 0.1, n, VIEW)
+    # Relative to the unoccluded output, as the glint test's: the error is the glint's, which Occlusion keeps.
+    scale = EEVEE_SPECULAR * _rms(open_)
+    assert _rms(got - want) <= scale
+    for wrong in (open_, 0.25 * open_):
+        assert _rms(wrong - want) > 5 * scale  # either mistake would show
+
+
+# A shading normal turned to the sun (a normal map's) lights no face turned away from it: the surface
+# shadows itself there, and Cycles reflects no light from behind the face.
+def test_the_suns_glint_needs_the_face_turned_to_the_sun(sunny):
+    world, folder = sunny
+    sun = storage.sun(world[storage.KEY].to_dict())
+    assert np.allclose(model.to_stored(world, np.eye(3)), np.eye(3))  # unturned since projected
+    half = unit((sun.direction - VIEW)[None])[0]  # every pixel's shading normal mirrors the sun to the camera
+    node = next(n for n in preview_material(world).node_tree.nodes if n.type == "GROUP")
+    node.inputs["Normal"].default_value = half
+    try:
+        got, faces = render_at(world, folder, 0.1, "sun-faces")
+    finally:
+        node.inputs["Normal"].default_value = (0.0, 0.0, 0.0)
+    facing = faces @ sun.direction
+    clear = np.abs(facing) > 0.1  # the terminator's pixels mix faces of both sides
+    assert 0.2 < np.mean(facing > 0) < 0.8
+    want = model.glossy(world, 0.1, np.broadcast_to(half, faces.shape), VIEW, faces=faces)
+    assert _rms((got - want)[clear]) <= EEVEE_SPECULAR * _rms(want[clear])
+    lit_everywhere = model.glossy(world, 0.1, np.broadcast_to(half, faces.shape), VIEW)
+    assert _rms((lit_everywhere - want)[clear]) > 5 * EEVEE_SPECULAR * _rms(want[clear])
+
+
 class Layout:
     """A stand-in for a panel's UILayout that records what it is asked to draw."""
 

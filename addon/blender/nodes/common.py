@@ -20,13 +20,21 @@ __all__ = ["SOCKETS", "INSIDE", "driver_expression", "drive", "start", "reflecti
            "atlas_image", "environment_brdf", "node", "mix"]
 
 # The group's interface, what materials link to: (name, in_out, socket type).
+# Occlusion scales the world's specular (maps and SH), not the sun's glint (1: nothing occluded).
 SOCKETS = (("Normal", "INPUT", "NodeSocketVector"), ("Albedo", "INPUT", "NodeSocketColor"),
            ("Roughness", "INPUT", "NodeSocketFloat"), ("Irradiance", "OUTPUT", "NodeSocketColor"),
-           ("Diffuse", "OUTPUT", "NodeSocketColor"), ("Specular", "OUTPUT", "NodeSocketColor"))
+           ("Diffuse", "OUTPUT", "NodeSocketColor"), ("Specular", "OUTPUT", "NodeSocketColor"),
+           ("Occlusion", "INPUT", "NodeSocketFloat"))
+# A new socket's settings. A zero (unlinked) Normal stands for the shading normal; Specular is black
+# without maps or SH.
+_SETTINGS = {"Normal": {"default_value": (0.0, 0.0, 0.0), "hide_value": True},
+             "Albedo": {"default_value": (1.0, 1.0, 1.0, 1.0)},
+             "Roughness": {"default_value": 0.5, "min_value": 0.0, "max_value": 1.0},
+             "Occlusion": {"default_value": 1.0, "min_value": 0.0, "max_value": 1.0}}
 
 ATLAS_NODE = "Basis Lighting shadows"  # the group's Image Texture of the atlas, which relight.py fills in
 SPLIT_SUM = "split_sum"  # LEVEL_KEY of the world's split-sum table image (R: A, G: B, B: M)
-INSIDE = 5  # what groups are built like: a group built otherwise (an older version) is rebuilt
+INSIDE = 6  # what groups are built like: a group built otherwise (an older version) is rebuilt
 
 
 def driver_expression(k):
@@ -73,19 +81,18 @@ def live_rotation(tree, world, normal, y=-250):
 
 
 def _interface(tree):
-    """Builds the sockets when the group has other ones (a new group); otherwise keeps them, and
-    with them every link materials made."""
+    """Adds the sockets the group lacks (a new group, or one built before a socket was added) and
+    keeps the others, and with them every link materials made; sockets of another making are
+    built anew."""
     have = {(i.name, i.in_out, i.socket_type) for i in tree.interface.items_tree if i.item_type == "SOCKET"}
-    if have == set(SOCKETS):  # in any order: Blender lists the outputs first
-        return
-    tree.interface.clear()
-    made = {name: tree.interface.new_socket(name, in_out=io, socket_type=kind) for name, io, kind in SOCKETS}
-    made["Normal"].default_value = (0.0, 0.0, 0.0)  # zero (unlinked) stands for the shading normal
-    made["Normal"].hide_value = True
-    made["Albedo"].default_value = (1.0, 1.0, 1.0, 1.0)
-    roughness = made["Roughness"]
-    roughness.default_value, roughness.min_value, roughness.max_value = 0.5, 0.0, 1.0
-    # Specular is black without maps or SH.
+    if not have <= set(SOCKETS):
+        tree.interface.clear()
+        have = set()
+    for name, io, kind in SOCKETS:
+        if (name, io, kind) not in have:
+            socket = tree.interface.new_socket(name, in_out=io, socket_type=kind)
+            for setting, value in _SETTINGS.get(name, {}).items():
+                setattr(socket, setting, value)
 
 
 def start(tree, world):

@@ -8,8 +8,9 @@ reflects of the world's group:
   Specular) x the split-sum environment BRDF F0 A + B (core.basis.split_sum, read from a small
   table image at (n.v, roughness)), x 1 + F0 (1 / (A + B) - 1) for the light that multiple
   scattering between microfacets adds back (Fdez-Aguera 2019), as Cycles' Multiscatter GGX does;
-  x the specular occlusion of EEVEE's Ambient Occlusion node (_occlusion): the basis lighting
-  knows nothing of the scene's geometry, and a bake shadows the diffuse only;
+  the world's part (not the sun's glint) x the specular occlusion of EEVEE's Ambient Occlusion
+  node (_occlusion, the group's Occlusion input): the basis lighting knows nothing of the scene's
+  geometry, and a bake shadows the diffuse only;
 - emission added, alpha through a Transparent BSDF as the material blends.
 
 Textures, Normal Map and Bump nodes stay wired as the artist wired them, so they drive the group's
@@ -33,7 +34,7 @@ TWIN_OF = "basis_lighting_twin_of"  # twin material: the artist's material it sh
 _BUILT_FROM = "basis_lighting_built_from"  # twin material: signature() of the material when built
 _READ = {"BSDF_PRINCIPLED", "BSDF_DIFFUSE", "BSDF_GLOSSY"}
 _KEPT = {"EMISSION", "MIX_SHADER", "ADD_SHADER", "BSDF_TRANSPARENT", "HOLDOUT"}
-_BUILT = 5  # how twins are built (in their signature): a twin built otherwise (an older version) is rebuilt
+_BUILT = 6  # how twins are built (in their signature): a twin built otherwise (an older version) is rebuilt
 
 
 def _output(tree):
@@ -172,9 +173,8 @@ def _lit(tree, world, group, base, metallic, roughness, normal, f0=None, dielect
                 i1=back.outputs["Vector"])
     specular = node(tree, "ShaderNodeVectorMath", "MULTIPLY", (x + 1850, y - 300), i0=g.outputs["Specular"],
                     i1=both.outputs["Vector"])
-    occlusion = _occlusion(tree, normal, facing.outputs["Value"], roughness, (x + 1100, y - 700))
-    specular = node(tree, "ShaderNodeVectorMath", "SCALE", (x + 1950, y - 300), i0=specular.outputs["Vector"],
-                    i3=occlusion)
+    tree.links.new(_occlusion(tree, normal, facing.outputs["Value"], roughness, (x + 1100, y - 700)),
+                   g.inputs["Occlusion"])
     if dielectric is None:
         return specular.outputs["Vector"]
     return node(tree, "ShaderNodeVectorMath", "ADD", (x + 2000, y), i0=diffuse,

@@ -5,7 +5,8 @@ meets the tolerance (specular_sh_from), the SH band sums at the reflection times
 factors, each a polynomial in roughness; below it, the prefiltered lat-long maps sampled by
 direction, two neighbouring levels mixed as engines mix mips: from the mirror to the first rung by
 alpha = roughness^2, above it linearly in roughness (model.glossy), plus the sun the maps leave out
-as GGX reflects it (specular.sun_reflected)."""
+as GGX reflects it (specular.sun_reflected). The Occlusion input scales the world's part, not the
+sun's: its glint is the sun's visibility, which ambient occlusion does not tell."""
 import math
 
 import bpy
@@ -110,20 +111,25 @@ def _g1(tree, x, a2, at):
                  _math(tree, "ADD", (at[0] + 450, at[1]), x, root))
 
 
-def _sun(tree, world, sun, normal, incoming, n_v, rough, white, at):
+def _sun(tree, world, sun, normal, geometry, n_v, rough, white, at):
     """The sun as GGX reflects it (specular.sun_reflected) over the environment BRDF of Fresnel 1,
     `white` = A + B, which the materials multiply back by theirs: in the stored frame, so the
-    normal and view turn with the world."""
+    normal and view turn with the world. None where the sun is below the true (face) normal's
+    horizon, whatever the shading normal: the surface shadows itself there (Cycles reflects no light
+    from behind the face either)."""
     x, y = at
     n = live_rotation(tree, world, normal, y=y)
-    v = live_rotation(tree, world, incoming, y=y - 300)
+    v = live_rotation(tree, world, geometry.outputs["Incoming"], y=y - 300)
+    face = live_rotation(tree, world, geometry.outputs["True Normal"], y=y + 300)
+    lit = _math(tree, "GREATER_THAN", (x + 750, y + 300), node(tree, "ShaderNodeVectorMath", "DOT_PRODUCT",
+                (x + 600, y + 300), i0=face, i1=tuple(sun.direction)).outputs["Value"], 0.0)
     half = node(tree, "ShaderNodeVectorMath", "ADD", (x + 300, y - 300), i0=v, i1=tuple(sun.direction))
     half = node(tree, "ShaderNodeVectorMath", "NORMALIZE", (x + 450, y - 300), i0=half.outputs["Vector"])
     n_h = node(tree, "ShaderNodeVectorMath", "DOT_PRODUCT", (x + 600, y - 300), i0=n,
                i1=half.outputs["Vector"]).outputs["Value"]
     n_l = node(tree, "ShaderNodeVectorMath", "DOT_PRODUCT", (x + 600, y), i0=n,
                i1=tuple(sun.direction)).outputs["Value"]
-    n_l = _math(tree, "MAXIMUM", (x + 750, y), n_l, 0.0)
+    n_l = _math(tree, "MULTIPLY", (x + 900, y), _math(tree, "MAXIMUM", (x + 750, y), n_l, 0.0), lit)
     n_v = _math(tree, "MAXIMUM", (x + 750, y - 150), n_v, 1e-3)
     a2 = _math(tree, "MULTIPLY_ADD", (x + 300, y - 600), _math(tree, "POWER", (x + 150, y - 600), rough, 4.0), 1.0,
                specular.SUN_WIDEN * sun.radius**2)
@@ -153,20 +159,25 @@ def build(tree, world, group, inp, normal, direction, sums=None, at=(0, -1500)):
     served = rough.outputs[0]
     rough = node(tree, "ShaderNodeMath", "MAXIMUM", (at[0] + 900, at[1] + 300), i0=matched, i1=low).outputs[0]
     value = _sh(tree, sums, rough, sh_from, (at[0] + 200, at[1])) if sums and sh_from is not None else None
-    if group.get("specular_levels"):
+    levels, below = group.get("specular_levels"), (1.0, 1.0, 1.0)  # below: the maps' share
+    if levels:
         mapped = _maps(tree, world, group, direction, rough, (at[0] + 200, at[1] - 120 * len(sums or ()) - 200))
-        sun = storage.sun(group)
-        if sun is not None:
-            white = _math(tree, "ADD", (at[0] + 900, at[1] + 450), a, b)
-            glint = _sun(tree, world, sun, normal, geometry.outputs["Incoming"], facing.outputs["Value"], served,
-                         white, (at[0] + 200, at[1] - 120 * len(sums or ()) - 2000))
-            mapped = node(tree, "ShaderNodeVectorMath", "ADD", (at[0] + 2000, at[1] - 1800), i0=mapped,
-                          i1=glint).outputs["Vector"]
         if value is None:
             value = mapped
         else:  # maps below sh_from, SH from it on
-            below = node(tree, "ShaderNodeMath", "LESS_THAN", (at[0] + 3000, at[1]), i0=rough, i1=sh_from)
+            below = node(tree, "ShaderNodeMath", "LESS_THAN", (at[0] + 3000, at[1]), i0=rough, i1=sh_from).outputs[0]
             gap = node(tree, "ShaderNodeVectorMath", "SUBTRACT", (at[0] + 3150, at[1]), i0=mapped, i1=value)
             value = node(tree, "ShaderNodeVectorMath", "MULTIPLY_ADD", (at[0] + 3300, at[1]),
-                          i0=gap.outputs["Vector"], i1=below.outputs[0], i2=value).outputs["Vector"]
+                         i0=gap.outputs["Vector"], i1=below, i2=value).outputs["Vector"]
+    if value is None:
+        return None
+    value = node(tree, "ShaderNodeVectorMath", "SCALE", (at[0] + 3450, at[1]), i0=value,
+                 i3=inp.outputs["Occlusion"]).outputs["Vector"]
+    sun = storage.sun(group) if levels else None
+    if sun is not None:  # drawn with the maps, so only below sh_from
+        white = _math(tree, "ADD", (at[0] + 900, at[1] + 450), a, b)
+        glint = _sun(tree, world, sun, normal, geometry, facing.outputs["Value"], served,
+                     white, (at[0] + 200, at[1] - 120 * len(sums or ()) - 2000))
+        value = node(tree, "ShaderNodeVectorMath", "MULTIPLY_ADD", (at[0] + 3600, at[1]), i0=glint, i1=below,
+                     i2=value).outputs["Vector"]
     return value
