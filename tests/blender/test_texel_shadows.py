@@ -143,7 +143,9 @@ def test_floors_cages_duplicates_and_a_scanned_character_show_the_shadows_cycles
     assert bpy.ops.basis_lighting.project_world(**project) == {"FINISHED"}
     assert bpy.ops.basis_lighting.add_preview() == {"FINISHED"}
     unshadowed, covered = render(str(tmp_path / "unshadowed.exr"))
-    assert bpy.ops.basis_lighting.bake_transfer() == {"FINISHED"}
+    # Haar on a 16-face cube: 768 rays a texel, not the default 32's 3072, and on 5.3.1 the same errors
+    # (the bunny 4.8 %, the primitives 5.3 against 5.5, the instances 6.5) in a quarter of the time (17 s, not 68).
+    assert bpy.ops.basis_lighting.bake_transfer(**({} if method == "SH" else {"face_size": "16"})) == {"FINISHED"}
     for obj in bpy.context.selected_objects:  # Auto: texels, each object its own, none refused for sharing its mesh
         rec = obj[KEY] if obj.type == "MESH" else obj[INSTANCES]["Sphere"]
         assert rec["sampling"] == "TEXELS" and all(o.data.get(KEY) is None for o in meshes)
@@ -167,7 +169,7 @@ def test_floors_cages_duplicates_and_a_scanned_character_show_the_shadows_cycles
     # sunrise Haar 4.8 / 10.2 / 13.1 %; instances sunrise Haar 6.5 / 26.1 / 15.9 %. Haar's rays aim at
     # each texel's light (core.transfer.haar.aims): along the 2.8-degree texels' centres the bunny
     # under sunrise's low sun was 5.4 %, 0.53 of its unshadowed error. CI runs the bunny under sunrise
-    # on 4.5 (4.5.17: 4.8 / 10.2 / 13.4 %) and the primitives on 5.0 (5.0.1: 5.4 / 19.4 / 15.3 %).
+    # on 4.5 (4.5.17, face size 32: 4.8 / 10.2 / 13.4 %) and the primitives on 5.0 (5.0.1: 5.4 / 19.4 / 15.3 %).
     assert errors["shadowed"] < 0.5 * errors["unshadowed"]
     assert errors["shadowed"] < errors["EEVEE's own"]
 
