@@ -319,6 +319,31 @@ def test_node_group_has_only_what_the_model_needs(extension):
     assert len(shader_program.build(4).terms) == len(shader_program.build(3).terms)
 
 
+def test_a_group_from_before_a_socket_was_added_gains_it_and_keeps_every_link(extension):
+    """A group built by an older version lacks the Occlusion input: a twin or the next projection adds it,
+    at its default in the nodes already using the group (Blender gives them 0, which would black out
+    their reflections), and a material of the artist's linked to the group's other sockets keeps its links."""
+    world = environment_world(load_bundled("forest"), name="Older group")
+    assert project(bands=3) == {"FINISHED"}
+    tree = model_group(world)
+    tree.interface.remove(next(i for i in tree.interface.items_tree if i.name == "Occlusion"))
+    mat = with_nodes(bpy.data.materials.new("Artist's own"))
+    used = mat.node_tree.nodes.new("ShaderNodeGroup")
+    used.node_tree = tree
+    bsdf = mat.node_tree.nodes["Principled BSDF"]
+    mat.node_tree.links.new(used.outputs["Diffuse"], bsdf.inputs["Base Color"])
+    mat.node_tree.links.new(mat.node_tree.nodes.new("ShaderNodeNewGeometry").outputs["Normal"], used.inputs["Normal"])
+    assert "Occlusion" not in used.inputs
+    # A twin built before the group is (a material edited in an older file) links to the new socket.
+    plain = with_nodes(bpy.data.materials.new("Plain"))
+    made = extension_module("addon.blender.nodes").materials.twin(plain, tree)
+    assert made is not None and used.inputs["Occlusion"].default_value == 1.0
+    bpy.data.materials.remove(made)
+    assert project(bands=5) == {"FINISHED"}
+    assert model_group(world) == tree and used.inputs["Occlusion"].default_value == 1.0
+    assert used.outputs["Diffuse"].links[0].to_socket == bsdf.inputs["Base Color"] and used.inputs["Normal"].is_linked
+
+
 def test_every_driver_is_a_simple_expression(extension):
     # Simple expressions are what Blender evaluates without Python, so with Auto Run off. numpy 2
     # prints its floats as 'np.float64(...)', which would make every SH coefficient read 0.

@@ -2,7 +2,8 @@
 
 Every world has its own group and preview material, found by a tag naming the world (names
 follow renames only loosely), so two scenes with different worlds each preview their own. The
-group's sockets never change; a new model (SH or Haar, any size) rebuilds only its inside.
+group's sockets are never renamed or removed; a new model (SH or Haar, any size) rebuilds only its
+inside.
 
     common      drivers, the live-rotated lookup normal, sockets, tags
     sh_group    SH as Math nodes whose coefficients drivers read from the World

@@ -15,8 +15,8 @@ from ...core.record.storage import (ATLAS, BAKED, BLOCK, KEY, LEVEL_KEY, LIGHTMA
                                     STRENGTH)
 from .. import world as world_io
 
-__all__ = ["SOCKETS", "INSIDE", "driver_expression", "drive", "start", "reflection", "latlong", "finish", "live_key", "tag_of",
-           "built_for", "model_group", "tree_for", "revalidate", "level_image", "float_image", "write_image",
+__all__ = ["SOCKETS", "INSIDE", "interface", "driver_expression", "drive", "start", "reflection", "latlong", "finish",
+           "live_key", "tag_of", "built_for", "model_group", "tree_for", "revalidate", "level_image", "float_image", "write_image",
            "atlas_image", "environment_brdf", "node", "mix"]
 
 # The group's interface, what materials link to: (name, in_out, socket type).
@@ -80,19 +80,25 @@ def live_rotation(tree, world, normal, y=-250):
     return stored.outputs["Vector"]
 
 
-def _interface(tree):
+def interface(tree):
     """Adds the sockets the group lacks (a new group, or one built before a socket was added) and
     keeps the others, and with them every link materials made; sockets of another making are
     built anew."""
     have = {(i.name, i.in_out, i.socket_type) for i in tree.interface.items_tree if i.item_type == "SOCKET"}
+    if have == set(SOCKETS):  # in any order: Blender lists the outputs first
+        return
     if not have <= set(SOCKETS):
         tree.interface.clear()
         have = set()
+    users = [n for t in [m.node_tree for m in bpy.data.materials if m.node_tree] + list(bpy.data.node_groups)
+             for n in t.nodes if n.type == "GROUP" and n.node_tree == tree]
     for name, io, kind in SOCKETS:
         if (name, io, kind) not in have:
             socket = tree.interface.new_socket(name, in_out=io, socket_type=kind)
             for setting, value in _SETTINGS.get(name, {}).items():
                 setattr(socket, setting, value)
+            for user in users if io == "INPUT" else ():  # Blender gives the nodes already there 0, not the default
+                user.inputs[name].default_value = socket.default_value
 
 
 def start(tree, world):
@@ -100,7 +106,7 @@ def start(tree, world):
     output, lookup normal, the shading normal before the world's rotation)."""
     tree.nodes.clear()
     tree.animation_data_clear()
-    _interface(tree)
+    interface(tree)
     nodes, links = tree.nodes, tree.links
     inp, out = nodes.new("NodeGroupInput"), nodes.new("NodeGroupOutput")
     inp.location = (-800, 0)

@@ -26,7 +26,7 @@ import bpy
 from ...core.record.storage import MODEL_TAG
 from .. import versions
 from . import preview
-from .common import environment_brdf, mix, model_group, node, tag_of
+from .common import environment_brdf, interface, mix, model_group, node, tag_of
 
 __all__ = ["TWIN_OF", "unreadable", "signature", "texels", "twin", "twins", "follow_all", "remove_unused"]
 
@@ -295,6 +295,7 @@ def twin(mat, group):
     found = next((m for m in twins(world) if m[TWIN_OF] == mat), None)
     if found is not None and found.get(_BUILT_FROM) == signature(mat):
         return found
+    interface(group)  # a group from an older version gains the sockets the twin links to (until rebuilt)
     made = _build(mat, world, group)
     if found is not None:  # every slot showing the old twin shows the new one, under its name
         found.user_remap(made)
