@@ -296,9 +296,10 @@ ASSET_PIXEL = (64, 1.5)
 # Every line runs an asset; the slow ones (60-100 s on 2 cores) spread over the lines: the helmet under
 # forest on 4.2, the BoomBox under forest on 4.5 and under sunrise (baked) on 5.0, and on 5.3 the
 # helmet under sunset, whose sun glints on low-roughness texels were the closest call (model.glossy).
+# The bottle (30 s) runs beside them on 4.5 and 5.0, one line of each CI slot.
 @pytest.mark.parametrize("name, hdri, shadows", [
     pytest.param("DamagedHelmet", "forest", False, marks=heavy_on((4, 2))),
-    ("WaterBottle", "studio", False),
+    pytest.param("WaterBottle", "studio", False, marks=heavy_on((4, 5), (5, 0))),
     pytest.param("BoomBox", "forest", False, marks=heavy_on((4, 5))),
     pytest.param("BoomBox", "sunrise", True, marks=heavy_on((5, 0))),
     pytest.param("DamagedHelmet", "sunset", False, marks=heavy_on((5, 3)))])

@@ -23,16 +23,16 @@ from hypothesis.stateful import (RuleBasedStateMachine, initialize, invariant, p
 
 from basis_lighting.addon.core.image import sphere
 from tests.blender import model
-from tests.blender.lines import CURRENT
 from tests.blender.scene import (camera_view, coefficients, environment_world, extension_module, load_bundled,
                                  look_along, plane_facing, preview_material, preview_scene, render, select_only, unit)
 from tests.blender.test_materials import principled, textured as textured_material
 from tests.tolerances import PREVIEW_RMS, SAME_SH
 
-# CI: 2 sequences of 8 steps on the current release, 2 of 6 on the other lines (each step renders;
-# a third sequence on 5.3 cost 70 s of a CI run that has to stay under 40 minutes).
+# CI: 2 sequences of 6 steps on every line (each step renders, and a run has to stay under 40
+# minutes: 8 steps on 5.3 cost 33 s more). Hypothesis' first sequence is its simplest, the first rule
+# by name over and over (floors added, then baked), so the second is the one that roams.
 SEQUENCES = int(os.environ.get("BASIS_LIGHTING_SEQUENCES", "2"))
-STEPS = int(os.environ.get("BASIS_LIGHTING_STEPS", "8" if CURRENT else "6"))
+STEPS = int(os.environ.get("BASIS_LIGHTING_STEPS", "6"))
 WORLD = "Artist's world"
 IMAGES = ("forest", "sunset", "city")
 # A settled model against a new projection, as irradiance at 200 directions: the same pixels
