@@ -317,13 +317,13 @@ def test_public_pbr_assets_match_cycles_closer_than_eevee(worlds, tmp_path, name
     # Measured (plain / without the 0.1 % worst, preview vs EEVEE's own; this test's scenes are the
     # materials bench's), the normal maps read texel by texel (materials.texels):
     # - DamagedHelmet, forest: 4.2.23 17.5 / 14.2 vs 117.7 / 22.7 %, 5.3.1 17.3 / 14.3 vs 97.1 / 25.3;
-    # - DamagedHelmet, sunset: 5.3.1 15.4 / 13.0 vs 16.7 / 14.9 (14.9 / 13.2 with the Cubic read before);
+    # - DamagedHelmet, sunset: 5.3.1 15.5 / 13.0 vs 16.7 / 14.9 (14.9 / 13.2 with the Cubic read before);
     # - WaterBottle, studio: 4.2.23 34.0 / 31.1 vs 83.6 / 79.1, 4.5.17 39.2 / 35.7 vs 125.2 / 117.7,
     #   5.0.1 40.4 / 36.5 vs 124.8 / 117.4, 5.3.1 38.7 / 35.2 vs 125.1 / 117.6;
     # - BoomBox, forest: 4.5.17 16.4 / 13.0 vs 29.4 / 21.3, 5.3.1 16.7 / 13.3 vs 28.8 / 20.3 (20.3 / 15.5
     #   with the Cubic read);
-    # - BoomBox, sunrise, baked: 5.0.1 11.2 / 9.8 vs 16.2 / 11.5, 5.3.1 13.5 / 10.4 vs 18.3 / 12.8; unbaked
-    #   16.0 / 13.4 on 5.3.1 (EEVEE's own draws the sun as a light that casts shadows), and 25.7 / 16.4
+    # - BoomBox, sunrise, baked: 5.0.1 11.2 / 9.8 vs 16.2 / 11.5, 5.3.1 13.2 / 10.1 vs 18.3 / 12.8; unbaked
+    #   15.7 / 13.2 on 5.3.1 (EEVEE's own draws the sun as a light that casts shadows), and 25.7 / 16.4
     #   with the Cubic read, which blurred the 256-texel normal map's bevels.
     # Part of each is Cycles' own noise at 256 samples (two seeds apart, one render's share: the
     # WaterBottle under studio 9.2 %, the BoomBox under sunset 4.1 %), which both sides carry alike.
