@@ -320,9 +320,10 @@ def test_node_group_has_only_what_the_model_needs(extension):
 
 
 def test_a_group_from_before_a_socket_was_added_gains_it_and_keeps_every_link(extension):
-    """A group built by an older version lacks the Occlusion input: a twin or the next projection adds it,
-    at its default in the nodes already using the group (Blender gives them 0, which would black out
-    their reflections), and a material of the artist's linked to the group's other sockets keeps its links."""
+    """A group built by an older version lacks the Occlusion input: a twin or the next projection adds
+    it, at its default in the nodes already using the group (Blender gives them 0, which would black
+    out their reflections), and a material of the artist's linked to the group's other sockets keeps
+    its links."""
     world = environment_world(load_bundled("forest"), name="Older group")
     assert project(bands=3) == {"FINISHED"}
     tree = model_group(world)
@@ -339,6 +340,9 @@ def test_a_group_from_before_a_socket_was_added_gains_it_and_keeps_every_link(ex
     made = extension_module("addon.blender.nodes").materials.twin(plain, tree)
     assert made is not None and used.inputs["Occlusion"].default_value == 1.0
     bpy.data.materials.remove(made)
+    # And the next projection, for a group no twin has met.
+    tree.interface.remove(next(i for i in tree.interface.items_tree if i.name == "Occlusion"))
+    assert "Occlusion" not in used.inputs
     assert project(bands=5) == {"FINISHED"}
     assert model_group(world) == tree and used.inputs["Occlusion"].default_value == 1.0
     assert used.outputs["Diffuse"].links[0].to_socket == bsdf.inputs["Base Color"] and used.inputs["Normal"].is_linked

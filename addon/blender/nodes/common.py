@@ -16,8 +16,8 @@ from ...core.record.storage import (ATLAS, BAKED, BLOCK, KEY, LEVEL_KEY, LIGHTMA
 from .. import world as world_io
 
 __all__ = ["SOCKETS", "INSIDE", "interface", "driver_expression", "drive", "start", "reflection", "latlong", "finish",
-           "live_key", "tag_of", "built_for", "model_group", "tree_for", "revalidate", "level_image", "float_image", "write_image",
-           "atlas_image", "environment_brdf", "node", "mix"]
+           "live_key", "tag_of", "built_for", "model_group", "tree_for", "revalidate", "level_image", "float_image",
+           "write_image", "atlas_image", "environment_brdf", "node", "mix"]
 
 # The group's interface, what materials link to: (name, in_out, socket type).
 # Occlusion scales the world's specular (maps and SH), not the sun's glint (1: nothing occluded).
