@@ -240,6 +240,11 @@ def preview_material(world):
     return extension_module("addon.blender.nodes").preview.material(world)
 
 
+def group_node(world):
+    """The preview material's node of the world's group."""
+    return next(n for n in preview_material(world).node_tree.nodes if n.type == "GROUP")
+
+
 def clear_scene():
     for obj in list(bpy.context.scene.objects):
         if obj.type != "CAMERA":

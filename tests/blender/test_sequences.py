@@ -11,18 +11,14 @@ import pytest
 from basis_lighting.addon.core.basis import irradiance
 from tests.blender import model
 from tests.blender.lines import heavy
-from tests.blender.scene import (camera_view, coefficients, environment_world, extension_module, load_bundled,
-                                 look_along, plane_facing, preview_material, preview_scene, read_parts, render,
-                                 render_animation, select_only, unit)
+from tests.blender.scene import (camera_view, coefficients, environment_world, extension_module, group_node,
+                                 load_bundled, look_along, plane_facing, preview_material, preview_scene, read_parts,
+                                 render, render_animation, select_only, unit)
 from tests.tolerances import EEVEE_SPECULAR, PREVIEW_PIXEL, PREVIEW_RMS, SAME_SH
 
 
 def project(**kw):
     return bpy.ops.basis_lighting.project_world(**kw)
-
-
-def group_node(world):
-    return next(n for n in preview_material(world).node_tree.nodes if n.type == "GROUP")
 
 
 def check_preview(world, path, shading="DIFFUSE", roughness=0.5, rms=PREVIEW_RMS):

@@ -12,7 +12,7 @@ from basis_lighting.addon.core.image.pixels import LUMINANCE
 from basis_lighting.addon.core.record import storage
 from tests.blender import model
 from tests.blender.scene import (coefficients, environment_world, extension_module, load_bundled, model_group,
-                                 preview_material, preview_scene, render, unit)
+                                 group_node, preview_scene, render, unit)
 from tests.tolerances import EEVEE_SPECULAR
 
 VIEW = np.array([0.0, 1.0, 0.0])  # the preview camera looks along +Y (orthographic)
@@ -35,8 +35,7 @@ def glossy(extension, tmp_path_factory):
 
 
 def render_at(world, folder, roughness, name):
-    node = next(n for n in preview_material(world).node_tree.nodes if n.type == "GROUP")
-    node.inputs["Roughness"].default_value = roughness
+    group_node(world).inputs["Roughness"].default_value = roughness
     passes, mask = render(str(folder / f"{name}.exr"))
     n = unit(passes["Normal"][mask].astype(np.float64))
     return passes["Combined"][mask], n
@@ -133,7 +132,7 @@ def _rms(x):
 # reflection in creases, but a sun's glint is the sun's visibility, which AO does not tell.
 def test_occlusion_scales_the_worlds_specular_not_the_suns_glint(sunny):
     world, folder = sunny
-    node = next(n for n in preview_material(world).node_tree.nodes if n.type == "GROUP")
+    node = group_node(world)
     node.inputs["Occlusion"].default_value = 0.25
     try:
         got, n = render_at(world, folder, 0.1, "sun-occluded")
@@ -154,7 +153,7 @@ def test_the_suns_glint_needs_the_face_turned_to_the_sun(sunny):
     sun = storage.sun(world[storage.KEY].to_dict())
     assert np.allclose(model.to_stored(world, np.eye(3)), np.eye(3))  # unturned since projected
     half = unit((sun.direction - VIEW)[None])[0]  # every pixel's shading normal mirrors the sun to the camera
-    node = next(n for n in preview_material(world).node_tree.nodes if n.type == "GROUP")
+    node = group_node(world)
     node.inputs["Normal"].default_value = half
     try:
         got, faces = render_at(world, folder, 0.1, "sun-faces")

@@ -23,8 +23,9 @@ from hypothesis.stateful import (RuleBasedStateMachine, initialize, invariant, p
 
 from basis_lighting.addon.core.image import sphere
 from tests.blender import model
-from tests.blender.scene import (camera_view, coefficients, environment_world, extension_module, load_bundled,
-                                 look_along, plane_facing, preview_material, preview_scene, render, select_only, unit)
+from tests.blender.scene import (camera_view, coefficients, environment_world, extension_module, group_node,
+                                 load_bundled, look_along, plane_facing, preview_material, preview_scene, render,
+                                 select_only, unit)
 from tests.blender.test_materials import principled, textured as textured_material
 from tests.tolerances import PREVIEW_RMS, SAME_SH
 
@@ -321,7 +322,7 @@ class Artist(RuleBasedStateMachine):
 
     # --- what must hold after every step --------------------------------------------------
     def group_node(self):
-        return next(n for n in preview_material(self.world).node_tree.nodes if n.type == "GROUP")
+        return group_node(self.world)
 
     def showing(self, baked=False):
         """The scene's mesh objects that show this world's preview material, unshadowed (or with
