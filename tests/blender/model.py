@@ -76,12 +76,13 @@ def diffuse(world, n):
     return strength_factor(world) * irradiance_of(group, to_stored(world, n)) / math.pi
 
 
-def glossy(world, roughness, n, view, occlusion=1.0, faces=None):
+def glossy(world, roughness, n, view, occlusion=1.0, faces=None, sunlit=1.0):
     """The Specular output at unit normals n (N, 3) seen along `view` (camera to surface): along
     the lobe's dominant direction, at its matched roughness M from the split-sum texture, SH with the
     factor polynomials from specular_sh_from, the stored maps mixed between neighbouring levels below
     it (by alpha = roughness^2 from the mirror, linearly in roughness above), times `occlusion`, plus
-    the stored sun as GGX reflects it where the faces (true normals, N x 3; n if None) face it."""
+    the stored sun as GGX reflects it where the faces (true normals, N x 3; n if None) face it, times
+    `sunlit` (N,) (0 where the sun is hidden)."""
     group = world[storage.KEY].to_dict()
     low, sh_from = group["specular_min_roughness"], group.get("specular_sh_from")
     d = to_stored(world, reflections(n, view, roughness))
@@ -112,6 +113,7 @@ def glossy(world, roughness, n, view, occlusion=1.0, faces=None):
     if sun is not None and not sh_part.all():  # over the environment BRDF of Fresnel 1, as the shader divides it
         views = to_stored(world, np.broadcast_to(-view, n.shape)[~sh_part])
         lit = (to_stored(world, (n if faces is None else faces)[~sh_part]) @ sun.direction > 0)[:, None]
+        lit = lit * np.broadcast_to(sunlit, (len(n),))[~sh_part, None]
         out[~sh_part] += lit * (specular.sun_reflected(sun, to_stored(world, n[~sh_part]), views, max(roughness, low))
                                 / (a + b)[~sh_part, None])
     return strength_factor(world) * out

@@ -12,7 +12,7 @@ from basis_lighting.addon.core.image.pixels import LUMINANCE
 from basis_lighting.addon.core.record import storage
 from tests.blender import model
 from tests.blender.scene import (coefficients, environment_world, extension_module, load_bundled, model_group,
-                                 group_node, preview_scene, render, unit)
+                                 group_node, plane_facing, preview_scene, render, select_only, unit)
 from tests.tolerances import EEVEE_SPECULAR
 
 VIEW = np.array([0.0, 1.0, 0.0])  # the preview camera looks along +Y (orthographic)
@@ -166,6 +166,85 @@ def test_the_suns_glint_needs_the_face_turned_to_the_sun(sunny):
     assert _rms((got - want)[clear]) <= EEVEE_SPECULAR * _rms(want[clear])
     lit_everywhere = model.glossy(world, 0.1, np.broadcast_to(half, faces.shape), VIEW)
     assert _rms((lit_everywhere - want)[clear]) > 5 * EEVEE_SPECULAR * _rms(want[clear])
+
+
+def _on_plane(scene, shape, normal):
+    """The world point on the plane through the origin with `normal` that each pixel of an image
+    of `shape` (H, W, top row first) sees through the orthographic camera."""
+    m, camera = np.array(scene.camera.matrix_world), scene.camera.data
+    rows, cols = np.mgrid[0 : shape[0], 0 : shape[1]]
+    u, v = (cols + 0.5) / shape[1] - 0.5, 0.5 - (rows + 0.5) / shape[0]
+    origins = m[:3, 3] + camera.ortho_scale * (u[..., None] * unit(m[:3, 0]) + v[..., None] * unit(m[:3, 1]))
+    return origins - ((origins @ normal) / (VIEW @ normal))[..., None] * VIEW
+
+
+# A bake casts one ray a sample to the sun it draws apart, and the glint is none where that ray was
+# blocked: a ball between a glossy floor and the sun leaves a spot of the world's reflection alone.
+# Vertices of a 64 x 64 grid, and the texels of a 4-vertex plane (the atlas's alpha).
+@pytest.mark.parametrize("sampling", ["VERTICES", "TEXELS"])
+def test_a_bake_shadows_the_suns_glint(sunny, sampling):
+    world, folder = sunny
+    scene, sun = bpy.context.scene, storage.sun(world[storage.KEY].to_dict())
+    half = unit((sun.direction - VIEW)[None])[0]  # the floor mirrors the sun to the camera everywhere
+    stage = [o for o in scene.objects if o.type == "MESH"]
+    if sampling == "VERTICES":
+        bpy.ops.mesh.primitive_grid_add(x_subdivisions=64, y_subdivisions=64, size=2.0)
+        floor = bpy.context.active_object
+        floor.rotation_mode = "QUATERNION"
+        guide = plane_facing(half, (0.0, 0.0, 0.0))
+        floor.rotation_quaternion = guide.rotation_quaternion
+        bpy.data.objects.remove(guide)
+    else:
+        floor = plane_facing(half, (0.0, 0.0, 0.0), 2.0)
+    centre, radius = 3.0 * sun.direction, 0.4
+    bpy.ops.mesh.primitive_uv_sphere_add(radius=radius, location=tuple(centre))
+    ball = bpy.context.active_object
+    bake = extension_module("addon.blender.transfer.bake")
+    try:
+        for obj in stage:
+            obj.hide_set(True)
+            obj.hide_render = True
+        select_only(floor)
+        assert bpy.ops.basis_lighting.add_preview() == {"FINISHED"}
+        assert bpy.ops.basis_lighting.bake_transfer(sampling=sampling, face_size="16") == {"FINISHED"}
+        rec = bake.record_of(floor)
+        spacing = 2.0 / 64 if sampling == "VERTICES" else rec["texel"]
+        assert rec["sampling"] == sampling and len(rec["sun_hidden"]) > 0
+        group_node(world).inputs["Roughness"].default_value = 0.1
+        passes, mask = render(str(folder / f"sun-shadow-{sampling}.exr"))
+        got, n = passes["Combined"][mask], unit(passes["Normal"][mask])
+        points = _on_plane(scene, mask.shape, half)[mask]
+        to_ball = centre - points
+        miss = np.linalg.norm(to_ball - (to_ball @ sun.direction)[:, None] * sun.direction, axis=1)
+        floor_px = n @ half > 0.999  # not the ball
+        clear = floor_px & (np.abs(miss - radius) > 3 * spacing)  # a sample's spacing blurs the spot's edge
+        shadowed = miss < radius
+        assert (clear & shadowed).sum() > 100 and (clear & ~shadowed).sum() > 1000
+        want = model.glossy(world, 0.1, n, VIEW, sunlit=(~shadowed).astype(float))
+        open_ = model.glossy(world, 0.1, n, VIEW)
+        scale = EEVEE_SPECULAR * _rms(open_[clear])
+        assert _rms((got - want)[clear]) <= scale
+        assert _rms((open_ - want)[clear]) > 5 * scale  # an unshadowed glint would show
+        # The world turned past the bake's rays: the glint is unshadowed again, and the bake says why.
+        mapping = next(nd for nd in world.node_tree.nodes if nd.type == "MAPPING")
+        mapping.inputs["Rotation"].default_value[2] += math.radians(5)
+        try:
+            extension_module("addon.blender.transfer.relight").relight_all()
+            assert "the sun moved" in bake.stale(floor)
+            if sampling == "VERTICES":
+                seen = np.empty(len(floor.data.vertices), np.float32)
+                floor.data.attributes[storage.SUNLIT].data.foreach_get("value", seen)
+            else:
+                seen = np.array(extension_module("addon.blender.nodes").common.atlas_image(world).pixels[:])[3::4]
+            assert seen.min() == 1.0
+        finally:
+            mapping.inputs["Rotation"].default_value[2] -= math.radians(5)
+    finally:
+        for obj in (floor, ball):
+            bpy.data.objects.remove(obj)
+        for obj in stage:
+            obj.hide_set(False)
+            obj.hide_render = False
 
 
 class Layout:

@@ -12,12 +12,12 @@ import numpy as np
 
 from ...core.basis import split_sum
 from ...core.record.storage import (ATLAS, BAKED, BLOCK, KEY, LEVEL_KEY, LIGHTMAP, MAPPING_ROTATION, MODEL_TAG, RECT, SHADOWED,
-                                    STRENGTH)
+                                    STRENGTH, SUNLIT)
 from .. import world as world_io
 
-__all__ = ["SOCKETS", "INSIDE", "interface", "driver_expression", "drive", "start", "reflection", "latlong", "finish",
-           "live_key", "tag_of", "built_for", "model_group", "tree_for", "revalidate", "level_image", "float_image",
-           "write_image", "atlas_image", "environment_brdf", "node", "mix"]
+__all__ = ["SOCKETS", "INSIDE", "interface", "driver_expression", "drive", "start", "reflection", "latlong",
+           "finish", "sunlit", "live_key", "tag_of", "built_for", "model_group", "tree_for", "revalidate",
+           "level_image", "float_image", "write_image", "atlas_image", "environment_brdf", "node", "mix"]
 
 # The group's interface, what materials link to: (name, in_out, socket type).
 # Occlusion scales the world's specular (maps and SH), not the sun's glint (1: nothing occluded).
@@ -33,8 +33,9 @@ _SETTINGS = {"Normal": {"default_value": (0.0, 0.0, 0.0), "hide_value": True},
              "Occlusion": {"default_value": 1.0, "min_value": 0.0, "max_value": 1.0}}
 
 ATLAS_NODE = "Basis Lighting shadows"  # the group's Image Texture of the atlas, which relight.py fills in
+_ON_ATLAS = "Basis Lighting texel baked"  # its node that is 1 on an object with a square in the atlas
 SPLIT_SUM = "split_sum"  # LEVEL_KEY of the world's split-sum table image (R: A, G: B, B: M)
-INSIDE = 6  # what groups are built like: a group built otherwise (an older version) is rebuilt
+INSIDE = 7  # what groups are built like: a group built otherwise (an older version) is rebuilt
 
 
 def driver_expression(k):
@@ -227,12 +228,14 @@ def _times_pi(tree, colour, at):
 
 
 def _texels(tree, world):
-    """(pi times the object's relit texel under its lightmap, 1 on a texel-baked object): the
-    lightmap (u, v) scaled into the object's square of the world's atlas, (u0, v0, size) read
-    from the object plus the offset (du, dv, dsize) read through its instancer (a collection
-    instance's copy of it, or the object's own), 0 where there are none (whatever shares the
-    object's mesh or material, unbaked)."""
+    """(the atlas's Image Texture node read at the object's texel, 1 on a texel-baked object),
+    built once a tree: the lightmap (u, v) scaled into the object's square of the world's atlas,
+    (u0, v0, size) read from the object plus the offset (du, dv, dsize) read through its
+    instancer (a collection instance's copy of it, or the object's own), 0 where there are none
+    (whatever shares the object's mesh or material, unbaked)."""
     nodes, links = tree.nodes, tree.links
+    if nodes.get(ATLAS_NODE) is not None:
+        return nodes[ATLAS_NODE], nodes[_ON_ATLAS].outputs["Value"]
     uv, rect, block = (nodes.new("ShaderNodeAttribute") for _ in range(3))
     uv.attribute_name, rect.attribute_type, rect.attribute_name = LIGHTMAP, "OBJECT", RECT
     block.attribute_type, block.attribute_name = "INSTANCER", BLOCK
@@ -260,10 +263,10 @@ def _texels(tree, world):
     image.name, image.location = ATLAS_NODE, (2800, 1100)
     links.new(place.outputs["Vector"], image.inputs["Vector"])
     baked = nodes.new("ShaderNodeMath")
-    baked.operation, baked.location = "GREATER_THAN", (2800, 900)
+    baked.operation, baked.location, baked.name = "GREATER_THAN", (2800, 900), _ON_ATLAS
     baked.inputs[1].default_value = 0.0
     links.new(size.outputs["Z"], baked.inputs[0])
-    return _times_pi(tree, image.outputs["Color"], (2950, 1100)), baked.outputs["Value"]
+    return image, baked.outputs["Value"]
 
 
 def _shadowed(tree, world, irradiance):
@@ -276,8 +279,24 @@ def _shadowed(tree, world, irradiance):
     colour.location, baked.location = (2750, 700), (2750, 500)
     vertices = mix(tree, baked.outputs["Fac"], irradiance, _times_pi(tree, colour.outputs["Vector"], (2950, 700)),
                     (3100, 400), "Shadowed where baked")
-    texels, on = _texels(tree, world)
-    return mix(tree, on, vertices, texels, (3100, 800), "Shadowed per texel")
+    image, on = _texels(tree, world)
+    return mix(tree, on, vertices, _times_pi(tree, image.outputs["Color"], (2950, 1100)), (3100, 800),
+               "Shadowed per texel")
+
+
+def sunlit(tree, world, at):
+    """1 where the bake's ray to the sun got through (relight.py), 0 where it did not, 1 unbaked:
+    per vertex 1 + baked (sunlit - 1), and over that the atlas's alpha per texel."""
+    seen, baked = tree.nodes.new("ShaderNodeAttribute"), tree.nodes.new("ShaderNodeAttribute")
+    seen.attribute_name, baked.attribute_name = SUNLIT, BAKED
+    seen.location, baked.location = at, (at[0], at[1] - 200)
+    less = node(tree, "ShaderNodeMath", "SUBTRACT", (at[0] + 150, at[1]), i0=seen.outputs["Fac"], i1=1.0)
+    vertices = node(tree, "ShaderNodeMath", "MULTIPLY_ADD", (at[0] + 300, at[1]), i0=less.outputs[0],
+                    i1=baked.outputs["Fac"], i2=1.0).outputs[0]
+    image, on = _texels(tree, world)
+    step = node(tree, "ShaderNodeMath", "SUBTRACT", (at[0] + 450, at[1]), i0=image.outputs["Alpha"], i1=vertices)
+    return node(tree, "ShaderNodeMath", "MULTIPLY_ADD", (at[0] + 600, at[1]), i0=step.outputs[0], i1=on,
+                i2=vertices).outputs[0]
 
 
 def finish(tree, world, group, inp, out, irradiance, specular=None):
@@ -407,6 +426,8 @@ def atlas_image(world):
     """The world's atlas of relit texels (relight.py), made on a first texel bake, and set in the
     world's group."""
     image = float_image(f"Basis Lighting shadows ({world.name})", world, 4, 4, level=ATLAS)
+    if image.alpha_mode != "CHANNEL_PACKED":  # its alpha, the sun's share, must not touch the colour
+        image.alpha_mode = "CHANNEL_PACKED"
     tree = model_group(world)
     node = tree.nodes.get(ATLAS_NODE) if tree is not None else None
     if node is not None and node.image != image:

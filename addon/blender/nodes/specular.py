@@ -6,7 +6,8 @@ factors, each a polynomial in roughness; below it, the prefiltered lat-long maps
 direction, two neighbouring levels mixed as engines mix mips: from the mirror to the first rung by
 alpha = roughness^2, above it linearly in roughness (model.glossy), plus the sun the maps leave out
 as GGX reflects it (specular.sun_reflected). The Occlusion input scales the world's part, not the
-sun's: its glint is the sun's visibility, which ambient occlusion does not tell."""
+sun's: its glint is the sun's visibility, which ambient occlusion does not tell; a bake's rays to
+the sun tell it (common.sunlit)."""
 import math
 
 import bpy
@@ -14,7 +15,7 @@ import bpy
 from ...core.basis import specular
 from ...core.model import glossy
 from ...core.record import storage
-from .common import environment_brdf, float_image, latlong, level_image, live_rotation, node, write_image
+from .common import environment_brdf, float_image, latlong, level_image, live_rotation, node, sunlit, write_image
 
 __all__ = ["key", "write_maps", "build"]
 
@@ -116,7 +117,7 @@ def _sun(tree, world, sun, normal, geometry, n_v, rough, white, at):
     `white` = A + B, which the materials multiply back by theirs: in the stored frame, so the
     normal and view turn with the world. None where the sun is below the true (face) normal's
     horizon, whatever the shading normal: the surface shadows itself there (Cycles reflects no light
-    from behind the face either)."""
+    from behind the face either); none where a bake found the sun hidden."""
     x, y = at
     n = live_rotation(tree, world, normal, y=y)
     v = live_rotation(tree, world, geometry.outputs["Incoming"], y=y - 300)
@@ -142,7 +143,8 @@ def _sun(tree, world, sun, normal, geometry, n_v, rough, white, at):
               _g1(tree, n_v, a2, (x + 1050, y - 150)))
     under = _math(tree, "MULTIPLY", (x + 1800, y - 300), _math(tree, "MULTIPLY", (x + 1650, y - 300), n_v, 4.0), white)
     weight = _math(tree, "DIVIDE", (x + 2100, y), _math(tree, "MULTIPLY", (x + 1950, y), d, g), under)
-    return node(tree, "ShaderNodeVectorMath", "MULTIPLY", (x + 2250, y), i0=weight,
+    weight = _math(tree, "MULTIPLY", (x + 2250, y + 150), weight, sunlit(tree, world, (x + 1350, y + 600)))
+    return node(tree, "ShaderNodeVectorMath", "MULTIPLY", (x + 2400, y), i0=weight,
                 i1=tuple(float(v) for v in sun.energy)).outputs["Vector"]
 
 

@@ -39,7 +39,7 @@ from .rays import Occluders
 
 __all__ = ["BakeError", "Geometry", "keeps_vertices", "surface", "targets_of", "refusal", "bakeable", "record",
            "record_of", "TexelBake", "texel_bakes", "samples_of", "method_of", "transfer_of", "haar_of", "texel_size",
-           "Bake", "stale", "forget", "remove"]
+           "sun_direction", "sun_moved", "Bake", "stale", "forget", "remove"]
 
 OFFSET = 1e-4  # rays leave this fraction of the scene's size along the normal, off their own faces
 # What a bake's estimate assumes, measured on 2 cores (bench/transfer.py): the rays a second of the
@@ -55,6 +55,9 @@ TEXELS_PER_PIXEL = 2.0
 AUTO_SECONDS = {"SH": 40.0, "HAAR": 200.0}
 MAX_TEXELS = 1 << 22
 FOLDED = 0.01  # the share of an object's texels its evaluated faces may cover twice
+# How far the world's sun may turn from where a bake cast its rays to it before they stop
+# shadowing its glint: a shadow's edge moves by this angle times the occluder's distance.
+SUN_TURN = np.radians(1.0)
 
 
 class BakeError(ValueError):
@@ -337,6 +340,27 @@ def bakeable(scene):
     return fine, skipped
 
 
+def sun_direction(world):
+    """The unit world direction of the sun the world's model draws apart, as the world turns
+    now (its live Mapping rotation), or None."""
+    group = properties.current(world) if world is not None else None
+    try:
+        sun = storage.sun(group) if group is not None else None
+    except storage.StorageError:
+        return None
+    if sun is None:
+        return None
+    turn = world_io.lookup_rotation(world, group.get(storage.MAPPING_ROTATION, (0.0, 0.0, 0.0)))
+    return np.asarray(turn).T @ sun.direction  # the groups look up turn @ d
+
+
+def sun_moved(rec, direction):
+    """Whether a bake record's rays to the sun no longer tell where the sun `direction` shines
+    (None: the world has no sun): baked without one, or turned past SUN_TURN."""
+    baked = np.asarray(list(rec.get("sun", ())), np.float64)
+    return direction is not None and (baked.shape != (3,) or float(baked @ direction) < np.cos(SUN_TURN))
+
+
 class Bake:
     """One bake of `targets` in `scene`: gathered on creation (BakeError when it cannot run);
     steps() casts the rays a chunk at a time and store() writes the records.
@@ -351,7 +375,8 @@ class Bake:
     baked too and the targets get one interreflected bounce off them (their grey albedo).
 
     `sampling` is "VERTICES", "TEXELS" or "AUTO" (texels where vertices are sparser, _at_vertices);
-    texels are `density` a metre, or with 0 Auto's (texel_size, within AUTO_SECONDS)."""
+    texels are `density` a metre, or with 0 Auto's (texel_size, within AUTO_SECONDS). Where the
+    world has a sun drawn apart, each sample also casts one ray to it, which shadows its glint."""
 
     def __init__(self, scene, targets, rays=256, reading=None, tolerance=0.05, max_bands=9, bounce=False,
                  basis="WORLD", face_size=32, terms=haar_transfer.TERMS, sampling="AUTO", density=0.0):
@@ -394,6 +419,7 @@ class Bake:
         self.offset = OFFSET * max(float(np.linalg.norm(np.ptp(corners, axis=0))), 1e-2)
         self.vertices = sum(len(_points(g, t)) for _, g, t in self.targets)
         self.albedo = {t.name: albedo(t.obj) for t in casting} if bounce else {}
+        self.sun, self.hidden = sun_direction(scene.world), None
         self.seconds = 0.0
 
     def _texels_within(self, density, areas):
@@ -551,6 +577,9 @@ class Bake:
             normals = np.concatenate([_normals(g, t) for _, g, t in self.targets])
             bake = self._sh if self.method == "SH" else self._haar
             result = yield from bake(occluders, points, normals, split)
+            if self.sun is not None:
+                self.hidden = occluders.occluded(points + self.offset * normals,
+                                                 np.broadcast_to(self.sun, points.shape))
         finally:
             occluders.close()
         self.seconds = time.perf_counter() - start
@@ -609,7 +638,8 @@ class Bake:
                    "samples": len(transfer), "rays": self.rays_per_vertex(), "scene": self.scene.name,
                    "shape": geometry.shape, "transform": geometry.transform, "occluders": seen,
                    "dark": int((~np.any(normals, axis=1)).sum()), "seconds": self.seconds, "bounce": self.bounce,
-                   "rays_per_s": self.rays_per_vertex() * self.vertices / max(self.seconds, 1e-9), **self._auto()}
+                   "rays_per_s": self.rays_per_vertex() * self.vertices / max(self.seconds, 1e-9), **self._auto(),
+                   **self._sun_fields(first, len(transfer))}
             texel = dict(rec, sampling="TEXELS", side=texels.n, texels=texels.index,
                          fill=atlas.fill(texels.index, texels.n), texel=self.texel) if texels is not None else None
             if texels is None:
@@ -627,6 +657,13 @@ class Bake:
             obj.data.update_tag()
             obj.update_tag()
             first += len(transfer)
+
+    def _sun_fields(self, first, count):
+        """The sun's direction the bake cast to and the samples (of rows first .. ) it found hidden."""
+        if self.sun is None:
+            return {}
+        hidden = np.flatnonzero(self.hidden[first : first + count]).astype(np.int32)
+        return {"sun": [float(v) for v in self.sun], "sun_hidden": hidden}
 
     def model_text(self):
         if self.method == "SH":
@@ -670,7 +707,7 @@ def _laid_on(mesh):
 def forget_vertices(mesh):
     """Drops a mesh's vertex bake and what the preview shows of it."""
     mesh.pop(storage.TRANSFER_KEY, None)
-    for name in (storage.SHADOWED, storage.BAKED):
+    for name in storage.RELIT:
         if mesh.attributes.get(name) is not None:
             mesh.attributes.remove(mesh.attributes[name])
     mesh.update_tag()
@@ -723,6 +760,8 @@ def stale(obj, name=None):
         why.append(f"the world has no {'SH' if method == 'SH' else 'Haar'} model")
     elif method == "SH" and int(group["bands"]) != rec["bands"]:
         why.append(f"bands {rec['bands']} -> {group['bands']}")
+    if scene is not None and sun_moved(rec, sun_direction(scene.world)):
+        why.append("the sun moved" if "sun" in rec else "the sun is new")
     depsgraph = bpy.context.evaluated_depsgraph_get()
     target = Target(obj) if name is None else \
         next((t for t in instances.of_instancer(obj, depsgraph) if t.obj.name == name), None)

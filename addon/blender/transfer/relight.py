@@ -6,8 +6,10 @@ collection instance placing it say where, which the group reads with the object'
 L is the stored model as the world lights now: its live strength, and turned by the same
 Mapping rotation the group turns normals by (SH: exact rotation; Haar: its cube sampled again
 and its terms kept again, haar.turned), so a coefficient or term edit, a strength change or a
-turn needs no new bake. live.py calls this before renders and after updates; a mesh whose
-lighting did not change is not written again."""
+turn needs no new bake. Beside it, 1 or 0 where the bake's ray to the sun got through or not
+(storage.SUNLIT per vertex, the atlas's alpha per texel), which shadows the sun's glint: 1
+everywhere once the sun turned from where the rays went (bake.sun_moved). live.py calls this
+before renders and after updates; a mesh whose lighting did not change is not written again."""
 from typing import NamedTuple
 
 import bpy
@@ -23,7 +25,7 @@ from .. import world as world_io
 from ..nodes import common
 from . import bake
 
-__all__ = ["Light", "lighting", "lit_group", "relit", "relight", "relight_all", "clear", "rescan"]
+__all__ = ["Light", "lighting", "lit_group", "relit", "sunlit", "relight", "relight_all", "clear", "rescan"]
 
 _shown = {}  # mesh.session_uid (world.session_uid for its atlas): the signature of what it shows
 _haar_kept = {}  # mesh.session_uid: what a Haar relight keeps between calls (_haar)
@@ -54,14 +56,17 @@ def _baked_in(kind):
 
 class Light(NamedTuple):
     """The world's lighting as it lights now, in world directions: SH coefficients (n*n, 3)
-    (index None, size the bands), or Haar terms (index, rgb (k, 3)) on faces of `size`."""
+    (index None, size the bands), or Haar terms (index, rgb (k, 3)) on faces of `size`; and the
+    direction of its sun (bake.sun_direction)."""
     method: str
     size: int
     index: object
     rgb: np.ndarray
+    sun: object = None
 
     def signature(self):
-        return (self.method, self.size, None if self.index is None else self.index.tobytes(), self.rgb.tobytes())
+        return (self.method, self.size, None if self.index is None else self.index.tobytes(), self.rgb.tobytes(),
+                None if self.sun is None else self.sun.tobytes())
 
 
 _turned = {}  # (model digest, turn): the Light, for the last few: every depsgraph update asks
@@ -80,7 +85,8 @@ def lighting(world):
     if key not in _turned:
         while len(_turned) > 8:
             _turned.pop(next(iter(_turned)))
-        _turned[key] = _light(group, turn)
+        light = _light(group, turn)
+        _turned[key] = light and light._replace(sun=bake.sun_direction(world))
     return _turned[key]
 
 
@@ -119,7 +125,7 @@ def _attribute(mesh, name, kind):  # (an attribute of another type, as older bak
 
 def clear(mesh):
     """Takes the mesh's shadows out of the preview (it shows unshadowed lighting again)."""
-    for name in (storage.SHADOWED, storage.BAKED):
+    for name in storage.RELIT:
         if mesh.attributes.get(name) is not None:
             mesh.attributes.remove(mesh.attributes[name])
     _shown.pop(mesh.session_uid, None)
@@ -160,6 +166,15 @@ def relit(key, rec, light):
     return None if t is None else sh_transfer.relight(t, light.rgb)
 
 
+def sunlit(rec, light, count):
+    """(count,) float32: 0 at the samples a bake record found the sun hidden from, 1 elsewhere and
+    everywhere once the light's sun moved from where the bake cast to it."""
+    lit = np.ones(count, np.float32)
+    if light is not None and light.sun is not None and not bake.sun_moved(rec, light.sun):
+        lit[np.asarray(rec.get("sun_hidden", ()), np.int64)] = 0.0
+    return lit
+
+
 def relight(mesh, light):
     """Writes L . T into the mesh's attribute; clears it when the bake no longer fits the mesh
     or the world's model (a Haar bake under an SH world, and the other way round)."""
@@ -172,6 +187,7 @@ def relight(mesh, light):
     _attribute(mesh, storage.SHADOWED, "FLOAT_VECTOR").data.foreach_set(
         "vector", np.ascontiguousarray(values, np.float32).ravel())
     _attribute(mesh, storage.BAKED, "FLOAT").data.foreach_set("value", np.ones(len(values), np.float32))
+    _attribute(mesh, storage.SUNLIT, "FLOAT").data.foreach_set("value", sunlit(rec, light, len(values)))
     mesh.update_tag()
 
 
@@ -270,8 +286,8 @@ def _relight_atlas(world, light, bakes):
            for b in bakes]
     shown = [(b, values) for b, values in lit if values is not None]
     laid = _atlas(world, bakes, [b for b, _ in shown])
-    for k, (_, values) in enumerate(shown):
-        laid.write(k, values)
+    for k, (b, values) in enumerate(shown):
+        laid.write(k, values, sunlit(b.rec, light, len(values)))
     image = common.atlas_image(world)
     resized = tuple(image.size) != (laid.width, laid.width)
     if resized:

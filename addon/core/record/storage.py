@@ -11,10 +11,11 @@ import numpy as np
 from ..basis import sh, specular
 from ..model.metrics import NEGATIVE
 
-__all__ = ["KEY", "MAPPING_ROTATION", "STRENGTH", "INPUTS", "RENDER_TIME", "TABLE_KEY", "MATERIALS_KEY", "MODEL_TAG", "PICTURE_TAG", "LEVEL_KEY", "HASH_KEY", "SHOWN_KEY",
-           "TRANSFER_KEY", "INSTANCES_KEY", "SHADOWED", "BAKED", "LIGHTMAP", "RECT", "BLOCK", "ATLAS",
-           "FORMAT_VERSION", "StorageError", "group", "specular_fields", "sh_group", "haar_group", "haar_terms", "sun", "sh_coefficients",
-           "validate", "at_strength", "model_digest", "params_of", "describe", "accuracy", "specular_text", "summary"]
+__all__ = ["KEY", "MAPPING_ROTATION", "STRENGTH", "INPUTS", "RENDER_TIME", "TABLE_KEY", "MATERIALS_KEY", "MODEL_TAG",
+           "PICTURE_TAG", "LEVEL_KEY", "HASH_KEY", "SHOWN_KEY", "TRANSFER_KEY", "INSTANCES_KEY", "SHADOWED", "BAKED",
+           "SUNLIT", "RELIT", "LIGHTMAP", "RECT", "BLOCK", "ATLAS", "FORMAT_VERSION", "StorageError", "group",
+           "specular_fields", "sh_group", "haar_group", "haar_terms", "sun", "sh_coefficients", "validate",
+           "at_strength", "model_digest", "params_of", "describe", "accuracy", "specular_text", "summary"]
 
 KEY = "basis_lighting"  # World: the stored model (this module's groups), the contract
 MAPPING_ROTATION = "mapping_rotation"  # field of KEY: the Mapping rotation it was projected under
@@ -34,6 +35,10 @@ INSTANCES_KEY = "basis_lighting_instances"  # Collection instancer: {object name
 # colours alone): L . T per vertex (derived, relit live)
 SHADOWED = "basis_lighting_shadowed"
 BAKED = "basis_lighting_baked"  # Mesh float attribute: 1 where the node group shows SHADOWED
+# Mesh float attribute: 1 where the bake's ray to the world's sun got through, 0 where it was
+# blocked, shown where BAKED is 1 (derived; a texel's is the atlas's alpha)
+SUNLIT = "basis_lighting_sunlit"
+RELIT = (SHADOWED, BAKED, SUNLIT)  # the mesh attributes a relight writes, all of them derived
 # Mesh corner vector attribute (not a UV map, so exports and UV editing never see it): the
 # lightmap UV (u, v, 0) that per-texel transfer is laid on
 LIGHTMAP = "basis_lighting_lightmap"

@@ -187,9 +187,9 @@ class Atlas:
         """Each square as (u0, v0, size) in the atlas's unit square."""
         return [(x / self.width, y / self.width, n / self.width) for (x, y), n in zip(self.positions, self.sides)]
 
-    def write(self, k, values):
-        """Shows square k's samples' values (S, 3)."""
+    def write(self, k, values, alpha=1.0):
+        """Shows square k's samples' values (S, 3), and `alpha` (S,) in the fourth channel."""
         to, source, padded = self.moves[k]
-        padded[:, :3] = values
+        padded[:, :3], padded[:, 3] = values, alpha
         # Moved as whole 16-byte texels: a quarter of the time of a fancy assignment to rows' slices.
         self.rgba.view(_TEXEL).ravel()[to] = padded.view(_TEXEL).ravel().take(source)
