@@ -268,6 +268,9 @@ class Artist(RuleBasedStateMachine):
             assert all(ext("addon.blender.transfer.bake").stale(o) == [] for o in meshes)
         self.step("bake")
 
+    # Two floors at most: Hypothesis' first sequence repeats its first rule, and a third floor
+    # under the same objects adds nothing to check.
+    @precondition(lambda self: sum(name.startswith("Floor") for name in self.objects) < 2)
     @rule()
     def add_floor(self):
         """A 4-vertex floor plane under everything."""
