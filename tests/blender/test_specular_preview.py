@@ -1,5 +1,6 @@
 """The glossy preview: the node group's Specular output in EEVEE renders against numpy, SH above
 the roughness where the stored model meets the tolerance and the prefiltered maps below it."""
+import contextlib
 import math
 
 import bpy
@@ -178,15 +179,32 @@ def _on_plane(scene, shape, normal):
     return origins - ((origins @ normal) / (VIEW @ normal))[..., None] * VIEW
 
 
-# A bake casts one ray a sample to the sun it draws apart, and the glint is none where that ray was
-# blocked: a ball between a glossy floor and the sun leaves a spot of the world's reflection alone.
-# Vertices of a 64 x 64 grid, and the texels of a 4-vertex plane (the atlas's alpha).
+@contextlib.contextmanager
+def _without_the_stage(*made):
+    """The stage's meshes hidden (neither seen nor casting shadows) while the test's own objects
+    `made` stand alone; those are removed after."""
+    stage = [o for o in bpy.context.scene.objects if o.type == "MESH" and o not in made]
+    for obj in stage:
+        obj.hide_set(True)
+        obj.hide_render = True
+    try:
+        yield
+    finally:
+        for obj in made:
+            bpy.data.objects.remove(obj)
+        for obj in stage:
+            obj.hide_set(False)
+            obj.hide_render = False
+
+
+# A bake casts rays to the sun it draws apart, and the glint is none where they were blocked: a ball
+# between a glossy floor and the sun leaves a spot of the world's reflection alone. Vertices of a
+# 64 x 64 grid, and the texels of a 4-vertex plane (the atlas's alpha).
 @pytest.mark.parametrize("sampling", ["VERTICES", "TEXELS"])
 def test_a_bake_shadows_the_suns_glint(sunny, sampling):
     world, folder = sunny
     scene, sun = bpy.context.scene, storage.sun(world[storage.KEY].to_dict())
     half = unit((sun.direction - VIEW)[None])[0]  # the floor mirrors the sun to the camera everywhere
-    stage = [o for o in scene.objects if o.type == "MESH"]
     if sampling == "VERTICES":
         bpy.ops.mesh.primitive_grid_add(x_subdivisions=64, y_subdivisions=64, size=2.0)
         floor = bpy.context.active_object
@@ -198,12 +216,8 @@ def test_a_bake_shadows_the_suns_glint(sunny, sampling):
         floor = plane_facing(half, (0.0, 0.0, 0.0), 2.0)
     centre, radius = 3.0 * sun.direction, 0.4
     bpy.ops.mesh.primitive_uv_sphere_add(radius=radius, location=tuple(centre))
-    ball = bpy.context.active_object
     bake = extension_module("addon.blender.transfer.bake")
-    try:
-        for obj in stage:
-            obj.hide_set(True)
-            obj.hide_render = True
+    with _without_the_stage(floor, bpy.context.active_object):
         select_only(floor)
         assert bpy.ops.basis_lighting.add_preview() == {"FINISHED"}
         assert bpy.ops.basis_lighting.bake_transfer(sampling=sampling, face_size="16") == {"FINISHED"}
@@ -239,12 +253,30 @@ def test_a_bake_shadows_the_suns_glint(sunny, sampling):
             assert seen.min() == 1.0
         finally:
             mapping.inputs["Rotation"].default_value[2] -= math.radians(5)
-    finally:
-        for obj in (floor, ball):
-            bpy.data.objects.remove(obj)
-        for obj in stage:
-            obj.hide_set(False)
-            obj.hide_render = False
+
+
+# A vertex stands for its faces: a post between one corner of a 4-vertex floor and the sun blocks
+# that corner's own ray, not those from a third of the way along its edges, so the corner stays lit
+# (hidden, it would take the glint from the floor's two triangles); a wall over the whole floor hides all four.
+def test_a_vertex_is_hidden_from_the_sun_only_where_its_faces_are_too(sunny):
+    from mathutils import Vector
+    world, _ = sunny
+    sun = storage.sun(world[storage.KEY].to_dict()).direction
+    bake = extension_module("addon.blender.transfer.bake")
+    for size, hidden in ((0.1, []), (8.0, [0, 1, 2, 3])):
+        up = unit((sun + (0.0, 0.0, 1.0))[None])[0]
+        floor = plane_facing(up, (0.0, 0.0, 0.0), 2.0)
+        bpy.context.view_layer.update()  # its matrix_world turned
+        corner = np.array(floor.matrix_world @ floor.data.vertices[0].co)
+        bpy.ops.mesh.primitive_cube_add(size=size, location=tuple(corner + 0.5 * sun if size < 1 else 6.0 * sun))
+        blocker = bpy.context.active_object
+        with _without_the_stage(floor, blocker):
+            select_only(floor)
+            assert bpy.ops.basis_lighting.bake_transfer(sampling="VERTICES", face_size="16") == {"FINISHED"}
+            assert sorted(bake.record_of(floor)["sun_hidden"]) == hidden
+            seen = bpy.context.scene.ray_cast(bpy.context.evaluated_depsgraph_get(), Vector(corner + 1e-3 * up),
+                                              Vector(sun))
+            assert seen[4] == blocker  # the corner's own ray meets the blocker either way
 
 
 class Layout:

@@ -376,7 +376,8 @@ class Bake:
 
     `sampling` is "VERTICES", "TEXELS" or "AUTO" (texels where vertices are sparser, _at_vertices);
     texels are `density` a metre, or with 0 Auto's (texel_size, within AUTO_SECONDS). Where the
-    world has a sun drawn apart, each sample also casts one ray to it, which shadows its glint."""
+    world has a sun drawn apart, each sample also casts rays to it, which shadow its glint
+    (_sun_hidden)."""
 
     def __init__(self, scene, targets, rays=256, reading=None, tolerance=0.05, max_bands=9, bounce=False,
                  basis="WORLD", face_size=32, terms=haar_transfer.TERMS, sampling="AUTO", density=0.0):
@@ -578,13 +579,25 @@ class Bake:
             bake = self._sh if self.method == "SH" else self._haar
             result = yield from bake(occluders, points, normals, split)
             if self.sun is not None:
-                self.hidden = occluders.occluded(points + self.offset * normals,
-                                                 np.broadcast_to(self.sun, points.shape))
+                self.hidden = self._sun_hidden(occluders)
         finally:
             occluders.close()
         self.seconds = time.perf_counter() - start
         ends = np.cumsum([len(_points(g, t)) for _, g, t in self.targets])
         return np.split(result, ends[:-1])
+
+    def _sun_hidden(self, occluders):
+        """(samples,) bool: whether the sun is hidden from each sample, a texel by its ray and a
+        vertex by its own and those from a third of the way along each edge of its faces, all
+        blocked (one vertex's ray would darken the whole of a long face)."""
+        parts = [_sun_samples(g, t) for _, g, t in self.targets]
+        starts = np.cumsum([0] + [len(_points(g, t)) for _, g, t in self.targets])[:-1]
+        points, normals = (np.concatenate([p[k] for p in parts]) for k in (0, 1))
+        owner = np.concatenate([p[2] + start for p, start in zip(parts, starts)])
+        blocked = occluders.occluded(points + self.offset * normals, np.broadcast_to(self.sun, points.shape))
+        lit = np.zeros(self.vertices, bool)
+        np.logical_or.at(lit, owner, ~blocked)
+        return ~lit
 
     def world_params(self, group):
         """With Auto: the projection settings that give the world the chosen model, keeping the
@@ -691,6 +704,23 @@ def _points(geometry, texels):
 
 def _normals(geometry, texels):
     return geometry.normals[: geometry.own] if texels is None else texels.normals
+
+
+def _sun_samples(geometry, texels):
+    """(points, unit normals, the sample each belongs to) whose rays to the sun tell a sample's
+    visibility: a texel's own; a vertex's own, and a third of the way along each edge of its
+    triangles from it, off the triangle's face."""
+    if texels is not None:
+        return texels.points, texels.normals, np.arange(len(texels.points))
+    own, tri, p = geometry.own, geometry.triangles, geometry.points
+    face = np.cross(p[tri[:, 1]] - p[tri[:, 0]], p[tri[:, 2]] - p[tri[:, 0]])
+    face /= np.maximum(np.linalg.norm(face, axis=1, keepdims=True), 1e-30)
+    corner, other = tri[:, [0, 0, 1, 1, 2, 2]].ravel(), tri[:, [1, 2, 0, 2, 0, 1]].ravel()
+    keep = corner < own
+    corner, other, normal = corner[keep], other[keep], np.repeat(face, 6, axis=0)[keep]
+    along = p[corner] + (p[other] - p[corner]) / 3.0
+    return (np.concatenate([p[:own], along]), np.concatenate([geometry.normals[:own], normal]),
+            np.concatenate([np.arange(own), corner]))
 
 
 def _users(mesh):
