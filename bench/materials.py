@@ -3,8 +3,8 @@ EEVEE's own world lighting: spheres wearing the materials of tests/blender/test_
 dielectric and a metal at roughness 0.1 and 0.4, a colour-grid texture, a normal map) and public PBR
 assets imported with Blender's glTF importer (DamagedHelmet, WaterBottle, BoomBox: tests/assets)
 under five bundled HDRIs (two with a sun that holds most of their light), each rendered three
-ways: the Materials preview (EEVEE; an asset also with its shadows baked at the vertices, as an
-artist bakes under a sun), Cycles (the same material, the world alone, 256 samples) and EEVEE
+ways: the Materials preview (EEVEE; an asset also with its shadows baked as Bake Shadows bakes
+by default: Auto sampling, texels where the vertices are sparser), Cycles (the same material, the world alone, 256 samples) and EEVEE
 lighting it by the world itself. Relative RMS over the subject's pixels against Cycles (and
 without the 0.1 % furthest off: a sun's glint on the helmet's visor lands on other pixels in each
 renderer); and the cost: EEVEE's first render after switching the shading (shader compilation
@@ -81,7 +81,7 @@ def one(folder, hdri, name, make):
     mask = covered & traced
     images = {"preview": preview, "Cycles": truth, "EEVEE": own}
     if asset:
-        assert bpy.ops.basis_lighting.bake_transfer(sampling="VERTICES", rays=256) == {"FINISHED"}
+        assert bpy.ops.basis_lighting.bake_transfer(rays=256) == {"FINISHED"}
         images["baked"] = blender_scene.render(path("baked"))[0]
     want = truth["Combined"][mask][:, :3]
     compared = [k for k in images if k != "Cycles"]

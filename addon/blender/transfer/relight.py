@@ -171,7 +171,7 @@ def sunlit(rec, light, count):
     everywhere once the light's sun moved from where the bake cast to it."""
     lit = np.ones(count, np.float32)
     if light is not None and light.sun is not None and not bake.sun_moved(rec, light.sun):
-        lit[np.asarray(rec.get("sun_hidden", ()), np.int64)] = 0.0
+        lit[np.frombuffer(rec["sun_hidden"], np.int32)] = 0.0
     return lit
 
 
