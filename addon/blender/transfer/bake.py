@@ -31,6 +31,7 @@ from ...core.transfer import choose, reference
 from ...core.transfer import haar as haar_transfer
 from ...core.transfer import sh as sh_transfer
 from ...core.transfer import atlas
+from ...core.transfer import rays as transfer_rays
 from .. import properties
 from .. import world as world_io
 from . import instances, lightmap
@@ -594,7 +595,9 @@ class Bake:
         starts = np.cumsum([0] + [len(_points(g, t)) for _, g, t in self.targets])[:-1]
         points, normals = (np.concatenate([p[k] for p in parts]) for k in (0, 1))
         owner = np.concatenate([p[2] + start for p, start in zip(parts, starts)])
-        blocked = occluders.occluded(points + self.offset * normals, np.broadcast_to(self.sun, points.shape))
+        origins = points + self.offset * normals
+        blocked = np.concatenate([occluders.occluded(origins[s:e], np.broadcast_to(self.sun, (e - s, 3)))
+                                  for s, e in transfer_rays.chunks(len(origins), 1)] or [np.zeros(0, bool)])
         lit = np.zeros(self.vertices, bool)
         np.logical_or.at(lit, owner, ~blocked)
         return ~lit
