@@ -794,7 +794,7 @@ def stale(obj, name=None):
     elif method == "SH" and int(group["bands"]) != rec["bands"]:
         why.append(f"bands {rec['bands']} -> {group['bands']}")
     if scene is not None and sun_moved(rec, sun_direction(scene.world)):
-        why.append("the sun moved" if "sun" in rec else "the sun is new")
+        why.append("the sun moved" if "sun" in rec else "the sun's glint is not baked")
     depsgraph = bpy.context.evaluated_depsgraph_get()
     target = Target(obj) if name is None else \
         next((t for t in instances.of_instancer(obj, depsgraph) if t.obj.name == name), None)
