@@ -10,7 +10,7 @@ reflects of the world's group:
   scattering between microfacets adds back (Fdez-Aguera 2019), as Cycles' Multiscatter GGX does;
   the world's part (not the sun's glint) x the specular occlusion of EEVEE's Ambient Occlusion
   node (_occlusion, the group's Occlusion input): the basis lighting knows nothing of the scene's
-  geometry, and a bake shadows the diffuse only;
+  geometry, and a bake shadows the diffuse and the sun's glint only;
 - emission added, alpha through a Transparent BSDF as the material blends.
 
 Textures, Normal Map and Bump nodes stay wired as the artist wired them, so they drive the group's
