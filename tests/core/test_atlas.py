@@ -110,19 +110,22 @@ def test_side_gives_texels_of_the_asked_size():
 
 def test_an_atlas_shows_each_squares_samples_where_its_fill_says():
     """Two squares: what a relight writes must land at (x0 + i, y0 + j) of texel j * n + i, the
-    fill's copies included, with alpha 1 and nothing outside the squares."""
+    fill's copies included, the first square's alpha (the sun's share) per sample and the second's
+    1 by default, and nothing outside the squares (alpha 1 there)."""
     sides = [8, 4]
     fills = [atlas.fill(np.array([9, 10, 27]), 8), atlas.fill(np.arange(16), 4)]
     laid = atlas.Atlas(sides, fills)
     values = [np.array([[1, 2, 3], [4, 5, 6], [7, 8, 9]], np.float32), np.arange(48, dtype=np.float32).reshape(16, 3)]
-    for k, v in enumerate(values):
-        laid.write(k, v)
+    alphas = [np.array([0.0, 1.0, 0.5], np.float32), np.ones(16, np.float32)]
+    laid.write(0, values[0], alphas[0])
+    laid.write(1, values[1])
     pixels = laid.rgba.reshape(laid.width, laid.width, 4)
     covered = np.zeros((laid.width, laid.width), bool)
-    for (x, y), n, fill, v, (u0, v0, size) in zip(laid.positions, sides, fills, values, laid.rects()):
+    for (x, y), n, fill, v, a, (u0, v0, size) in zip(laid.positions, sides, fills, values, alphas, laid.rects()):
         assert (u0, v0, size) == (x / laid.width, y / laid.width, n / laid.width)
         for texel in np.flatnonzero(fill >= 0):
             j, i = divmod(texel, n)
-            np.testing.assert_array_equal(pixels[y + j, x + i, :3], v[fill[texel]])
+            np.testing.assert_array_equal(pixels[y + j, x + i], np.append(v[fill[texel]], a[fill[texel]]))
             covered[y + j, x + i] = True
-    assert (pixels[..., 3] == 1).all() and (pixels[~covered, :3] == 0).all()
+    assert (pixels[~covered, 3] == 1).all() and (pixels[~covered, :3] == 0).all()
+    assert (pixels[covered, 3] == 0).sum() > 0  # the hidden sample's texel and its fill's copies
