@@ -691,6 +691,8 @@ class Bake:
         text = (f"{len(self.targets)} mesh{'es' if len(self.targets) > 1 else ''}, {self._counted()}, "
                 f"{self.model_text()}, {self.rays_per_vertex()} rays each against "
                 f"{len(self.occluders)} occluder{'s' if len(self.occluders) > 1 else ''}, in {self.seconds:.2f} s")
+        if self.hidden is not None:
+            text += f"; the sun hidden from {int(self.hidden.sum()):,} of them"
         c = self.choice
         if c is None:
             return text
