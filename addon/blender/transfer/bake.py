@@ -598,9 +598,7 @@ class Bake:
         origins = points + self.offset * normals
         blocked = np.concatenate([occluders.occluded(origins[s:e], np.broadcast_to(self.sun, (e - s, 3)))
                                   for s, e in transfer_rays.chunks(len(origins), 1)] or [np.zeros(0, bool)])
-        lit = np.zeros(self.vertices, bool)
-        np.logical_or.at(lit, owner, ~blocked)
-        return ~lit
+        return np.bincount(owner, weights=~blocked, minlength=self.vertices) == 0
 
     def world_params(self, group):
         """With Auto: the projection settings that give the world the chosen model, keeping the
