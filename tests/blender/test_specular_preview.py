@@ -12,6 +12,7 @@ from basis_lighting.addon.core.image import sphere
 from basis_lighting.addon.core.image.pixels import LUMINANCE
 from basis_lighting.addon.core.record import storage
 from tests.blender import model
+from tests.blender.lines import heavy_on
 from tests.blender.scene import (coefficients, environment_world, extension_module, load_bundled, model_group,
                                  group_node, plane_facing, preview_scene, render, select_only, unit)
 from tests.tolerances import EEVEE_SPECULAR
@@ -199,8 +200,10 @@ def _without_the_stage(*made):
 
 # A bake casts rays to the sun it draws apart, and the glint is none where they were blocked: a ball
 # between a glossy floor and the sun leaves a spot of the world's reflection alone. Vertices of a
-# 64 x 64 grid, and the texels of a 4-vertex plane (the atlas's alpha).
-@pytest.mark.parametrize("sampling", ["VERTICES", "TEXELS"])
+# 64 x 64 grid, and the texels of a 4-vertex plane (the atlas's alpha). Each case on one line of each
+# CI slot (10-18 s; both passed on 4.2.23, 4.5, 5.0.1 and 5.3.1).
+@pytest.mark.parametrize("sampling", [pytest.param("VERTICES", marks=heavy_on((4, 2), (5, 3))),
+                                      pytest.param("TEXELS", marks=heavy_on((4, 5), (5, 0)))])
 def test_a_bake_shadows_the_suns_glint(sunny, sampling):
     world, folder = sunny
     scene, sun = bpy.context.scene, storage.sun(world[storage.KEY].to_dict())
