@@ -205,9 +205,13 @@ def test_a_bake_leaves_the_artists_data_and_export_as_they_were_and_remove_shado
         assert after[name][1:] == tuple(rest), name  # UV maps, their flags, colours, materials: as they were
         assert set(after[name][0]) - set(attributes) <= {"basis_lighting_lightmap"}, name  # one hidden attribute
     assert exported("after") == export_before  # the artist's own glTF gains nothing
-    select_only(monkey)  # a vertex bake writes its relit values as vector attributes, not colours
+    # Under a sun drawn apart, a vertex bake writes its relit values and its sun rays as plain
+    # attributes, not colours.
+    next(n for n in world.node_tree.nodes if n.type == "TEX_ENVIRONMENT").image = load_bundled("sunset")
+    assert bpy.ops.basis_lighting.project_world(method="SH", bands=3, specular=True) == {"FINISHED"}
+    select_only(monkey)
     assert bpy.ops.basis_lighting.bake_transfer(rays=32, sampling="VERTICES") == {"FINISHED"}
-    assert monkey.data.attributes.get("basis_lighting_shadowed") is not None
+    assert all(monkey.data.attributes.get(a) is not None for a in ("basis_lighting_shadowed", "basis_lighting_sunlit"))
     assert artist_data()[monkey.name][1:] == before[monkey.name][1:] and exported("vertices") == export_before
     select_only(*objects)
     assert bpy.ops.basis_lighting.remove_shadows() == {"FINISHED"}
