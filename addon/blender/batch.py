@@ -327,6 +327,8 @@ def render_preview(png_path, group, size=256):
     ball.data.materials.append(nodes.preview.ensure(tree))
     r = scene.render
     r.engine = versions.EEVEE
+    # The sphere is flat emission: samples only smooth its rim, and 16 do that (64 cost 55 s on 4.2's EEVEE here).
+    scene.eevee.taa_render_samples = 16
     r.film_transparent = True
     r.image_settings.file_format, r.image_settings.color_mode = "PNG", "RGBA"
     # Standard view, exposed so the brightest normal sits just below white: the shading reads.
