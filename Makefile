@@ -64,7 +64,7 @@ test-all:  ## the whole suite on every tested line, each in its own venv, JOBS a
 SEQUENCES ?= 40
 STEPS ?= 20
 soak: $(VENV)/.installed wheels/.fetched  ## the stateful test of artist actions at length: SEQUENCES sequences of STEPS steps
-	BASIS_LIGHTING_SEQUENCES=$(SEQUENCES) BASIS_LIGHTING_STEPS=$(STEPS) $(PY) -m pytest -q -s tests/blender/test_stateful.py
+	BASIS_LIGHTING_EVERY_TEST=1 BASIS_LIGHTING_SEQUENCES=$(SEQUENCES) BASIS_LIGHTING_STEPS=$(STEPS) $(PY) -m pytest -q -s tests/blender/test_stateful.py
 
 bench: $(VENV)/.bench  ## speed, accuracy, live update, trade-off, batch, library, world, Haar, specular, specular-bands, per-frame, transfer, shadow, EEVEE-against-preview and materials benchmarks (bench/out/)
 	$(PY) bench/projection.py --out bench/out

@@ -10,30 +10,34 @@ not, each twin shows its slot's own material as it is now, and no own material h
 the preview's.
 
 BASIS_LIGHTING_SEQUENCES and BASIS_LIGHTING_STEPS size the run (`make soak` runs a long one);
-the sequence it draws is fixed by its seed, so CI runs the same one every time."""
+each line draws its own sequences from a seed of its own (its version), so CI runs four different
+ones, each the same every time."""
 import math
 import os
 
 import bpy
 import numpy as np
-from hypothesis import HealthCheck, Phase, settings
+from hypothesis import HealthCheck, Phase, seed, settings
 from hypothesis import strategies as st
 from hypothesis.stateful import (RuleBasedStateMachine, initialize, invariant, precondition, rule,
                                  run_state_machine_as_test)
 
 from basis_lighting.addon.core.image import sphere
 from tests.blender import model
+from tests.blender.lines import heavy_on
 from tests.blender.scene import (camera_view, coefficients, environment_world, extension_module, group_node,
                                  load_bundled, look_along, plane_facing, preview_material, preview_scene, render,
                                  select_only, unit)
 from tests.blender.test_materials import principled, textured as textured_material
 from tests.tolerances import PREVIEW_RMS, SAME_SH
 
-# CI: 2 sequences of 6 steps on every line (each step renders, and a run has to stay under 40
-# minutes: 8 steps on 5.3 cost 33 s more). Hypothesis' first sequence is its simplest, the first rule
-# by name over and over (floors added, then baked), so the second is the one that roams.
+# CI: 2 sequences of 6 steps on the oldest and the current line (each step renders or bakes, 70-110 s
+# a line, and a run has to stay under 40 minutes: 8 steps on 5.3 cost 33 s more). Hypothesis' first
+# sequence is its simplest, whatever the seed: one rule over and over (floors added, then baked), so
+# the second is the one that roams.
 SEQUENCES = int(os.environ.get("BASIS_LIGHTING_SEQUENCES", "2"))
 STEPS = int(os.environ.get("BASIS_LIGHTING_STEPS", "6"))
+LINE_SEED = 100 * bpy.app.version[0] + bpy.app.version[1]
 WORLD = "Artist's world"
 IMAGES = ("forest", "sunset", "city")
 # A settled model against a new projection, as irradiance at 200 directions: the same pixels
@@ -60,7 +64,7 @@ class Artist(RuleBasedStateMachine):
         super().__init__()
         Artist.ran["sequences"] += 1
         self.folder = bpy.app.tempdir or "/tmp"
-        self.objects, self.count, self.undoable = [], 0, 0
+        self.objects, self.count, self.undoable, self.last = [], 0, 0, None
         for old in [w for w in bpy.data.worlds if w.name.startswith(WORLD)]:
             bpy.data.worlds.remove(old)
         environment_world(load_bundled("forest"), name=WORLD)
@@ -78,6 +82,7 @@ class Artist(RuleBasedStateMachine):
         Artist.ran["steps"] += 1
         Artist.ran["rules"][name] = Artist.ran["rules"].get(name, 0) + 1
         self.undoable += 1
+        self.last = name
         bpy.ops.ed.undo_push(message=name)  # background mode pushes none itself
 
     @initialize(bands=st.sampled_from([2, 3]), shadows=st.booleans())
@@ -257,6 +262,7 @@ class Artist(RuleBasedStateMachine):
     def meshes(self):
         return [o for o in (bpy.data.objects.get(n) for n in self.objects) if o is not None and o.type == "MESH"]
 
+    @precondition(lambda self: self.last != "bake")  # a bake again at once has nothing new to bake
     @rule()
     def bake(self):
         """Bake Transfer at texels on every object (a fast bake: 32 rays, or Haar 6 x 16^2, 32 terms)."""
@@ -440,12 +446,13 @@ class Artist(RuleBasedStateMachine):
                 f"'{obj.name}' renders values that are not its texels"
 
 
+@heavy_on((4, 2), (5, 3))  # one line of each CI slot, each its own sequences
 def test_artist_sequences(extension):
     try:
-        run_state_machine_as_test(Artist, settings=settings(  # no shrinking: each replayed step renders
-            max_examples=SEQUENCES, stateful_step_count=STEPS, deadline=None, database=None, derandomize=True,
+        run_state_machine_as_test(seed(LINE_SEED)(Artist), settings=settings(  # no shrinking: each step renders
+            max_examples=SEQUENCES, stateful_step_count=STEPS, deadline=None, database=None,
             phases=[Phase.explicit, Phase.generate], suppress_health_check=list(HealthCheck)))
     finally:
         print(f"\nartist sequences: {Artist.ran['sequences']} sequences, {Artist.ran['steps']} steps, "
               f"{Artist.ran['renders']} renders and {Artist.ran['baked renders']} of texel-baked objects checked "
-              f"(asked for {SEQUENCES} of up to {STEPS} steps); steps: {Artist.ran['rules']}")
+              f"(asked for {SEQUENCES} of up to {STEPS} steps, seed {LINE_SEED}); steps: {Artist.ran['rules']}")
