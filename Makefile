@@ -44,8 +44,9 @@ test-core: $(VENV)/.installed $(CONSUMERS)  ## the core's tests alone, with `imp
 JOBS ?= 2
 LINE_TIMEOUT ?= 2400
 # The core suite needs no Blender: only a line's Python, numpy and OpenImageIO (requirements/) and its
-# bundled HDRIs reach it, and 5.0's are all 4.5's, so test-all runs only the Blender tests there.
-CORE_REPEATS := 5.0
+# bundled HDRIs reach it. 4.5's Python and packages are 4.2's and its HDRIs 5.3's, and 5.0's are all
+# 4.5's, so test-all runs only the Blender tests on those two (the core suite is 140 s a line alone).
+CORE_REPEATS := 4.5 5.0
 LOGS := build/test-logs
 test-all:  ## the whole suite on every tested line, each in its own venv, JOBS at a time; all run, then any failure fails
 	@for line in $(LINES); do $(MAKE) --no-print-directory .venv/$$line/.installed BLENDER=$$line PYTHON= || exit 1; done

@@ -293,15 +293,15 @@ def rel_rms_trimmed(got, want, share=0.001):
 ASSET_PIXEL = (64, 1.5)
 
 
-# Every line runs an asset; the slow ones (60-100 s on 2 cores) spread over the lines: the helmet under
-# forest on 4.2, the BoomBox under forest on 4.5 and under sunrise (baked) on 5.0, and on 5.3 the
+# Every line runs an asset; the slow ones (30-110 s in CI) spread over the lines: the helmet under
+# forest on 4.2, the BoomBox under sunrise (baked) on 4.5 and under forest on 5.0, and on 5.3 the
 # helmet under sunset, whose sun glints on low-roughness texels were the closest call (model.glossy).
 # The bottle (30 s) runs beside them on 4.5 and 5.0, one line of each CI slot.
 @pytest.mark.parametrize("name, hdri, shadows", [
     pytest.param("DamagedHelmet", "forest", False, marks=heavy_on((4, 2))),
     pytest.param("WaterBottle", "studio", False, marks=heavy_on((4, 5), (5, 0))),
-    pytest.param("BoomBox", "forest", False, marks=heavy_on((4, 5))),
-    pytest.param("BoomBox", "sunrise", True, marks=heavy_on((5, 0))),
+    pytest.param("BoomBox", "forest", False, marks=heavy_on((5, 0))),
+    pytest.param("BoomBox", "sunrise", True, marks=heavy_on((4, 5))),
     pytest.param("DamagedHelmet", "sunset", False, marks=heavy_on((5, 3)))])
 def test_public_pbr_assets_match_cycles_closer_than_eevee(worlds, tmp_path, name, hdri, shadows):
     """Real PBR assets as an artist imports them through Blender's glTF importer (tests/assets): the
@@ -320,9 +320,10 @@ def test_public_pbr_assets_match_cycles_closer_than_eevee(worlds, tmp_path, name
     # - DamagedHelmet, sunset: 5.3.1 15.5 / 13.0 vs 16.7 / 14.9 (14.9 / 13.2 with the Cubic read before);
     # - WaterBottle, studio: 4.2.23 34.0 / 31.1 vs 83.6 / 79.1, 4.5.17 39.2 / 35.7 vs 125.2 / 117.7,
     #   5.0.1 40.4 / 36.5 vs 124.8 / 117.4, 5.3.1 38.7 / 35.2 vs 125.1 / 117.6;
-    # - BoomBox, forest: 4.5.17 16.4 / 13.0 vs 29.4 / 21.3, 5.3.1 16.7 / 13.3 vs 28.8 / 20.3 (20.3 / 15.5
+    # - BoomBox, forest: 4.5.17 16.4 / 13.0 vs 29.4 / 21.3, 5.0.1 13.9 / 12.3 vs 27.3 / 20.7, 5.3.1 16.7 / 13.3 vs 28.8 / 20.3 (20.3 / 15.5
     #   with the Cubic read);
-    # - BoomBox, sunrise, baked: 5.0.1 11.2 / 9.8 vs 16.2 / 11.5, 5.3.1 13.2 / 10.1 vs 18.3 / 12.8; unbaked
+    # - BoomBox, sunrise, baked: 4.5.17 12.2 / 10.2 vs 17.6 / 12.7 (the glint shadowed too), 5.0.1 11.2 / 9.8
+    #   vs 16.2 / 11.5, 5.3.1 13.2 / 10.1 vs 18.3 / 12.8; unbaked
     #   15.7 / 13.2 on 5.3.1 (EEVEE's own draws the sun as a light that casts shadows), and 25.7 / 16.4
     #   with the Cubic read, which blurred the 256-texel normal map's bevels.
     # Part of each is Cycles' own noise at 256 samples (two seeds apart, one render's share: the
