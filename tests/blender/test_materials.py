@@ -320,8 +320,8 @@ def test_public_pbr_assets_match_cycles_closer_than_eevee(worlds, tmp_path, name
     # - DamagedHelmet, sunset: 5.3.1 15.5 / 13.0 vs 16.7 / 14.9 (14.9 / 13.2 with the Cubic read before);
     # - WaterBottle, studio: 4.2.23 34.0 / 31.1 vs 83.6 / 79.1, 4.5.17 39.2 / 35.7 vs 125.2 / 117.7,
     #   5.0.1 40.4 / 36.5 vs 124.8 / 117.4, 5.3.1 38.7 / 35.2 vs 125.1 / 117.6;
-    # - BoomBox, forest: 4.5.17 16.4 / 13.0 vs 29.4 / 21.3, 5.0.1 13.9 / 12.3 vs 27.3 / 20.7, 5.3.1 16.7 / 13.3 vs 28.8 / 20.3 (20.3 / 15.5
-    #   with the Cubic read);
+    # - BoomBox, forest: 4.5.17 16.4 / 13.0 vs 29.4 / 21.3, 5.0.1 13.9 / 12.3 vs 27.3 / 20.7, 5.3.1 16.7 / 13.3
+    #   vs 28.8 / 20.3 (20.3 / 15.5 with the Cubic read);
     # - BoomBox, sunrise, baked: 4.5.17 12.2 / 10.2 vs 17.6 / 12.7 (the glint shadowed too), 5.0.1 11.2 / 9.8
     #   vs 16.2 / 11.5, 5.3.1 13.2 / 10.1 vs 18.3 / 12.8; unbaked
     #   15.7 / 13.2 on 5.3.1 (EEVEE's own draws the sun as a light that casts shadows), and 25.7 / 16.4
