@@ -10,8 +10,7 @@ not, each twin shows its slot's own material as it is now, and no own material h
 the preview's.
 
 BASIS_LIGHTING_SEQUENCES and BASIS_LIGHTING_STEPS size the run (`make soak` runs a long one);
-each line draws its own sequences from a seed of its own (its version), so CI runs four different
-ones, each the same every time."""
+each line draws its own sequences from a seed of its own (its version), the same ones every time."""
 import math
 import os
 
