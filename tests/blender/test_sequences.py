@@ -10,7 +10,7 @@ import pytest
 
 from basis_lighting.addon.core.basis import irradiance
 from tests.blender import model
-from tests.blender.lines import heavy
+from tests.blender.lines import heavy, heavy_on
 from tests.blender.scene import (camera_view, coefficients, environment_world, extension_module, group_node,
                                  load_bundled, look_along, plane_facing, preview_material, preview_scene, read_parts,
                                  render, render_animation, select_only, unit)
@@ -218,11 +218,12 @@ def test_a_script_edits_the_world_and_renders(extension, tmp_path):
 
 
 # Each frame re-renders the sky with Cycles (about 12 s): 6 frames keep the claim (every frame its
-# own lighting, the first and last 22 degrees of sun apart) at a quarter of 24's cost.
+# own lighting, the first and last 22 degrees of sun apart) at a quarter of 24's cost. On 4.5, whose
+# CI slot is the shorter (the hash had put it on 5.0, in the other).
 SKY_FRAMES = 6
 
 
-@heavy
+@heavy_on((4, 5))
 def test_a_keyframed_sky_renders_each_frame_with_its_own_lighting(extension, tmp_path):
     """A sunrise: the Sky Texture's sun elevation keyed from -2 to 20 degrees over SKY_FRAMES frames,
     rendered as an animation headless; each frame's preview against the model stored for that
