@@ -4,11 +4,12 @@ dielectric and a metal at roughness 0.1 and 0.4, a colour-grid texture, a normal
 assets imported with Blender's glTF importer (DamagedHelmet, WaterBottle, BoomBox: tests/assets)
 under five bundled HDRIs (two with a sun that holds most of their light), each rendered three
 ways: the Materials preview (EEVEE; an asset also with its shadows baked as Bake Shadows bakes
-by default: Auto sampling, texels where the vertices are sparser), Cycles (the same material, the world alone, 256 samples) and EEVEE
-lighting it by the world itself. Relative RMS over the subject's pixels against Cycles (and
-without the 0.1 % furthest off: a sun's glint on the helmet's visor lands on other pixels in each
-renderer); and the cost: EEVEE's first render after switching the shading (shader compilation
-included) and a second one, the Materials preview against the clay.
+by default: Auto sampling, texels where the vertices are sparser), Cycles (the same material,
+the world alone, 256 samples) and EEVEE lighting it by the world itself. Relative RMS over the
+subject's pixels against Cycles (and without the 0.1 % furthest off: a sun's glint on the
+helmet's visor lands on other pixels in each renderer); and the cost: EEVEE's first render after
+switching the shading (shader compilation included) and a second one, the Materials preview
+against the clay.
    make bench  (bench/out/materials.{md,png}; docs/ gets them)
 """
 import os

@@ -13,6 +13,7 @@ sample-major float32, n*n per sample; Haar: int32 packed terms, core.transfer.ha
 sample, on texels only for the samples something blocks), how it was baked, the name of the
 scene baked in (whose world relights it), and digests of the surface, its transform and each
 occluder, which tell the panel what changed."""
+import functools
 import hashlib
 import time
 from typing import NamedTuple
@@ -67,10 +68,10 @@ class BakeError(ValueError):
 
 class Geometry:
     """An object's evaluated mesh in world space (placed by `matrix`, an instance's, or by its
-    own): points, unit normals, triangles, and digests of
-    its shape and of its transform. The first `own` points are the mesh's own vertices where its
-    modifiers keep them first (keeps_vertices()): a bake samples those, on the surface the
-    modifiers make, and the modifiers interpolate the shadows between them."""
+    own): points, unit normals, triangles (their faces and area worked out when asked), and
+    digests of its shape and of its transform. The first `own` points are the mesh's own
+    vertices where its modifiers keep them first (keeps_vertices()): a bake samples those, on
+    the surface the modifiers make, and the modifiers interpolate the shadows between them."""
 
     def __init__(self, obj, depsgraph, matrix=None):
         evaluated = obj.evaluated_get(depsgraph)
@@ -95,8 +96,16 @@ class Geometry:
         self.shape = hashlib.sha1(self.local.tobytes() + self.triangles.tobytes()).hexdigest()[:16]
         self.transform = hashlib.sha1(matrix.astype(np.float32).tobytes()).hexdigest()[:16]
         self.own = min(len(obj.data.vertices), len(self.points))
+
+    @functools.cached_property
+    def faces(self):
+        """Each triangle's (b - a) x (c - a): its normal at twice its area."""
         a, b, c = (self.points[self.triangles[:, k]] for k in range(3))
-        self.area = 0.5 * float(np.linalg.norm(np.cross(b - a, c - a), axis=1).sum())
+        return np.cross(b - a, c - a)
+
+    @property
+    def area(self):
+        return 0.5 * float(np.linalg.norm(self.faces, axis=1).sum())
 
 
 _PROBE = "basis_lighting_probe"
@@ -716,8 +725,7 @@ def _sun_samples(geometry, texels):
     if texels is not None:
         return texels.points, texels.normals, np.arange(len(texels.points))
     own, tri, p = geometry.own, geometry.triangles, geometry.points
-    face = np.cross(p[tri[:, 1]] - p[tri[:, 0]], p[tri[:, 2]] - p[tri[:, 0]])
-    face /= np.maximum(np.linalg.norm(face, axis=1, keepdims=True), 1e-30)
+    face = geometry.faces / np.maximum(np.linalg.norm(geometry.faces, axis=1, keepdims=True), 1e-30)
     corner, other = tri[:, [0, 0, 1, 1, 2, 2]].ravel(), tri[:, [1, 2, 0, 2, 0, 1]].ravel()
     keep = corner < own
     corner, other, normal = corner[keep], other[keep], np.repeat(face, 6, axis=0)[keep]
