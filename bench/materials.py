@@ -11,6 +11,7 @@ helmet's visor lands on other pixels in each renderer); and the cost: EEVEE's fi
 switching the shading (shader compilation included) and a second one, the Materials preview
 against the clay.
    make bench  (bench/out/materials.{md,png}; docs/ gets them)
+   bench/materials.py --hdris sunrise --asset-samples 256 --out DIR  (some HDRIs, more EEVEE samples)
 """
 import os
 import platform
@@ -52,14 +53,15 @@ def timed_render(path, engine="EEVEE"):
     return out, time.perf_counter() - start
 
 
-def one(folder, hdri, name, make):
+def one(folder, hdri, name, make, asset_samples):
     """{kind: (image, mask)}, errors against Cycles, and (first, second) render seconds of the
     clay and of the Materials preview. An asset's pixels are filtered alike by both engines
-    (test_materials.ASSET_PIXEL); a sphere's are one sample at the centre."""
+    (test_materials.ASSET_PIXEL's filter, EEVEE at `asset_samples`); a sphere's are one sample at
+    the centre."""
     asset = name not in MATERIALS
     sphere = blender_scene.preview_scene(ASSET_SIZE if asset else SIZE)
     scene = bpy.context.scene
-    samples, width = ASSET_PIXEL if asset else (1, 0.01)
+    samples, width = (asset_samples, ASSET_PIXEL[1]) if asset else (1, 0.01)
     scene.render.film_transparent, scene.eevee.taa_render_samples = True, samples
     scene.render.filter_size, scene.cycles.filter_width = width, width
     scene.cycles.samples, scene.cycles.use_denoising = 256, False
@@ -98,7 +100,7 @@ def picture(shown, path):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    fig, axes = plt.subplots(len(shown), 3, figsize=(7.5, 2.6 * len(shown)))
+    fig, axes = plt.subplots(len(shown), 3, figsize=(7.5, 2.6 * len(shown)), squeeze=False)
     for row, (hdri, (images, errors)) in zip(axes, shown.items()):
         scale = 0.8 / np.percentile(images["Cycles"][0][images["Cycles"][1]], 95)
         for ax, kind in zip(row, ("preview", "Cycles", "EEVEE")):
@@ -121,15 +123,16 @@ def cell(errors, kind):
 
 
 def main():
-    args = arguments.parse()
+    args = arguments.parse(("--hdris", dict(nargs="+", choices=HDRIS, default=HDRIS)),
+                           ("--asset-samples", dict(type=int, default=ASSET_PIXEL[0])))
     blender_scene.install_extension(tempfile.mkdtemp())
     folder = tempfile.mkdtemp(prefix="basis-lighting-materials-")
     rows, shown, costs = [], {}, []
-    for hdri in HDRIS:
+    for hdri in args.hdris:
         blender_scene.environment_world(blender_scene.load_bundled(hdri), name=f"Materials {hdri}")
         assert bpy.ops.basis_lighting.project_world(method="SH", bands=7, specular=True) == {"FINISHED"}
         for name, make in SUBJECTS.items():
-            images, errors, clay, cost = one(folder, hdri, name, make)
+            images, errors, clay, cost = one(folder, hdri, name, make, args.asset_samples)
             rows.append((hdri, name, errors))
             costs.append((clay, cost))
             if name == PICTURED:
@@ -139,7 +142,7 @@ def main():
     mean = lambda k, j: np.mean([c[k][j] for c in costs])
     machine = f"Blender {bpy.app.version_string}, {platform.machine()}, {os.cpu_count()} cores, EEVEE on the CPU's GL"
     text = (f"Spheres at {SIZE} px (one sample at each pixel's centre) and the assets at {ASSET_SIZE} px (each "
-            f"pixel filtered alike: EEVEE {ASSET_PIXEL[0]} samples, both engines' {ASSET_PIXEL[1]}-pixel filter), "
+            f"pixel filtered alike: EEVEE {args.asset_samples} samples, both engines' {ASSET_PIXEL[1]}-pixel filter), "
             "the world projected at SH 7 bands with Specular; relative RMS against Cycles over the subject's pixels, "
             "and in brackets without the 0.1 % of pixels furthest off (a sun's glint on the helmet's visor lands on "
             "other pixels in each renderer, and those few pixels then carry most of the plain RMS):\n\n"
