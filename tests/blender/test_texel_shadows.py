@@ -211,7 +211,8 @@ def test_a_bake_leaves_the_artists_data_and_export_as_they_were_and_remove_shado
     assert bpy.ops.basis_lighting.project_world(method="SH", bands=3, specular=True) == {"FINISHED"}
     select_only(monkey)
     assert bpy.ops.basis_lighting.bake_transfer(rays=32, sampling="VERTICES") == {"FINISHED"}
-    assert all(monkey.data.attributes.get(a) is not None for a in ("basis_lighting_shadowed", "basis_lighting_sunlit"))
+    assert all(monkey.data.attributes.get(a) is not None
+               for a in ("basis_lighting_shadowed", "basis_lighting_sunlit"))
     assert artist_data()[monkey.name][1:] == before[monkey.name][1:] and exported("vertices") == export_before
     select_only(*objects)
     assert bpy.ops.basis_lighting.remove_shadows() == {"FINISHED"}
