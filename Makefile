@@ -87,7 +87,7 @@ bench: $(VENV)/.bench  ## speed, accuracy, live update, trade-off, batch, librar
 	cp bench/out/specular_bands.png bench/out/specular_bands.svg docs/ && cp bench/out/specular_bands.md docs/specular.md
 	cp bench/out/transfer.png bench/out/shadows.png bench/out/shadows_sun.png bench/out/shadows.md bench/out/texels.md docs/
 	cp bench/out/eevee.png bench/out/eevee_spheres.png bench/out/eevee.md docs/
-	cp bench/out/materials.png bench/out/materials.md docs/
+	cp bench/out/materials.png bench/out/materials_chart.png bench/out/materials.md docs/
 
 zip: $(VENV)/.installed wheels/.fetched  ## one zip per platform, built and validated by Blender's own tool
 	$(BLENDER_EXT) validate .

@@ -11,7 +11,8 @@ helmet's visor lands on other pixels in each renderer); and the cost: EEVEE's fi
 switching the shading (shader compilation included) and a second one, the Materials preview
 against the clay.
    make bench  (bench/out/materials.{md,png}; docs/ gets them)
-   bench/materials.py --hdris sunrise --asset-samples 256 --out DIR  (some HDRIs, more EEVEE samples)
+   bench/materials.py --hdris sunrise --asset-samples 64 --out DIR  (some HDRIs, the tests' EEVEE samples)
+   bench/materials.py --subjects Avocado Corset --out DIR  (assets the preview was not tuned on)
 """
 import os
 import platform
@@ -42,9 +43,8 @@ MATERIALS = {"dielectric, roughness 0.1": lambda n: principled(n, roughness=0.1)
              "dielectric, roughness 0.4": lambda n: principled(n, roughness=0.4),
              "metal, roughness 0.4": lambda n: principled(n, metallic=1.0, roughness=0.4),
              "colour-grid texture": textured, "normal map": normal_mapped}
-SUBJECTS = {**MATERIALS, **{f"{name} (glTF import)": imported(name) for name in ASSETS}}
+TUNED_ON = ("DamagedHelmet", "WaterBottle", "BoomBox")  # the bench's own; --subjects adds the unseen ones
 ASSET_SIZE = 128
-PICTURED = "DamagedHelmet (glTF import)"
 
 
 def timed_render(path, engine="EEVEE"):
@@ -53,11 +53,11 @@ def timed_render(path, engine="EEVEE"):
     return out, time.perf_counter() - start
 
 
-def one(folder, hdri, name, make, asset_samples):
-    """{kind: (image, mask)}, errors against Cycles, and (first, second) render seconds of the
-    clay and of the Materials preview. An asset's pixels are filtered alike by both engines
-    (test_materials.ASSET_PIXEL's filter, EEVEE at `asset_samples`); a sphere's are one sample at
-    the centre."""
+def one(folder, hdri, name, make, asset_samples, timed):
+    """{kind: (image, mask)}, errors against Cycles, and where `timed` the (first, second) render
+    seconds of the clay and of the Materials preview. An asset's pixels are filtered alike by both
+    engines (test_materials.ASSET_PIXEL's filter, EEVEE at `asset_samples`: as many as Cycles', or
+    EEVEE's own noise counts against it); a sphere's are one sample at the centre."""
     asset = name not in MATERIALS
     sphere = blender_scene.preview_scene(ASSET_SIZE if asset else SIZE)
     scene = bpy.context.scene
@@ -77,9 +77,9 @@ def one(folder, hdri, name, make, asset_samples):
     (truth, traced), _ = timed_render(path("cycles"), "CYCLES")
     assert bpy.ops.basis_lighting.add_preview() == {"FINISHED"}
     assert bpy.ops.basis_lighting.preview_shading(shading="DIFFUSE") == {"FINISHED"}
-    clay = [timed_render(path(f"clay{k}"))[1] for k in range(2)]
+    clay = [timed_render(path(f"clay{k}"))[1] for k in range(2 if timed else 0)]
     assert bpy.ops.basis_lighting.preview_shading(shading="MATERIALS") == {"FINISHED"}
-    renders = [timed_render(path(f"preview{k}")) for k in range(2)]
+    renders = [timed_render(path(f"preview{k}")) for k in range(2 if timed else 1)]
     (preview, _), cost = renders[0][0], [seconds for _, seconds in renders]
     mask = covered & traced
     images = {"preview": preview, "Cycles": truth, "EEVEE": own}
@@ -115,6 +115,31 @@ def picture(shown, path):
     fig.savefig(path, dpi=110)
 
 
+def chart(rows, path):
+    """Each asset's relative RMS under each HDRI, the preview, baked and EEVEE's own side by side:
+    plain above, without the worst 0.1 % below (log scale: EEVEE's own spans 10-1400 %)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    assets = [(h, n, e) for h, n, e in rows if n not in MATERIALS]
+    x = np.arange(len(assets))
+    fig, axes = plt.subplots(2, 1, figsize=(10, 5.5), sharex=True)
+    for ax, suffix in zip(axes, ("", " trimmed")):
+        for k, (kind, label) in enumerate((("preview", "Materials preview"), ("baked", "shadows baked"),
+                                           ("EEVEE", "EEVEE's own"))):
+            ax.bar(x + (k - 1) * 0.27, [100 * e[kind + suffix] for _, _, e in assets], 0.27, label=label)
+        ax.set_yscale("log")
+        for axis in (ax.yaxis.set_major_formatter, ax.yaxis.set_minor_formatter):
+            axis(matplotlib.ticker.FuncFormatter(lambda v, _: f"{v:g}"))
+        ax.tick_params(axis="y", which="both", labelsize=7)
+        ax.set_ylabel("RMS against Cycles, %" + ("\nwithout the worst 0.1 %" if suffix else ""), fontsize=8)
+        ax.grid(axis="y", which="both", alpha=0.3)
+    axes[0].legend(fontsize=8)
+    axes[1].set_xticks(x, [f"{n.split(' ')[0]}\n{h}" for h, n, _ in assets], fontsize=6)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
 def cell(errors, kind):
     """A table cell: the plain relative RMS and, in brackets, without the 0.1 % furthest off."""
     if kind not in errors:
@@ -124,21 +149,29 @@ def cell(errors, kind):
 
 def main():
     args = arguments.parse(("--hdris", dict(nargs="+", choices=HDRIS, default=HDRIS)),
-                           ("--asset-samples", dict(type=int, default=ASSET_PIXEL[0])))
+                           ("--subjects", dict(nargs="+", choices=("spheres", *ASSETS),
+                                               default=("spheres", *TUNED_ON))),
+                           ("--asset-samples", dict(type=int, default=256)))
+    subjects = {**(MATERIALS if "spheres" in args.subjects else {}),
+                **{f"{name} (glTF import)": imported(name) for name in ASSETS if name in args.subjects}}
+    pictured = next((name for name in subjects if name not in MATERIALS), next(iter(subjects)))
     blender_scene.install_extension(tempfile.mkdtemp())
     folder = tempfile.mkdtemp(prefix="basis-lighting-materials-")
     rows, shown, costs = [], {}, []
     for hdri in args.hdris:
         blender_scene.environment_world(blender_scene.load_bundled(hdri), name=f"Materials {hdri}")
         assert bpy.ops.basis_lighting.project_world(method="SH", bands=7, specular=True) == {"FINISHED"}
-        for name, make in SUBJECTS.items():
-            images, errors, clay, cost = one(folder, hdri, name, make, args.asset_samples)
+        for name, make in subjects.items():
+            timed = hdri == args.hdris[0]
+            images, errors, clay, cost = one(folder, hdri, name, make, args.asset_samples, timed)
             rows.append((hdri, name, errors))
-            costs.append((clay, cost))
-            if name == PICTURED:
+            if timed:
+                costs.append((clay, cost))
+            if name == pictured:
                 shown[hdri] = (images, errors)
             print(hdri, name, errors, clay, cost, flush=True)
     picture(shown, os.path.join(args.out, "materials.png"))
+    chart(rows, os.path.join(args.out, "materials_chart.png"))
     mean = lambda k, j: np.mean([c[k][j] for c in costs])
     machine = f"Blender {bpy.app.version_string}, {platform.machine()}, {os.cpu_count()} cores, EEVEE on the CPU's GL"
     text = (f"Spheres at {SIZE} px (one sample at each pixel's centre) and the assets at {ASSET_SIZE} px (each "
@@ -149,8 +182,10 @@ def main():
             "| HDRI | subject | Materials preview | shadows baked | EEVEE's own |\n|---|---|---|---|---|\n"
             + "".join(f"| {h} | {n} | {cell(e, 'preview')} | {cell(e, 'baked')} | {cell(e, 'EEVEE')} |\n"
                       for h, n, e in rows)
-            + f"\n![{PICTURED} under each HDRI](materials.png)\n\nCost, the mean of the {len(costs)} subjects: the "
-              "first render after switching the shading (its shaders compiled) and the next one:\n\n"
+            + "\n![Each asset's RMS against Cycles under each HDRI](materials_chart.png)\n"
+            + f"\n![{pictured} under each HDRI](materials.png)\n\nCost, the mean of the {len(costs)} subjects "
+              f"under {args.hdris[0]}: the first render after switching the shading (its shaders compiled) and the "
+              "next one:\n\n"
               "| preview | first render | next render |\n|---|---|---|\n"
             + f"| clay (Diffuse) | {mean(0, 0):.2f} s | {mean(0, 1):.2f} s |\n"
             + f"| Materials | {mean(1, 0):.2f} s | {mean(1, 1):.2f} s |\n\n{machine}.\n")
