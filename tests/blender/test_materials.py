@@ -255,9 +255,10 @@ def test_the_artists_materials_are_never_edited_and_come_back_by_identity(forest
     assert not [m for m in bpy.data.materials if m.get("basis_lighting_twin_of") is not None]
 
 
+# The first three were measured while the preview was tuned; the Avocado and the Corset came after, unseen.
 ASSETS = {name: os.path.join(ROOT, "tests", "assets", folder, f"{name}.glb")
           for name, folder in (("DamagedHelmet", "damaged_helmet"), ("WaterBottle", "water_bottle"),
-                               ("BoomBox", "boom_box"))}
+                               ("BoomBox", "boom_box"), ("Avocado", "avocado"), ("Corset", "corset"))}
 
 
 def imported(name):
@@ -296,18 +297,22 @@ ASSET_PIXEL = (64, 1.5)
 # Every line runs an asset; the slow ones (30-110 s in CI) spread over the lines: the helmet under
 # forest on 4.2, the BoomBox under sunrise (baked) on 4.5 and under forest on 5.0, and on 5.3 the
 # helmet under sunset, whose sun glints on low-roughness texels were the closest call (model.glossy).
-# The bottle (30 s) runs beside them on 4.5 and 5.0, one line of each CI slot.
+# The bottle (30 s) runs beside them on 4.5 and 5.0, one line of each CI slot; the Corset, which the
+# preview was not tuned on, on 4.5, the line with the most time to spare.
 @pytest.mark.parametrize("name, hdri, shadows", [
     pytest.param("DamagedHelmet", "forest", False, marks=heavy_on((4, 2))),
     pytest.param("WaterBottle", "studio", False, marks=heavy_on((4, 5), (5, 0))),
     pytest.param("BoomBox", "forest", False, marks=heavy_on((5, 0))),
     pytest.param("BoomBox", "sunrise", True, marks=heavy_on((4, 5))),
-    pytest.param("DamagedHelmet", "sunset", False, marks=heavy_on((5, 3)))])
+    pytest.param("DamagedHelmet", "sunset", False, marks=heavy_on((5, 3))),
+    pytest.param("Corset", "forest", False, marks=heavy_on((4, 5)))])
 def test_public_pbr_assets_match_cycles_closer_than_eevee(worlds, tmp_path, name, hdri, shadows):
     """Real PBR assets as an artist imports them through Blender's glTF importer (tests/assets): the
     DamagedHelmet (2k base colour, metallic-roughness, normal, emissive and occlusion textures), the
-    painted metal WaterBottle and the BoomBox (the same maps at 256²). Under sunrise, whose sun
-    holds most of its light and casts EEVEE's own shadows, the artist bakes the preview's."""
+    painted metal WaterBottle and the BoomBox (the same maps at 256²), and the Corset (fabric, its
+    occlusion-roughness-metallic map at 256²), added once the preview was tuned on the other three.
+    Under sunrise, whose sun holds most of its light and casts EEVEE's own shadows, the artist bakes
+    the preview's."""
     worlds(hdri)
     preview, truth, own = three_renders(tmp_path, imported(name), size=128, pixel=ASSET_PIXEL, shadows=shadows)
     plain, trimmed = (rel_rms(preview, truth), rel_rms(own, truth)), \
@@ -325,7 +330,8 @@ def test_public_pbr_assets_match_cycles_closer_than_eevee(worlds, tmp_path, name
     # - BoomBox, sunrise, baked: 4.5.17 12.2 / 10.2 vs 17.6 / 12.7 (the glint shadowed too), 5.0.1 11.2 / 9.8
     #   vs 16.2 / 11.5, 5.3.1 13.2 / 10.1 vs 18.3 / 12.8; unbaked
     #   15.7 / 13.2 on 5.3.1 (EEVEE's own draws the sun as a light that casts shadows), and 25.7 / 16.4
-    #   with the Cubic read, which blurred the 256-texel normal map's bevels.
+    #   with the Cubic read, which blurred the 256-texel normal map's bevels;
+    # - Corset, forest (unseen while tuning): 5.3.1 14.4 / 14.0 vs 20.2 / 19.9.
     # Part of each is Cycles' own noise at 256 samples (two seeds apart, one render's share: the
     # WaterBottle under studio 9.2 %, the BoomBox under sunset 4.1 %), which both sides carry alike.
     # A few glint pixels weigh much in the plain RMS (EEVEE's own has a 54x firefly on the helmet on
