@@ -331,7 +331,8 @@ def test_public_pbr_assets_match_cycles_closer_than_eevee(worlds, tmp_path, name
     #   vs 16.2 / 11.5, 5.3.1 13.2 / 10.1 vs 18.3 / 12.8; unbaked
     #   15.7 / 13.2 on 5.3.1 (EEVEE's own draws the sun as a light that casts shadows), and 25.7 / 16.4
     #   with the Cubic read, which blurred the 256-texel normal map's bevels;
-    # - Corset, forest (unseen while tuning): 5.3.1 14.4 / 14.0 vs 20.2 / 19.9.
+    # - Corset, forest (unseen while tuning): 4.2.23 14.1 / 13.6 vs 23.2 / 23.0, 4.5.17 and 5.0.1 alike
+    #   14.3 / 13.9 vs 22.2 / 22.0, 5.3.1 14.4 / 14.0 vs 20.2 / 19.9.
     # Part of each is Cycles' own noise at 256 samples (two seeds apart, one render's share: the
     # WaterBottle under studio 9.2 %, the BoomBox under sunset 4.1 %), which both sides carry alike.
     # A few glint pixels weigh much in the plain RMS (EEVEE's own has a 54x firefly on the helmet on
