@@ -7,10 +7,11 @@ ways: the Materials preview (EEVEE; an asset also with its shadows baked as Bake
 by default: Auto sampling, texels where the vertices are sparser), Cycles (the same material,
 the world alone, 256 samples) and EEVEE lighting it by the world itself. Relative RMS over the
 subject's pixels against Cycles (and without the 0.1 % furthest off: a sun's glint on the
-helmet's visor lands on other pixels in each renderer); and the cost: EEVEE's first render after
-switching the shading (shader compilation included) and a second one, the Materials preview
-against the clay.
-   make bench  (bench/out/materials.{md,png}; docs/ gets them)
+helmet's visor lands on other pixels in each renderer); and the cost under the first HDRI (a
+render costs the same under any world): EEVEE's first render after switching the shading (shader
+compilation included) and a second one, the Materials preview against the clay. EEVEE renders an
+asset at 256 samples, as many as Cycles': a sun glint smaller than a pixel is under-sampled at 64.
+   make bench  (bench/out/materials.md, materials.png and materials_chart.png; docs/ gets them)
    bench/materials.py --hdris sunrise --asset-samples 64 --out DIR  (some HDRIs, the tests' EEVEE samples)
    bench/materials.py --subjects Avocado Corset --out DIR  (assets the preview was not tuned on)
 """
