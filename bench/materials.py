@@ -130,13 +130,14 @@ def chart(rows, path):
                                            ("EEVEE", "EEVEE's own"))):
             ax.bar(x + (k - 1) * 0.27, [100 * e[kind + suffix] for _, _, e in assets], 0.27, label=label)
         ax.set_yscale("log")
-        for axis in (ax.yaxis.set_major_formatter, ax.yaxis.set_minor_formatter):
-            axis(matplotlib.ticker.FuncFormatter(lambda v, _: f"{v:g}"))
+        ax.yaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda v, _: f"{v:g}"))
+        ax.yaxis.set_minor_formatter(matplotlib.ticker.FuncFormatter(  # 2 and 5 of each decade
+            lambda v, _: f"{v:g}" if f"{v:.0e}"[0] in "25" else ""))
         ax.tick_params(axis="y", which="both", labelsize=7)
         ax.set_ylabel("RMS against Cycles, %" + ("\nwithout the worst 0.1 %" if suffix else ""), fontsize=8)
         ax.grid(axis="y", which="both", alpha=0.3)
     axes[0].legend(fontsize=8)
-    axes[1].set_xticks(x, [f"{n.split(' ')[0]}\n{h}" for h, n, _ in assets], fontsize=6)
+    axes[1].set_xticks(x, [f"{n.split(' ')[0]}, {h}" for h, n, _ in assets], fontsize=7, rotation=35, ha="right")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
 
