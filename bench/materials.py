@@ -163,8 +163,8 @@ def main():
     for hdri in args.hdris:
         blender_scene.environment_world(blender_scene.load_bundled(hdri), name=f"Materials {hdri}")
         assert bpy.ops.basis_lighting.project_world(method="SH", bands=7, specular=True) == {"FINISHED"}
+        timed = hdri == args.hdris[0]
         for name, make in subjects.items():
-            timed = hdri == args.hdris[0]
             images, errors, clay, cost = one(folder, hdri, name, make, args.asset_samples, timed)
             rows.append((hdri, name, errors))
             if timed:
